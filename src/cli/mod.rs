@@ -1,0 +1,371 @@
+//! The command line: parse, call the library, print. Every command has `--help` with an
+//! example.
+
+use crate::config::Config;
+use crate::env::{Env, Pendulum, PendulumSettings, PendulumVersion};
+use crate::error::{Error, Result};
+use crate::report::render::{render_gif, RenderSettings};
+use crate::run::{self, checkpoint, files};
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+
+/// Advantage actor-critic (A2C) for continuous actions: train, evaluate, render and replay.
+#[derive(Debug, Parser)]
+#[command(name = "a2c", version, about, long_about = None)]
+#[command(
+    after_help = "Example:\n  a2c train pendulum --seed 1\n  a2c eval runs/pendulum-book-seed1"
+)]
+pub struct Cli {
+    /// The command to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The environments `train` knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum EnvName {
+    /// Gymnasium's Pendulum-v1 swing-up.
+    Pendulum,
+}
+
+/// The commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Train an agent and write a run folder (config, scores.csv, checkpoint, learning curve).
+    #[command(after_help = "Examples:\n  \
+        a2c train pendulum\n  \
+        a2c train pendulum --preset book --seed 3 --episodes 500 --out runs/book3\n  \
+        a2c train pendulum --set gamma=0.95 --set log_density=exact")]
+    Train {
+        /// The environment to train on.
+        env: EnvName,
+        /// The preset to start from.
+        #[arg(long, default_value = "book")]
+        preset: String,
+        /// A TOML file whose keys replace the preset's (it may set only some keys).
+        #[arg(long, value_name = "FILE")]
+        config: Option<PathBuf>,
+        /// Replace one setting, e.g. `--set gamma=0.95` (repeatable; applied last).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Seed of the run (same as `--set seed=N`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Episodes to run at most (same as `--set max_episodes=N`).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// The run folder (must be new or empty). Default: runs/pendulum-PRESET-seedN.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Evaluate a trained agent: mean and standard deviation of the raw return.
+    #[command(after_help = "Examples:\n  \
+        a2c eval runs/pendulum-book-seed0\n  \
+        a2c eval runs/pendulum-book-seed0/checkpoint.safetensors --episodes 20 --stochastic --json")]
+    Eval {
+        /// A run folder, or its checkpoint.json or checkpoint.safetensors.
+        checkpoint: PathBuf,
+        /// Episodes to run.
+        #[arg(long, default_value_t = 100)]
+        episodes: usize,
+        /// Sample actions instead of playing the mean action.
+        #[arg(long)]
+        stochastic: bool,
+        /// Seed of the first reset (and of the action noise). Training uses the run's own seed,
+        /// so the default differs from every default training seed.
+        #[arg(long, default_value_t = 1000)]
+        seed: u64,
+        /// Print `{"episodes": .., "mean_return": .., "std_return": ..}`.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write an animated GIF of the pendulum driven by a trained (or an untrained) policy.
+    #[command(after_help = "Examples:\n  \
+        a2c render runs/pendulum-book-seed0 --out pendulum.gif\n  \
+        a2c render --random --out untrained.gif --steps 100")]
+    Render {
+        /// A run folder or checkpoint (omit with --random).
+        #[arg(required_unless_present = "random", conflicts_with = "random")]
+        checkpoint: Option<PathBuf>,
+        /// Use a freshly initialised, untrained policy (the book network, seeded by --seed).
+        #[arg(long)]
+        random: bool,
+        /// The GIF to write.
+        #[arg(long, default_value = "pendulum.gif")]
+        out: PathBuf,
+        /// Steps to simulate; one frame each, at real time (0.05 s).
+        #[arg(long, default_value_t = 200)]
+        steps: usize,
+        /// Seed of the initial state.
+        #[arg(long, default_value_t = 1000)]
+        seed: u64,
+        /// Sample actions instead of playing the mean action.
+        #[arg(long)]
+        stochastic: bool,
+    },
+    /// Step the raw environment through given actions and print every step as CSV, so it can
+    /// be compared number for number with another implementation.
+    #[command(after_help = "Example:\n  \
+        printf '1.5\\n-2\\n0.25\\n' > actions.txt\n  \
+        a2c replay pendulum --init-state 3.0,-0.5 --actions actions.txt")]
+    Replay {
+        /// The environment.
+        env: EnvName,
+        /// The initial state `THETA,THETA_DOT` (theta = 0 is upright).
+        #[arg(long, value_name = "THETA,THETA_DOT", allow_hyphen_values = true)]
+        init_state: String,
+        /// Gravitational acceleration.
+        #[arg(long, default_value_t = 10.0)]
+        g: f64,
+        /// Use the old Pendulum-v0 dynamics (speed clipped after the angle moves).
+        #[arg(long)]
+        v0: bool,
+        /// A file with one action per line.
+        #[arg(long, value_name = "FILE")]
+        actions: PathBuf,
+    },
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Train {
+            env: EnvName::Pendulum,
+            preset,
+            config,
+            overrides,
+            seed,
+            episodes,
+            out,
+        } => {
+            let mut cfg = Config::preset(&preset)?;
+            if let Some(path) = &config {
+                cfg = cfg.merge_file(path)?;
+            }
+            if let Some(seed) = seed {
+                cfg = cfg.apply_override(&format!("seed={seed}"))?;
+            }
+            if let Some(episodes) = episodes {
+                cfg = cfg.apply_override(&format!("max_episodes={episodes}"))?;
+            }
+            for assignment in &overrides {
+                cfg = cfg.apply_override(assignment)?;
+            }
+            train_pendulum(&cfg, &preset, out.as_deref())
+        }
+        Command::Eval {
+            checkpoint,
+            episodes,
+            stochastic,
+            seed,
+            json,
+        } => {
+            if episodes == 0 {
+                return Err(Error::Argument("--episodes must be at least 1".into()));
+            }
+            let ckpt = checkpoint::load(&checkpoint)?;
+            let mut env = ckpt.metadata.env.make();
+            let summary = run::evaluate(&ckpt.model, &mut env, episodes, !stochastic, seed)?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&summary).expect("a summary serialises")
+                );
+            } else {
+                println!(
+                    "{}: mean return {:.2} ± {:.2} (std) over {} episodes of {} ({}, seed {seed})",
+                    ckpt.path.display(),
+                    summary.mean_return,
+                    summary.std_return,
+                    summary.episodes,
+                    env.id(),
+                    if stochastic {
+                        "stochastic"
+                    } else {
+                        "deterministic"
+                    },
+                );
+            }
+            Ok(())
+        }
+        Command::Render {
+            checkpoint,
+            random,
+            out,
+            steps,
+            seed,
+            stochastic,
+        } => {
+            let (model, env, label) = if random {
+                let cfg = Config::preset("book")?;
+                let env = Pendulum::new(PendulumSettings::default());
+                let model = run::new_model(&env, &cfg.apply_override(&format!("seed={seed}"))?)?;
+                (model, env, "untrained policy".to_string())
+            } else {
+                let path = checkpoint.expect("clap requires a checkpoint without --random");
+                let ckpt = checkpoint::load(&path)?;
+                let run::EnvSpec::Pendulum { settings, .. } = ckpt.metadata.env;
+                let progress = &ckpt.metadata.progress;
+                let label = format!("{} after {} episodes", path.display(), progress.episodes);
+                (ckpt.model, Pendulum::new(settings), label)
+            };
+            let settings = RenderSettings {
+                steps,
+                seed,
+                stochastic,
+                label,
+            };
+            let total = render_gif(&model, env, &settings, &out)?;
+            println!("wrote {} ({steps} steps, return {total:.1})", out.display());
+            Ok(())
+        }
+        Command::Replay {
+            env: EnvName::Pendulum,
+            init_state,
+            g,
+            v0,
+            actions,
+        } => replay_pendulum(&init_state, g, v0, &actions),
+    }
+}
+
+fn train_pendulum(config: &Config, preset: &str, out: Option<&Path>) -> Result<()> {
+    let base = format!("pendulum-{preset}-seed{}", config.seed);
+    let dir = files::create_run_folder(out, &base)?;
+    let bar = ProgressBar::new(config.max_episodes as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}, eta {eta}]",
+        )
+        .expect("the template is valid"),
+    );
+    let window = config.solve_window;
+    let result = run::train_pendulum(
+        config,
+        &dir,
+        |record| {
+            bar.set_position(record.episode as u64);
+            bar.set_message(format!(
+                "score {:8.2}  mean{window} {:8.2}",
+                record.score, record.rolling_mean
+            ));
+        },
+        |model| println!("{}", model.summary()),
+    )?;
+    bar.finish_and_clear();
+    let outcome = &result.outcome;
+    let last = outcome
+        .records
+        .last()
+        .expect("a run has at least one episode");
+    match outcome.solved_at_episode {
+        Some(episode) => println!(
+            "solved at episode {episode} (mean of last {window} scores {:.2} > {})",
+            last.rolling_mean, config.solve_threshold
+        ),
+        None => println!(
+            "not solved in {} episodes (last rolling mean {:.2}, threshold {})",
+            outcome.records.len(),
+            last.rolling_mean,
+            config.solve_threshold
+        ),
+    }
+    println!(
+        "{} steps in {:.1} s; wrote {}/{{config.toml, scores.csv, checkpoint.safetensors, checkpoint.json, learning_curve.png}}",
+        outcome.steps,
+        last.wall_seconds,
+        result.dir.display()
+    );
+    Ok(())
+}
+
+/// Parses `THETA,THETA_DOT`.
+fn parse_state(text: &str) -> Result<(f64, f64)> {
+    let bad = || {
+        Error::Argument(format!(
+            "--init-state {text}: expected two finite numbers THETA,THETA_DOT, e.g. 3.0,-0.5"
+        ))
+    };
+    let (a, b) = text.split_once(',').ok_or_else(bad)?;
+    let a: f64 = a.trim().parse().map_err(|_| bad())?;
+    let b: f64 = b.trim().parse().map_err(|_| bad())?;
+    if !(a.is_finite() && b.is_finite()) {
+        return Err(bad());
+    }
+    Ok((a, b))
+}
+
+/// Reads one finite number per line; blank lines are skipped.
+fn read_actions(path: &Path) -> Result<Vec<f64>> {
+    let text =
+        std::fs::read(path).map_err(|e| Error::bad_file(path, format!("cannot be read: {e}")))?;
+    let text = String::from_utf8(text).map_err(|e| {
+        Error::bad_file(
+            path,
+            format!("is not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+        )
+    })?;
+    let mut actions = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() {
+            continue;
+        }
+        match line.parse::<f64>() {
+            Ok(a) if a.is_finite() => actions.push(a),
+            _ => {
+                return Err(Error::bad_file(
+                    path,
+                    format!(
+                        "line {}: `{line}` is not a finite number (one action per line)",
+                        i + 1
+                    ),
+                ))
+            }
+        }
+    }
+    if actions.is_empty() {
+        return Err(Error::bad_file(
+            path,
+            "holds no action (one number per line)",
+        ));
+    }
+    Ok(actions)
+}
+
+fn replay_pendulum(init_state: &str, g: f64, v0: bool, actions: &Path) -> Result<()> {
+    let (theta, theta_dot) = parse_state(init_state)?;
+    if !g.is_finite() {
+        return Err(Error::Argument(format!(
+            "--g {g}: expected a finite number"
+        )));
+    }
+    let actions = read_actions(actions)?;
+    let version = if v0 {
+        PendulumVersion::V0
+    } else {
+        PendulumVersion::V1
+    };
+    let mut env = Pendulum::new(PendulumSettings { g, version });
+    env.set_state(theta, theta_dot);
+    let mut out =
+        String::from("step,action,cos_theta,sin_theta,theta_dot,reward,terminated,truncated\n");
+    for (i, action) in actions.iter().enumerate() {
+        let step = env.step(&[*action]);
+        let o = &step.observation;
+        out.push_str(&format!(
+            "{},{},{},{},{},{},{},{}\n",
+            i + 1,
+            action,
+            o[0],
+            o[1],
+            o[2],
+            step.reward,
+            step.terminated,
+            step.truncated
+        ));
+    }
+    print!("{out}");
+    Ok(())
+}

@@ -1,0 +1,369 @@
+//! Run settings: presets, TOML files and `--set key=value` overrides, validated with messages
+//! that name where a bad value came from and what was expected.
+//!
+//! A config is flat: every key is one setting with a self-explaining name. A preset is just a
+//! set of values (the TOML files in `presets/`, embedded in the binary); a user file or an
+//! override replaces single values on top of it, so a user file may be partial.
+
+use crate::env::PendulumVersion;
+use crate::error::{Error, Result};
+use crate::policy::LogDensity;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The presets shipped with the project: name, TOML text.
+pub const PRESETS: &[(&str, &str)] = &[("book", include_str!("../presets/book.toml"))];
+
+/// The learner that turns experience into updates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Algorithm {
+    /// The reference: one update per environment step on transitions replayed from a deque.
+    Book,
+}
+
+/// Every setting of a training run. The meaning of each key is documented in
+/// `presets/book.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The learner.
+    pub algorithm: Algorithm,
+    /// Seed of every random draw of the run.
+    pub seed: u64,
+    /// Episodes to run at most.
+    pub max_episodes: usize,
+    /// Steps after which an episode is truncated.
+    pub max_episode_steps: usize,
+    /// Discount factor.
+    pub gamma: f64,
+    /// Actor learning rate.
+    pub actor_lr: f64,
+    /// Critic learning rate.
+    pub critic_lr: f64,
+    /// Adam's first-moment decay.
+    pub adam_beta1: f64,
+    /// Adam's second-moment decay.
+    pub adam_beta2: f64,
+    /// Adam's epsilon.
+    pub adam_eps: f64,
+    /// Weight of the entropy bonus.
+    pub entropy_coef: f64,
+    /// Hidden units of the actor and of the critic.
+    pub hidden_units: usize,
+    /// Capacity of the replay deque.
+    pub replay_capacity: usize,
+    /// Transitions per update.
+    pub batch_size: usize,
+    /// Factor applied to rewards before training and scoring.
+    pub reward_scale: f64,
+    /// Whether the time limit counts as termination (no bootstrap).
+    pub time_limit_is_terminal: bool,
+    /// Whether the clipped action (rather than the raw sample) is stored for training.
+    pub store_clipped_action: bool,
+    /// How the log-density is computed.
+    pub log_density: LogDensity,
+    /// Rolling-mean score above which the run stops as solved.
+    pub solve_threshold: f64,
+    /// Episodes in that rolling mean.
+    pub solve_window: usize,
+    /// Pendulum's gravity.
+    pub pendulum_g: f64,
+    /// Pendulum's dynamics version.
+    pub pendulum_version: PendulumVersion,
+}
+
+impl Config {
+    /// The named preset.
+    pub fn preset(name: &str) -> Result<Self> {
+        let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == name) else {
+            let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+            return Err(Error::Argument(format!(
+                "unknown preset `{name}`; the presets are: {}",
+                names.join(", ")
+            )));
+        };
+        let origin = format!("preset {name}");
+        let table = parse_table(text, &origin)?;
+        let config = Config::deserialize(toml::Value::Table(table)).map_err(|e| Error::Config {
+            origin: origin.clone(),
+            message: e.to_string(),
+        })?;
+        config.validate(&origin)?;
+        Ok(config)
+    }
+
+    /// Replaces the values that the TOML `text` sets; `origin` names the text in messages.
+    pub fn merge_toml(&self, text: &str, origin: &str) -> Result<Self> {
+        let user = parse_table(text, origin)?;
+        let mut config = self.clone();
+        for (key, value) in user {
+            let line = line_of_key(text, &key);
+            let origin = match line {
+                Some(line) => format!("{origin}, line {line}"),
+                None => origin.to_string(),
+            };
+            config = config.with_value(&key, value, &origin)?;
+        }
+        Ok(config)
+    }
+
+    /// Replaces the values set in the TOML file at `path`.
+    pub fn merge_file(&self, path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
+            std::io::ErrorKind::InvalidData => Error::bad_file(path, "is not UTF-8 text"),
+            _ => Error::bad_file(path, format!("cannot be read: {e}")),
+        })?;
+        self.merge_toml(&text, &path.display().to_string())
+    }
+
+    /// Applies one `key=value` override; the value is read as TOML (`0.95`, `true`, `"v0"`),
+    /// and a bare word is taken as a string (`log_density=exact`).
+    pub fn apply_override(&self, assignment: &str) -> Result<Self> {
+        let origin = format!("--set {assignment}");
+        let Some((key, raw)) = assignment.split_once('=') else {
+            return Err(Error::Config {
+                origin,
+                message: "expected KEY=VALUE, for example --set gamma=0.95".into(),
+            });
+        };
+        let (key, raw) = (key.trim(), raw.trim());
+        let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+            Ok(mut t) => t.remove("v").expect("the table has the key just parsed"),
+            Err(_) => toml::Value::String(raw.to_string()),
+        };
+        self.with_value(key, value, &origin)
+    }
+
+    /// The config with `key` set to `value`, checked for type and range.
+    fn with_value(&self, key: &str, value: toml::Value, origin: &str) -> Result<Self> {
+        let mut table = self.to_table();
+        if !table.contains_key(key) {
+            return Err(Error::Config {
+                origin: origin.to_string(),
+                message: unknown_key_message(key, &table),
+            });
+        }
+        table.insert(key.to_string(), value.clone());
+        let config = Config::deserialize(toml::Value::Table(table)).map_err(|e| Error::Config {
+            origin: origin.to_string(),
+            message: format!("`{key}` = {value}: {}", e.message()),
+        })?;
+        config.validate(origin)?;
+        Ok(config)
+    }
+
+    /// The config as a TOML table.
+    fn to_table(&self) -> toml::Table {
+        toml::Table::try_from(self).expect("a config always serialises")
+    }
+
+    /// The config as TOML text, as the run folder keeps it.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a config always serialises")
+    }
+
+    /// Checks every value against its allowed range.
+    pub fn validate(&self, origin: &str) -> Result<()> {
+        let fail = |key: &str, value: String, expected: &str| {
+            Err(Error::Config {
+                origin: origin.to_string(),
+                message: format!("`{key}` = {value}: expected {expected}"),
+            })
+        };
+        let positive = [
+            ("actor_lr", self.actor_lr),
+            ("critic_lr", self.critic_lr),
+            ("adam_eps", self.adam_eps),
+            ("reward_scale", self.reward_scale),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return fail(key, v.to_string(), "a finite number > 0");
+            }
+        }
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return fail("gamma", self.gamma.to_string(), "a number in (0, 1]");
+        }
+        for (key, v) in [
+            ("adam_beta1", self.adam_beta1),
+            ("adam_beta2", self.adam_beta2),
+        ] {
+            if !(0.0..1.0).contains(&v) {
+                return fail(key, v.to_string(), "a number in [0, 1)");
+            }
+        }
+        if !(self.entropy_coef.is_finite() && self.entropy_coef >= 0.0) {
+            let v = self.entropy_coef.to_string();
+            return fail("entropy_coef", v, "a finite number >= 0");
+        }
+        for (key, v) in [
+            ("max_episodes", self.max_episodes),
+            ("max_episode_steps", self.max_episode_steps),
+            ("hidden_units", self.hidden_units),
+            ("replay_capacity", self.replay_capacity),
+            ("batch_size", self.batch_size),
+            ("solve_window", self.solve_window),
+        ] {
+            if v == 0 {
+                return fail(key, v.to_string(), "a whole number >= 1");
+            }
+        }
+        if self.batch_size > self.replay_capacity {
+            let expected = format!("at most replay_capacity ({})", self.replay_capacity);
+            return fail("batch_size", self.batch_size.to_string(), &expected);
+        }
+        if !self.solve_threshold.is_finite() {
+            let v = self.solve_threshold.to_string();
+            return fail("solve_threshold", v, "a finite number");
+        }
+        if !(self.pendulum_g.is_finite() && self.pendulum_g >= 0.0) {
+            let v = self.pendulum_g.to_string();
+            return fail("pendulum_g", v, "a finite number >= 0");
+        }
+        Ok(())
+    }
+}
+
+fn parse_table(text: &str, origin: &str) -> Result<toml::Table> {
+    text.parse::<toml::Table>().map_err(|e| {
+        let place = e
+            .span()
+            .map(|span| format!(", line {}", text[..span.start].lines().count().max(1)))
+            .unwrap_or_default();
+        Error::Config {
+            origin: format!("{origin}{place}"),
+            message: format!("not valid TOML: {}", e.message()),
+        }
+    })
+}
+
+/// The 1-based line on which `key` is assigned in `text`, if it can be found.
+fn line_of_key(text: &str, key: &str) -> Option<usize> {
+    text.lines()
+        .position(|line| {
+            line.trim_start()
+                .strip_prefix(key)
+                .is_some_and(|rest| rest.trim_start().starts_with('='))
+        })
+        .map(|i| i + 1)
+}
+
+fn unknown_key_message(key: &str, table: &toml::Table) -> String {
+    let nearest = table
+        .keys()
+        .map(|k| (strsim::levenshtein(key, k), k))
+        .min()
+        .filter(|(d, _)| *d <= 3);
+    match nearest {
+        Some((_, k)) => format!("unknown key `{key}`; did you mean `{k}`?"),
+        None => {
+            let keys: Vec<&str> = table.keys().map(String::as_str).collect();
+            format!("unknown key `{key}`; the keys are: {}", keys.join(", "))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn book() -> Config {
+        Config::preset("book").unwrap()
+    }
+
+    fn message(e: Error) -> String {
+        assert!(e.is_bad_input(), "{e}");
+        e.to_string()
+    }
+
+    #[test]
+    fn the_book_preset_has_the_reference_values() {
+        let c = book();
+        assert_eq!(c.algorithm, Algorithm::Book);
+        assert_eq!((c.gamma, c.actor_lr, c.critic_lr), (0.9, 1e-4, 1e-3));
+        assert_eq!((c.adam_beta1, c.adam_beta2, c.adam_eps), (0.9, 0.999, 1e-7));
+        assert_eq!(
+            (c.replay_capacity, c.batch_size, c.reward_scale),
+            (2000, 1, 0.1)
+        );
+        assert_eq!((c.max_episodes, c.max_episode_steps), (3000, 200));
+        assert!(c.time_limit_is_terminal && c.store_clipped_action);
+        assert_eq!(c.log_density, LogDensity::PdfPlusEpsilon);
+        assert_eq!((c.solve_threshold, c.solve_window), (-20.0, 10));
+        assert_eq!(c.entropy_coef, 0.01);
+        assert_eq!(c.hidden_units, 30);
+    }
+
+    #[test]
+    fn overrides_set_values_of_each_type() {
+        let c = book()
+            .apply_override("gamma=0.95")
+            .unwrap()
+            .apply_override("log_density=exact")
+            .unwrap()
+            .apply_override("time_limit_is_terminal = false")
+            .unwrap()
+            .apply_override("pendulum_version=\"v0\"")
+            .unwrap();
+        assert_eq!(c.gamma, 0.95);
+        assert_eq!(c.log_density, LogDensity::Exact);
+        assert!(!c.time_limit_is_terminal);
+        assert_eq!(c.pendulum_version, PendulumVersion::V0);
+    }
+
+    #[test]
+    fn the_written_config_reads_back_identically() {
+        let c = book().apply_override("seed=42").unwrap();
+        assert_eq!(book().merge_toml(&c.to_toml(), "x").unwrap(), c);
+    }
+
+    #[test]
+    fn unknown_keys_suggest_the_nearest() {
+        let e = message(book().apply_override("gama=0.5").unwrap_err());
+        assert!(e.contains("did you mean `gamma`"), "{e}");
+        let e = message(
+            book()
+                .merge_toml("seed = 1\nactor_rl = 0.1\n", "my.toml")
+                .unwrap_err(),
+        );
+        assert!(
+            e.starts_with("my.toml, line 2:") && e.contains("`actor_lr`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn wrong_types_and_ranges_name_the_key_and_expectation() {
+        let e = message(book().apply_override("gamma=fast").unwrap_err());
+        assert!(
+            e.contains("--set gamma=fast") && e.contains("`gamma`"),
+            "{e}"
+        );
+        let e = message(book().apply_override("gamma=1.5").unwrap_err());
+        assert!(e.contains("(0, 1]"), "{e}");
+        let e = message(book().apply_override("actor_lr=-1e-3").unwrap_err());
+        assert!(e.contains("`actor_lr`") && e.contains("> 0"), "{e}");
+        let e = message(book().apply_override("replay_capacity=0").unwrap_err());
+        assert!(e.contains(">= 1"), "{e}");
+        let e = message(book().apply_override("batch_size=5000").unwrap_err());
+        assert!(e.contains("replay_capacity"), "{e}");
+        let e = message(book().apply_override("seed=-3").unwrap_err());
+        assert!(e.contains("`seed`"), "{e}");
+        let e = message(book().apply_override("nothing").unwrap_err());
+        assert!(e.contains("KEY=VALUE"), "{e}");
+        let e = message(book().merge_toml("gamma = [", "bad.toml").unwrap_err());
+        assert!(
+            e.contains("bad.toml, line 1") && e.contains("not valid TOML"),
+            "{e}"
+        );
+        let e = message(book().merge_toml("\n\ngamma = 0\n", "z.toml").unwrap_err());
+        assert!(e.starts_with("z.toml, line 3:"), "{e}");
+    }
+
+    #[test]
+    fn unknown_preset_lists_the_presets() {
+        let e = message(Config::preset("fast").unwrap_err());
+        assert!(e.contains("book"), "{e}");
+    }
+}

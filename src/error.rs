@@ -1,0 +1,79 @@
+//! The library's error type.
+//!
+//! Errors caused by what a user gave us (a config value, an argument, a file) are kept apart
+//! from failures of the machine or of the computation, so the command line can exit with
+//! status 2 for the first kind and 1 for the second.
+
+use std::path::{Path, PathBuf};
+
+/// Everything that can go wrong in this crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A config file, preset or `--set` override is wrong.
+    #[error("{origin}: {message}")]
+    Config {
+        /// Where the value came from: a file name, `preset book`, or `--set key=value`.
+        origin: String,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// A command-line argument is wrong.
+    #[error("{0}")]
+    Argument(String),
+    /// A file given by the user is unreadable or malformed.
+    #[error("{}: {message}", path.display())]
+    BadFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with line and field where known.
+        message: String,
+    },
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// A tensor operation failed.
+    #[error("tensor operation failed: {0}")]
+    Tensor(#[from] candle_core::Error),
+    /// Drawing a plot or an animation failed.
+    #[error("drawing {}: {message}", path.display())]
+    Drawing {
+        /// The image being drawn.
+        path: PathBuf,
+        /// What failed.
+        message: String,
+    },
+}
+
+impl Error {
+    /// True when the error is the user's input (exit status 2), not a failure of the run.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            Error::Config { .. } | Error::Argument(_) | Error::BadFile { .. }
+        )
+    }
+
+    /// A [`Error::BadFile`] for `path`.
+    pub fn bad_file(path: &Path, message: impl Into<String>) -> Self {
+        Error::BadFile {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+
+    /// A [`Error::Io`] for `path`.
+    pub fn io(path: &Path, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// The crate's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -1,0 +1,38 @@
+//! # a2c: advantage actor-critic for continuous actions
+//!
+//! The data path of every run goes one way: an **environment** ([`env`]) produces
+//! observations, a **policy** ([`policy`]) turns them into Gaussian action distributions, a
+//! **learner** ([`algo`]) turns the experience into losses, the **optimiser** ([`nn::Adam`])
+//! updates the parameters, and the **run** ([`run`]) records what happened: scores, checkpoints
+//! and plots ([`report`]). Settings come from presets and TOML files ([`config`]).
+//!
+//! Train the reference agent for a few episodes and evaluate it:
+//!
+//! ```
+//! use a2c::{algo::BookLearner, config::Config, env::Env, run};
+//!
+//! let config = Config::preset("book")?.apply_override("max_episodes=2")?;
+//! let mut env = run::EnvSpec::pendulum_from(&config).make();
+//! let mut learner = BookLearner::new(run::new_model(&env, &config)?, &config);
+//! let outcome = run::train_book(&mut env, &mut learner, &config, |_| Ok(()))?;
+//! assert_eq!(outcome.records.len(), 2);
+//! assert_eq!(outcome.steps, 400);
+//!
+//! let summary = run::evaluate(&learner.model, &mut env, 3, true, 7)?;
+//! assert!(summary.mean_return < 0.0);
+//! # Ok::<(), a2c::Error>(())
+//! ```
+//!
+//! Your own environment only has to implement [`env::Env`].
+
+pub mod algo;
+pub mod cli;
+pub mod config;
+pub mod env;
+pub mod error;
+pub mod nn;
+pub mod policy;
+pub mod report;
+pub mod run;
+
+pub use error::{Error, Result};

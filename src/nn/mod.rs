@@ -1,0 +1,286 @@
+//! Neural-network building blocks on candle: dense layers with Keras-style initialisation,
+//! the activations the reference uses, and a textual model summary.
+//!
+//! Weights are drawn from the run's own seeded generator (candle's CPU generator cannot be
+//! seeded), so the same seed gives the same initial network on every machine.
+
+pub mod adam;
+
+pub use adam::{Adam, AdamSettings};
+
+use candle_core::{
+    backend::BackendStorage, CpuStorage, CustomOp1, DType, Device, Layout, Result, Shape, Tensor,
+    Var,
+};
+use rand::Rng;
+
+/// The activation applied after a dense layer's affine map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Activation {
+    /// The identity.
+    Linear,
+    /// `max(x, 0)`.
+    Relu,
+    /// `tanh(x)`.
+    Tanh,
+    /// `log(1 + exp(x))`, computed stably.
+    Softplus,
+}
+
+impl Activation {
+    /// The name Keras uses for it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Linear => "linear",
+            Activation::Relu => "relu",
+            Activation::Tanh => "tanh",
+            Activation::Softplus => "softplus",
+        }
+    }
+
+    /// Applies the activation to `x`.
+    pub fn apply(self, x: &Tensor) -> Result<Tensor> {
+        match self {
+            Activation::Linear => Ok(x.clone()),
+            Activation::Relu => x.relu(),
+            Activation::Tanh => x.tanh(),
+            Activation::Softplus => x.apply_op1(Softplus),
+        }
+    }
+}
+
+/// `softplus(x) = max(x, 0) + log(1 + exp(-|x|))` as one candle operation.
+///
+/// candle has no softplus; composing it from `relu`, `abs`, `exp` and `log` costs seven graph
+/// nodes per call, which dominates a batch-of-one training step. Its derivative is the
+/// logistic sigmoid.
+#[derive(Debug, Clone, Copy)]
+struct Softplus;
+
+fn softplus_f64(x: f64) -> f64 {
+    x.max(0.0) + (-x.abs()).exp().ln_1p()
+}
+
+impl CustomOp1 for Softplus {
+    fn name(&self) -> &'static str {
+        "softplus"
+    }
+
+    fn cpu_fwd(&self, storage: &CpuStorage, layout: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (start, end) = layout
+            .contiguous_offsets()
+            .ok_or_else(|| candle_core::Error::Msg("softplus needs a contiguous input".into()))?;
+        let out = match storage {
+            CpuStorage::F32(xs) => CpuStorage::F32(
+                xs[start..end]
+                    .iter()
+                    .map(|&x| softplus_f64(x as f64) as f32)
+                    .collect(),
+            ),
+            CpuStorage::F64(xs) => {
+                CpuStorage::F64(xs[start..end].iter().map(|&x| softplus_f64(x)).collect())
+            }
+            other => {
+                return Err(candle_core::Error::UnsupportedDTypeForOp(
+                    other.dtype(),
+                    "softplus",
+                ))
+            }
+        };
+        Ok((out, layout.shape().clone()))
+    }
+
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
+        let sigmoid = candle_nn::ops::sigmoid(&arg.detach())?;
+        Ok(Some(grad_res.mul(&sigmoid)?))
+    }
+}
+
+/// A fully connected layer `activation(x W + b)`, with `W` of shape `(inputs, outputs)` as in
+/// Keras.
+#[derive(Debug, Clone)]
+pub struct Dense {
+    /// The layer's name, used in summaries and checkpoints.
+    pub name: String,
+    /// The weight matrix, `(inputs, outputs)`.
+    pub weight: Var,
+    /// The bias vector, `(outputs,)`.
+    pub bias: Var,
+    /// The activation after the affine map.
+    pub activation: Activation,
+}
+
+impl Dense {
+    /// A layer initialised as Keras's `he_uniform`: weights uniform in
+    /// `[-sqrt(6 / inputs), sqrt(6 / inputs)]`, biases zero.
+    pub fn he_uniform(
+        name: &str,
+        inputs: usize,
+        outputs: usize,
+        activation: Activation,
+        rng: &mut impl Rng,
+        dtype: DType,
+        device: &Device,
+    ) -> Result<Self> {
+        let limit = (6.0 / inputs as f64).sqrt();
+        let weights: Vec<f64> = (0..inputs * outputs)
+            .map(|_| rng.random_range(-limit..limit))
+            .collect();
+        let weight = Tensor::from_vec(weights, (inputs, outputs), device)?.to_dtype(dtype)?;
+        Ok(Self {
+            name: name.to_string(),
+            weight: Var::from_tensor(&weight)?,
+            bias: Var::zeros(outputs, dtype, device)?,
+            activation,
+        })
+    }
+
+    /// Number of inputs.
+    pub fn inputs(&self) -> usize {
+        self.weight.dims()[0]
+    }
+
+    /// Number of outputs.
+    pub fn outputs(&self) -> usize {
+        self.weight.dims()[1]
+    }
+
+    /// Number of trainable numbers.
+    pub fn parameter_count(&self) -> usize {
+        self.weight.elem_count() + self.bias.elem_count()
+    }
+
+    /// `activation(x W + b)` for a batch `x` of shape `(batch, inputs)`.
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let z = x
+            .matmul(self.weight.as_tensor())?
+            .broadcast_add(self.bias.as_tensor())?;
+        self.activation.apply(&z)
+    }
+
+    /// The layer's variables, weight first.
+    pub fn vars(&self) -> [&Var; 2] {
+        [&self.weight, &self.bias]
+    }
+}
+
+/// One row of a [`summary`] table.
+#[derive(Debug, Clone)]
+pub struct SummaryRow {
+    /// Layer name and kind, e.g. `hidden (Dense, relu)`.
+    pub layer: String,
+    /// Output shape, e.g. `(batch, 30)`.
+    pub output_shape: String,
+    /// Trainable parameters of the layer.
+    pub parameters: usize,
+}
+
+/// Formats a Keras-style summary of a model: one line per layer with its output shape and
+/// parameter count, then the total.
+pub fn summary(title: &str, rows: &[SummaryRow]) -> String {
+    let width = rows
+        .iter()
+        .map(|r| r.layer.len())
+        .chain([5])
+        .max()
+        .unwrap_or(5)
+        + 2;
+    let rule = "-".repeat(width + 30);
+    let mut out = format!(
+        "Model: {title}\n{rule}\n{:<width$}{:<18}{:>12}\n{rule}\n",
+        "Layer", "Output shape", "Params"
+    );
+    for row in rows {
+        out.push_str(&format!(
+            "{:<width$}{:<18}{:>12}\n",
+            row.layer, row.output_shape, row.parameters
+        ));
+    }
+    let total: usize = rows.iter().map(|r| r.parameters).sum();
+    out.push_str(&format!("{rule}\nTotal params: {total}\n"));
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn he_uniform_respects_the_keras_limit_and_zero_bias() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let layer = Dense::he_uniform(
+            "h",
+            3,
+            400,
+            Activation::Relu,
+            &mut rng,
+            DType::F64,
+            &Device::Cpu,
+        )
+        .unwrap();
+        let w: Vec<f64> = layer.weight.flatten_all().unwrap().to_vec1().unwrap();
+        let limit = 2.0f64.sqrt();
+        assert!(w.iter().all(|x| x.abs() <= limit));
+        // Uniform on [-l, l] has variance l^2 / 3 = 2 / 3.
+        let var = w.iter().map(|x| x * x).sum::<f64>() / w.len() as f64;
+        assert!((var - 2.0 / 3.0).abs() < 0.06, "variance {var}");
+        let b: Vec<f64> = layer.bias.to_vec1().unwrap();
+        assert!(b.iter().all(|&x| x == 0.0));
+        assert_eq!(layer.parameter_count(), 1600);
+    }
+
+    #[test]
+    fn softplus_matches_its_definition_and_its_derivative_is_the_sigmoid() {
+        let xs = [-50.0, -3.0, -0.5, 0.0, 0.7, 4.0, 60.0];
+        let x = Var::new(&xs, &Device::Cpu).unwrap();
+        let y = Activation::Softplus.apply(x.as_tensor()).unwrap();
+        let ys: Vec<f64> = y.to_vec1().unwrap();
+        for (&x, &y) in xs.iter().zip(&ys) {
+            let naive = (1.0 + f64::exp(x)).ln();
+            assert_abs_diff_eq!(y, naive, epsilon = 1e-12);
+        }
+        let grads = y.sum_all().unwrap().backward().unwrap();
+        let g: Vec<f64> = grads.get(x.as_tensor()).unwrap().to_vec1().unwrap();
+        for (&x, &g) in xs.iter().zip(&g) {
+            assert_abs_diff_eq!(g, 1.0 / (1.0 + f64::exp(-x)), epsilon = 1e-12);
+        }
+    }
+
+    #[test]
+    fn dense_forward_is_x_times_w_plus_b() {
+        let w = Tensor::new(&[[1.0f64, -1.0], [2.0, 0.5]], &Device::Cpu).unwrap();
+        let layer = Dense {
+            name: "d".into(),
+            weight: Var::from_tensor(&w).unwrap(),
+            bias: Var::new(&[0.5f64, -4.0], &Device::Cpu).unwrap(),
+            activation: Activation::Relu,
+        };
+        let x = Tensor::new(&[[1.0f64, 1.0]], &Device::Cpu).unwrap();
+        let y: Vec<Vec<f64>> = layer.forward(&x).unwrap().to_vec2().unwrap();
+        // [1 + 2 + 0.5, -1 + 0.5 - 4] -> relu -> [3.5, 0]
+        assert_eq!(y, vec![vec![3.5, 0.0]]);
+    }
+
+    #[test]
+    fn summary_lists_layers_and_total() {
+        let text = summary(
+            "critic",
+            &[
+                SummaryRow {
+                    layer: "hidden".into(),
+                    output_shape: "(batch, 30)".into(),
+                    parameters: 120,
+                },
+                SummaryRow {
+                    layer: "value".into(),
+                    output_shape: "(batch, 1)".into(),
+                    parameters: 31,
+                },
+            ],
+        );
+        assert!(text.contains("hidden") && text.contains("Total params: 151"));
+    }
+}

@@ -1,0 +1,265 @@
+//! Checkpoints: the weights as safetensors plus a small JSON metadata file.
+//!
+//! The metadata says what the weights are for (format version, environment and its settings,
+//! observation and action sizes, the full config) and how far training got. Loading checks
+//! every part of it against the weights and fails with a message naming the file and the
+//! mismatch.
+
+use crate::config::Config;
+use crate::env::{Pendulum, PendulumSettings, TimeLimit};
+use crate::error::{Error, Result};
+use crate::policy::{MlpActorCritic, MlpShape};
+use crate::run::files::{write_atomic, write_atomic_with};
+use candle_core::{DType, Device, Tensor};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// The `format` field every metadata file carries.
+pub const FORMAT: &str = "a2c-checkpoint";
+/// The metadata version this build writes and reads.
+pub const FORMAT_VERSION: u32 = 1;
+/// File name of the weights inside a run folder.
+pub const WEIGHTS_FILE: &str = "checkpoint.safetensors";
+/// File name of the metadata inside a run folder.
+pub const METADATA_FILE: &str = "checkpoint.json";
+
+/// The environment a checkpoint was trained on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EnvSpec {
+    /// Pendulum with the given physics and time limit.
+    Pendulum {
+        /// Physical settings.
+        settings: PendulumSettings,
+        /// Steps after which an episode is truncated.
+        max_episode_steps: usize,
+    },
+}
+
+impl EnvSpec {
+    /// The Pendulum of a config.
+    pub fn pendulum_from(config: &Config) -> Self {
+        EnvSpec::Pendulum {
+            settings: PendulumSettings {
+                g: config.pendulum_g,
+                version: config.pendulum_version,
+            },
+            max_episode_steps: config.max_episode_steps,
+        }
+    }
+
+    /// A new environment as described.
+    pub fn make(&self) -> TimeLimit<Pendulum> {
+        match self {
+            EnvSpec::Pendulum {
+                settings,
+                max_episode_steps,
+            } => TimeLimit::new(Pendulum::new(*settings), *max_episode_steps),
+        }
+    }
+}
+
+/// How far training had come when the checkpoint was written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Progress {
+    /// Episodes completed.
+    pub episodes: usize,
+    /// Environment steps taken.
+    pub steps: u64,
+    /// The episode at which the solve criterion was met, if it was.
+    pub solved_at_episode: Option<usize>,
+    /// The rolling mean score after the last episode.
+    pub last_rolling_mean: Option<f64>,
+}
+
+/// The metadata file of a checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Metadata {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// The metadata version, [`FORMAT_VERSION`].
+    pub format_version: u32,
+    /// The version of this crate that wrote it.
+    pub a2c_version: String,
+    /// The environment id, e.g. `Pendulum-v1`.
+    pub env_id: String,
+    /// The environment and its settings.
+    pub env: EnvSpec,
+    /// Length of an observation.
+    pub observation_size: usize,
+    /// Number of action coordinates.
+    pub action_size: usize,
+    /// Bound of every action coordinate.
+    pub action_bound: f64,
+    /// The weights file, relative to the metadata file.
+    pub weights_file: String,
+    /// The full config of the run.
+    pub config: Config,
+    /// Training progress.
+    pub progress: Progress,
+}
+
+/// A loaded checkpoint.
+#[derive(Debug)]
+pub struct Checkpoint {
+    /// The trained actor-critic.
+    pub model: MlpActorCritic,
+    /// Its metadata.
+    pub metadata: Metadata,
+    /// The metadata file it was read from.
+    pub path: PathBuf,
+}
+
+/// Writes the weights of `model` and then `metadata` into `dir`, each atomically.
+pub fn save(dir: &Path, model: &MlpActorCritic, metadata: &Metadata) -> Result<()> {
+    let tensors: HashMap<String, Tensor> = model
+        .named_vars()
+        .into_iter()
+        .map(|(name, var)| (name, var.as_tensor().clone()))
+        .collect();
+    let weights = dir.join(&metadata.weights_file);
+    write_atomic_with(&weights, |tmp| {
+        candle_core::safetensors::save(&tensors, tmp).map_err(std::io::Error::other)
+    })?;
+    let json = serde_json::to_string_pretty(metadata).expect("metadata always serialises");
+    write_atomic(&dir.join(METADATA_FILE), json.as_bytes())
+}
+
+/// The metadata file that `path` designates: a run folder, a metadata file, or a weights file
+/// (whose metadata is `checkpoint.json` beside it).
+pub fn metadata_path(path: &Path) -> PathBuf {
+    if path.is_dir() {
+        path.join(METADATA_FILE)
+    } else if path.extension().is_some_and(|e| e == "safetensors") {
+        path.with_file_name(METADATA_FILE)
+    } else {
+        path.to_path_buf()
+    }
+}
+
+/// Loads the checkpoint that `path` designates (see [`metadata_path`]), checking it whole.
+pub fn load(path: &Path) -> Result<Checkpoint> {
+    let meta_path = metadata_path(path);
+    let text = std::fs::read(&meta_path).map_err(|e| {
+        let hint = if path.is_dir() {
+            " (is this a run folder written by `a2c train`?)"
+        } else {
+            ""
+        };
+        Error::bad_file(
+            &meta_path,
+            format!("cannot read checkpoint metadata: {e}{hint}"),
+        )
+    })?;
+    let metadata: Metadata = serde_json::from_slice(&text).map_err(|e| {
+        Error::bad_file(
+            &meta_path,
+            format!("not a valid checkpoint metadata file: {e}"),
+        )
+    })?;
+    check_metadata(&metadata, &meta_path)?;
+    let weights_path = meta_path.with_file_name(&metadata.weights_file);
+    let model = load_weights(&weights_path, &metadata)?;
+    Ok(Checkpoint {
+        model,
+        metadata,
+        path: meta_path,
+    })
+}
+
+fn check_metadata(meta: &Metadata, path: &Path) -> Result<()> {
+    let bad = |message: String| Err(Error::bad_file(path, message));
+    if meta.format != FORMAT {
+        return bad(format!("format is `{}`, expected `{FORMAT}`", meta.format));
+    }
+    if meta.format_version != FORMAT_VERSION {
+        return bad(format!(
+            "format version {} is not supported by this build (it reads version {FORMAT_VERSION})",
+            meta.format_version
+        ));
+    }
+    let env = meta.env.make();
+    use crate::env::Env;
+    if meta.env_id != env.id() {
+        return bad(format!(
+            "env_id `{}` does not match the environment settings (which describe `{}`)",
+            meta.env_id,
+            env.id()
+        ));
+    }
+    let (obs, act) = (env.observation_space().dim(), env.action_space().dim());
+    if (meta.observation_size, meta.action_size) != (obs, act) {
+        return bad(format!(
+            "observation/action sizes {}/{} do not match {} ({obs}/{act})",
+            meta.observation_size, meta.action_size, meta.env_id
+        ));
+    }
+    let bound = env.action_space().high[0];
+    if meta.action_bound != bound {
+        return bad(format!(
+            "action_bound {} does not match {} ({bound})",
+            meta.action_bound, meta.env_id
+        ));
+    }
+    if meta.weights_file.contains(['/', '\\']) {
+        return bad(format!(
+            "weights_file `{}` must be a file name beside the metadata",
+            meta.weights_file
+        ));
+    }
+    meta.config
+        .validate(&format!("{}, field config", path.display()))
+}
+
+fn load_weights(path: &Path, meta: &Metadata) -> Result<MlpActorCritic> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| Error::bad_file(path, format!("cannot read the weights: {e}")))?;
+    let mut tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
+        .map_err(|e| Error::bad_file(path, format!("not a valid safetensors file: {e}")))?;
+    let shape = MlpShape {
+        observation_size: meta.observation_size,
+        action_size: meta.action_size,
+        hidden_units: meta.config.hidden_units,
+        action_bound: meta.action_bound,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let model = MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu)?;
+    for (name, var) in model.named_vars() {
+        let Some(tensor) = tensors.remove(&name) else {
+            return Err(Error::bad_file(path, format!("tensor `{name}` is missing")));
+        };
+        if tensor.dims() != var.dims() {
+            return Err(Error::bad_file(
+                path,
+                format!(
+                    "tensor `{name}` has shape {:?}, but the metadata's network needs {:?}",
+                    tensor.dims(),
+                    var.dims()
+                ),
+            ));
+        }
+        let values: Vec<f32> = tensor.to_dtype(DType::F32)?.flatten_all()?.to_vec1()?;
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Err(Error::bad_file(
+                path,
+                format!(
+                    "tensor `{name}` holds a non-finite value ({}) at index {i}",
+                    values[i]
+                ),
+            ));
+        }
+        var.set(&tensor.to_dtype(DType::F32)?)?;
+    }
+    if let Some(extra) = tensors.keys().next() {
+        return Err(Error::bad_file(
+            path,
+            format!("unexpected tensor `{extra}`: this is not a weights file of this network"),
+        ));
+    }
+    Ok(model)
+}

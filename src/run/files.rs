@@ -1,0 +1,122 @@
+//! Writing results without ever leaving a half-written file behind, and choosing run folders.
+
+use crate::error::{Error, Result};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The temporary name under which `path` is written before it is renamed into place: hidden,
+/// unique to this process, and with the same extension (image encoders choose the format by
+/// it).
+pub fn temporary_path(path: &Path) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let name = match path.extension() {
+        Some(ext) => format!(
+            ".{stem}.tmp-{}.{}",
+            std::process::id(),
+            ext.to_string_lossy()
+        ),
+        None => format!(".{stem}.tmp-{}", std::process::id()),
+    };
+    path.with_file_name(name)
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder is written and
+/// flushed to disk, then renamed over `path`, so a reader sees the old file or the new one,
+/// never a mixture.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic_with(path, |tmp| {
+        let mut file = std::fs::File::create(tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()
+    })
+}
+
+/// Runs `write` on a temporary path next to `path`, then renames the result into place. If
+/// `write` fails, the temporary file is removed and `path` is left as it was.
+pub fn write_atomic_with(
+    path: &Path,
+    write: impl FnOnce(&Path) -> std::io::Result<()>,
+) -> Result<()> {
+    let tmp = temporary_path(path);
+    let result = write(&tmp).and_then(|()| std::fs::rename(&tmp, path));
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::io(path, e));
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        // Make the rename itself durable; not every file system allows syncing a folder.
+        if let Ok(dir) = std::fs::File::open(dir) {
+            let _ = dir.sync_all();
+        }
+    }
+    Ok(())
+}
+
+/// Creates a fresh run folder. With `requested`, that exact folder (which must be empty or
+/// not exist yet); otherwise `runs/BASE`, or `runs/BASE-2`, `runs/BASE-3`, ... if taken.
+pub fn create_run_folder(requested: Option<&Path>, base: &str) -> Result<PathBuf> {
+    let dir = match requested {
+        Some(dir) => {
+            let taken = dir.is_file()
+                || std::fs::read_dir(dir).is_ok_and(|mut entries| entries.next().is_some());
+            if taken {
+                return Err(Error::Argument(format!(
+                    "--out {}: already exists and is not an empty folder; choose a new one",
+                    dir.display()
+                )));
+            }
+            dir.to_path_buf()
+        }
+        None => {
+            let root = Path::new("runs");
+            (1..)
+                .map(|i| match i {
+                    1 => root.join(base),
+                    i => root.join(format!("{base}-{i}")),
+                })
+                .find(|p| !p.exists())
+                .expect("some suffix is free")
+        }
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    Ok(dir)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_write_replaces_and_leaves_no_temporary() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.csv");
+        write_atomic(&path, b"one").unwrap();
+        write_atomic(&path, b"two").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"two");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_failed_write_keeps_the_old_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.csv");
+        write_atomic(&path, b"old").unwrap();
+        let err = write_atomic_with(&path, |_| Err(std::io::Error::other("disk full")));
+        assert!(err.is_err());
+        assert_eq!(std::fs::read(&path).unwrap(), b"old");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn an_occupied_out_folder_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("x"), "x").unwrap();
+        let e = create_run_folder(Some(dir.path()), "b").unwrap_err();
+        assert!(e.is_bad_input() && e.to_string().contains("already exists"));
+        let fresh = dir.path().join("new");
+        assert_eq!(create_run_folder(Some(&fresh), "b").unwrap(), fresh);
+    }
+}

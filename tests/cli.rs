@@ -1,0 +1,380 @@
+//! The command line end to end: a short training run and everything that reads its folder,
+//! `replay` against hand-computed steps, reproducibility, and bad input of every kind.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+fn a2c(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_a2c"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Asserts the command failed as bad input: status 2, one line on stderr mentioning `needle`,
+/// and no panic.
+fn assert_bad_input(o: &Output, needle: &str) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "one line expected: {err}"
+    );
+    assert!(err.contains(needle), "expected `{needle}` in: {err}");
+}
+
+/// A three-episode book run, trained once for all tests.
+fn trained_run() -> &'static Path {
+    static RUN: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    let (_, dir) = RUN.get_or_init(|| {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("run");
+        let out = a2c(&[
+            "train",
+            "pendulum",
+            "--episodes",
+            "3",
+            "--seed",
+            "7",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        (tmp, dir)
+    });
+    dir
+}
+
+fn scores_without_wall_time(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("scores.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect()
+}
+
+#[test]
+fn train_writes_a_complete_run_folder() {
+    let dir = trained_run();
+    for file in [
+        "config.toml",
+        "scores.csv",
+        "checkpoint.safetensors",
+        "checkpoint.json",
+        "learning_curve.png",
+    ] {
+        assert!(dir.join(file).is_file(), "{file} missing");
+    }
+    let scores = std::fs::read_to_string(dir.join("scores.csv")).unwrap();
+    let lines: Vec<&str> = scores.lines().collect();
+    assert_eq!(lines[0], "episode,steps,score,rolling_mean,wall_seconds");
+    assert_eq!(lines.len(), 4);
+    let steps: Vec<&str> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').nth(1).unwrap())
+        .collect();
+    assert_eq!(steps, ["200", "400", "600"]);
+    // The rolling mean of the first episode is its score.
+    let first: Vec<&str> = lines[1].split(',').collect();
+    assert_eq!(first[2], first[3]);
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(config.contains("seed = 7") && config.contains("max_episodes = 3"));
+    // No temporary file is left behind.
+    let hidden = std::fs::read_dir(dir)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with('.')
+        })
+        .count();
+    assert_eq!(hidden, 0);
+}
+
+#[test]
+fn train_reads_a_config_file_and_reports_where_it_wrote() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("my.toml");
+    std::fs::write(&cfg, "max_episodes = 1\nlog_density = \"exact\"\n").unwrap();
+    let dir = tmp.path().join("run");
+    let out = a2c(&[
+        "train",
+        "pendulum",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--set",
+        "time_limit_is_terminal=false",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    assert!(text.contains("Total params: 182") && text.contains(dir.to_str().unwrap()));
+    let written = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(
+        written.contains("log_density = \"exact\"")
+            && written.contains("time_limit_is_terminal = false")
+    );
+}
+
+#[test]
+fn same_seed_gives_identical_results_and_another_seed_differs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |name: &str, seed: &str| {
+        let dir = tmp.path().join(name);
+        let out = a2c(&[
+            "train",
+            "pendulum",
+            "--episodes",
+            "2",
+            "--seed",
+            seed,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        dir
+    };
+    let (a, b, c) = (run("a", "3"), run("b", "3"), run("c", "4"));
+    assert_eq!(scores_without_wall_time(&a), scores_without_wall_time(&b));
+    let weights = |d: &Path| std::fs::read(d.join("checkpoint.safetensors")).unwrap();
+    assert_eq!(weights(&a), weights(&b));
+    assert_ne!(scores_without_wall_time(&a), scores_without_wall_time(&c));
+    assert_ne!(weights(&a), weights(&c));
+}
+
+#[test]
+fn eval_prints_json_and_is_deterministic_by_default() {
+    let dir = trained_run();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["eval", dir.to_str().unwrap(), "--episodes", "3", "--json"];
+        args.extend_from_slice(extra);
+        let out = a2c(&args);
+        assert!(out.status.success(), "{}", stderr(&out));
+        serde_json::from_str::<serde_json::Value>(&stdout(&out)).unwrap()
+    };
+    let first = run(&[]);
+    assert_eq!(first["episodes"], 3);
+    assert!(first["mean_return"].as_f64().unwrap() < 0.0);
+    assert!(first["std_return"].as_f64().unwrap() >= 0.0);
+    assert_eq!(first, run(&[]));
+    let weights = dir.join("checkpoint.safetensors");
+    let via_weights = a2c(&[
+        "eval",
+        weights.to_str().unwrap(),
+        "--episodes",
+        "3",
+        "--json",
+    ]);
+    assert_eq!(
+        serde_json::from_str::<serde_json::Value>(&stdout(&via_weights)).unwrap(),
+        first
+    );
+    assert_ne!(first, run(&["--stochastic"]));
+}
+
+#[test]
+fn render_writes_a_gif_from_a_checkpoint_and_from_a_random_policy() {
+    let dir = trained_run();
+    let tmp = tempfile::tempdir().unwrap();
+    let gif = tmp.path().join("p.gif");
+    let out = a2c(&[
+        "render",
+        dir.to_str().unwrap(),
+        "--out",
+        gif.to_str().unwrap(),
+        "--steps",
+        "10",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(&std::fs::read(&gif).unwrap()[..6], b"GIF89a");
+    let random = tmp.path().join("r.gif");
+    let out = a2c(&[
+        "render",
+        "--random",
+        "--out",
+        random.to_str().unwrap(),
+        "--steps",
+        "5",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(random.is_file());
+}
+
+#[test]
+fn replay_prints_hand_computed_steps_in_full_precision() {
+    let tmp = tempfile::tempdir().unwrap();
+    let actions = tmp.path().join("actions.txt");
+    std::fs::write(&actions, "1.5\n\n3.0\n").unwrap();
+    let out = a2c(&[
+        "replay",
+        "pendulum",
+        "--init-state",
+        "-4.0,0.5",
+        "--actions",
+        actions.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    let rows: Vec<Vec<String>> = text
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    assert_eq!(
+        rows[0].join(","),
+        "step,action,cos_theta,sin_theta,theta_dot,reward,terminated,truncated"
+    );
+    assert_eq!(rows.len(), 3);
+    // Step 1 by hand, from theta = -4, theta_dot = 0.5, u = 1.5.
+    let thdot: f64 = 0.5 + (15.0 * (-4.0f64).sin() + 3.0 * 1.5) * 0.05;
+    let theta = -4.0 + thdot * 0.05;
+    let wrapped = -4.0 + 2.0 * std::f64::consts::PI;
+    let reward = -(wrapped * wrapped + 0.1 * 0.25 + 0.001 * 2.25);
+    let parse = |s: &str| s.parse::<f64>().unwrap();
+    assert_eq!(parse(&rows[1][2]), theta.cos());
+    assert_eq!(parse(&rows[1][3]), theta.sin());
+    assert_eq!(parse(&rows[1][4]), thdot);
+    assert!((parse(&rows[1][5]) - reward).abs() < 1e-12);
+    assert_eq!(&rows[1][6..], ["false", "false"]);
+    // The second action, 3.0, is clipped to 2 in the cost: 0.001 * 4.
+    assert_eq!(rows[2][1], "3");
+}
+
+#[test]
+fn bad_arguments_and_files_give_one_line_and_status_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let actions = tmp.path().join("actions.txt");
+    std::fs::write(&actions, "0.5\nfast\n").unwrap();
+    let a = actions.to_str().unwrap();
+    assert_bad_input(
+        &a2c(&["replay", "pendulum", "--init-state", "1,2", "--actions", a]),
+        "line 2",
+    );
+    assert_bad_input(
+        &a2c(&["replay", "pendulum", "--init-state", "1", "--actions", a]),
+        "THETA,THETA_DOT",
+    );
+    assert_bad_input(
+        &a2c(&[
+            "replay",
+            "pendulum",
+            "--init-state",
+            "1,2",
+            "--actions",
+            "/nonexistent",
+        ]),
+        "/nonexistent",
+    );
+    assert_bad_input(
+        &a2c(&["train", "pendulum", "--set", "gamma=2", "--episodes", "1"]),
+        "gamma",
+    );
+    assert_bad_input(
+        &a2c(&["train", "pendulum", "--set", "gama=0.5"]),
+        "did you mean `gamma`",
+    );
+    assert_bad_input(
+        &a2c(&["train", "pendulum", "--preset", "nope"]),
+        "unknown preset",
+    );
+    let cfg = tmp.path().join("bad.toml");
+    std::fs::write(&cfg, "seed = 1\nactor_lr = -1\n").unwrap();
+    assert_bad_input(
+        &a2c(&["train", "pendulum", "--config", cfg.to_str().unwrap()]),
+        "bad.toml, line 2",
+    );
+    assert_bad_input(
+        &a2c(&["eval", tmp.path().to_str().unwrap()]),
+        "checkpoint.json",
+    );
+    assert_bad_input(
+        &a2c(&["eval", trained_run().to_str().unwrap(), "--episodes", "0"]),
+        "--episodes",
+    );
+    // clap's own errors also exit with 2.
+    assert_eq!(a2c(&["train", "cartpole"]).status.code(), Some(2));
+    let occupied = a2c(&[
+        "train",
+        "pendulum",
+        "--episodes",
+        "1",
+        "--out",
+        trained_run().to_str().unwrap(),
+    ]);
+    assert_bad_input(&occupied, "already exists");
+}
+
+/// Copies the trained run into a fresh folder, lets `damage` change it, and returns the
+/// outcome of `eval` on it.
+fn eval_damaged(damage: impl FnOnce(&Path)) -> Output {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("copy");
+    std::fs::create_dir(&dir).unwrap();
+    for entry in std::fs::read_dir(trained_run()).unwrap() {
+        let entry = entry.unwrap();
+        std::fs::copy(entry.path(), dir.join(entry.file_name())).unwrap();
+    }
+    damage(&dir);
+    a2c(&["eval", dir.to_str().unwrap(), "--episodes", "1"])
+}
+
+fn edit_json(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let path = dir.join("checkpoint.json");
+    let mut meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    edit(&mut meta);
+    std::fs::write(&path, serde_json::to_vec(&meta).unwrap()).unwrap();
+}
+
+#[test]
+fn corrupt_truncated_or_mismatched_checkpoints_are_refused_clearly() {
+    let truncated = eval_damaged(|d| {
+        let w = d.join("checkpoint.safetensors");
+        let bytes = std::fs::read(&w).unwrap();
+        std::fs::write(&w, &bytes[..bytes.len() / 2]).unwrap();
+    });
+    assert_bad_input(
+        &truncated,
+        "checkpoint.safetensors: not a valid safetensors file",
+    );
+    let garbage =
+        eval_damaged(|d| std::fs::write(d.join("checkpoint.safetensors"), b"hello").unwrap());
+    assert_bad_input(&garbage, "not a valid safetensors file");
+    let missing = eval_damaged(|d| std::fs::remove_file(d.join("checkpoint.safetensors")).unwrap());
+    assert_bad_input(&missing, "cannot read the weights");
+    let version = eval_damaged(|d| edit_json(d, |m| m["format_version"] = 99.into()));
+    assert_bad_input(&version, "format version 99");
+    let shapes = eval_damaged(|d| edit_json(d, |m| m["config"]["hidden_units"] = 31.into()));
+    assert_bad_input(
+        &shapes,
+        "shape [3, 30], but the metadata's network needs [3, 31]",
+    );
+    let sizes = eval_damaged(|d| edit_json(d, |m| m["observation_size"] = 4.into()));
+    assert_bad_input(&sizes, "observation/action sizes");
+    let bad_config = eval_damaged(|d| edit_json(d, |m| m["config"]["gamma"] = 7.into()));
+    assert_bad_input(&bad_config, "gamma");
+    let not_json = eval_damaged(|d| std::fs::write(d.join("checkpoint.json"), b"{").unwrap());
+    assert_bad_input(&not_json, "not a valid checkpoint metadata file");
+    let nan = eval_damaged(|d| {
+        // Overwrite the first weight of the file's data section with a NaN (f32, little endian).
+        let w = d.join("checkpoint.safetensors");
+        let mut bytes = std::fs::read(&w).unwrap();
+        let header = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+        bytes[8 + header..8 + header + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+        std::fs::write(&w, bytes).unwrap();
+    });
+    assert_bad_input(&nan, "non-finite");
+}
