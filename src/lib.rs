@@ -26,10 +26,12 @@
 //! Your own environment only has to implement [`env::Env`].
 
 pub mod algo;
+pub mod backtest;
 pub mod cli;
 pub mod config;
 pub mod env;
 pub mod error;
+pub mod market;
 pub mod nn;
 pub mod policy;
 pub mod report;

@@ -1,6 +1,8 @@
 //! The command line: parse, call the library, print. Every command has `--help` with an
 //! example.
 
+mod backtest;
+
 use crate::config::Config;
 use crate::env::{Env, Pendulum, PendulumSettings, PendulumVersion};
 use crate::error::{Error, Result};

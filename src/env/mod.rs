@@ -9,6 +9,7 @@
 //! Users implement [`Env`] for their own environments; the training loop needs nothing else.
 
 pub mod pendulum;
+pub mod portfolio;
 
 pub use pendulum::{Pendulum, PendulumSettings, PendulumVersion};
 

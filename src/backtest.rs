@@ -1,0 +1,1 @@
+//! Backtests of allocation policies with standard performance metrics.

@@ -1,0 +1,1 @@
+//! The stock-portfolio allocation game of SPEC.md section 3.
