@@ -7,12 +7,17 @@
 
 use crate::env::PendulumVersion;
 use crate::error::{Error, Result};
-use crate::policy::LogDensity;
+use crate::nn::{OptimizerKind, OptimizerSettings};
+use crate::policy::{LogDensity, Spread};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The presets shipped with the project: name, TOML text.
-pub const PRESETS: &[(&str, &str)] = &[("book", include_str!("../presets/book.toml"))];
+pub const PRESETS: &[(&str, &str)] = &[
+    ("book", include_str!("../presets/book.toml")),
+    ("a2c", include_str!("../presets/a2c.toml")),
+    ("a3c", include_str!("../presets/a3c.toml")),
+];
 
 /// The learner that turns experience into updates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -20,6 +25,66 @@ pub const PRESETS: &[(&str, &str)] = &[("book", include_str!("../presets/book.to
 pub enum Algorithm {
     /// The reference: one update per environment step on transitions replayed from a deque.
     Book,
+    /// Synchronous advantage actor-critic: rollouts of `n_steps` on `n_envs` environments,
+    /// GAE, one batched update per rollout.
+    A2c,
+    /// Asynchronous advantage actor-critic: `workers` threads, each running A2C rollouts on its
+    /// own environments and applying its gradients to shared parameters without waiting.
+    A3c,
+}
+
+/// How the learning rates change over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LrSchedule {
+    /// The configured rates throughout.
+    #[default]
+    Constant,
+    /// Linearly from the configured rates down to zero at `max_steps`.
+    Linear,
+}
+
+/// Defaults of the keys that the book preset does not set (so older config files and
+/// checkpoints still load). Their meaning is documented in `presets/a2c.toml`.
+mod defaults {
+    use crate::nn::OptimizerKind;
+    use crate::policy::Spread;
+    pub fn one() -> usize {
+        1
+    }
+    pub fn yes() -> bool {
+        true
+    }
+    pub fn one_f64() -> f64 {
+        1.0
+    }
+    pub fn n_steps() -> usize {
+        5
+    }
+    pub fn gae_lambda() -> f64 {
+        1.0
+    }
+    pub fn value_loss_coef() -> f64 {
+        0.5
+    }
+    pub fn optimizer() -> OptimizerKind {
+        OptimizerKind::Adam
+    }
+    pub fn rmsprop_alpha() -> f64 {
+        0.99
+    }
+    pub fn rmsprop_eps() -> f64 {
+        1e-5
+    }
+    pub fn spread() -> Spread {
+        Spread::VarianceHead
+    }
+    pub fn observation_clip() -> f64 {
+        10.0
+    }
+    pub fn eval_episodes() -> usize {
+        10
+    }
 }
 
 /// Every setting of a training run. The meaning of each key is documented in
@@ -49,8 +114,8 @@ pub struct Config {
     pub adam_eps: f64,
     /// Weight of the entropy bonus.
     pub entropy_coef: f64,
-    /// Hidden units of the actor and of the critic.
-    pub hidden_units: usize,
+    /// Units of each hidden layer of the actor and of the critic.
+    pub hidden_layers: Vec<usize>,
     /// Capacity of the replay deque.
     pub replay_capacity: usize,
     /// Transitions per update.
@@ -64,13 +129,80 @@ pub struct Config {
     /// How the log-density is computed.
     pub log_density: LogDensity,
     /// Rolling-mean score above which the run stops as solved.
-    pub solve_threshold: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solve_threshold: Option<f64>,
     /// Episodes in that rolling mean.
     pub solve_window: usize,
     /// Pendulum's gravity.
     pub pendulum_g: f64,
     /// Pendulum's dynamics version.
     pub pendulum_version: PendulumVersion,
+    /// How the actor expresses its spread.
+    #[serde(default = "defaults::spread")]
+    pub policy_spread: Spread,
+    /// Initial log standard deviation (for `policy_spread = "log_std"`).
+    #[serde(default)]
+    pub log_std_init: f64,
+    /// Factor on the initial weights of the actor's mean head.
+    #[serde(default = "defaults::one_f64")]
+    pub mean_init_scale: f64,
+    /// Bound the mean with `tanh(...) * action_bound` (the reference); false: unbounded.
+    #[serde(default = "defaults::yes")]
+    pub squash_mean: bool,
+    /// Environments stepped together (A2C, and per worker in A3C).
+    #[serde(default = "defaults::one")]
+    pub n_envs: usize,
+    /// Steps per environment in each rollout.
+    #[serde(default = "defaults::n_steps")]
+    pub n_steps: usize,
+    /// GAE's lambda; 1 gives plain n-step returns.
+    #[serde(default = "defaults::gae_lambda")]
+    pub gae_lambda: f64,
+    /// Normalise advantages within each rollout.
+    #[serde(default)]
+    pub normalize_advantage: bool,
+    /// Weight of the critic's loss in the combined loss.
+    #[serde(default = "defaults::value_loss_coef")]
+    pub value_loss_coef: f64,
+    /// Largest global gradient norm; 0 turns clipping off.
+    #[serde(default)]
+    pub max_grad_norm: f64,
+    /// The optimiser of both networks.
+    #[serde(default = "defaults::optimizer")]
+    pub optimizer: OptimizerKind,
+    /// RMSprop's squared-gradient decay.
+    #[serde(default = "defaults::rmsprop_alpha")]
+    pub rmsprop_alpha: f64,
+    /// RMSprop's epsilon.
+    #[serde(default = "defaults::rmsprop_eps")]
+    pub rmsprop_eps: f64,
+    /// How the learning rates change over the run.
+    #[serde(default)]
+    pub lr_schedule: LrSchedule,
+    /// Normalise observations with running statistics (saved with the model).
+    #[serde(default)]
+    pub normalize_observations: bool,
+    /// Bound of normalised observations.
+    #[serde(default = "defaults::observation_clip")]
+    pub observation_clip: f64,
+    /// Scale rewards by the running std of the discounted return (after `reward_scale`).
+    #[serde(default)]
+    pub normalize_rewards: bool,
+    /// Environment steps (over all environments) after which the run stops; 0: no limit.
+    #[serde(default)]
+    pub max_steps: u64,
+    /// Environment steps between deterministic evaluations; 0: no evaluation.
+    #[serde(default)]
+    pub eval_every_steps: u64,
+    /// Episodes of each evaluation.
+    #[serde(default = "defaults::eval_episodes")]
+    pub eval_episodes: usize,
+    /// The run stops when an evaluation's mean return reaches this; `inf`: never.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_eval_return: Option<f64>,
+    /// A3C worker threads.
+    #[serde(default = "defaults::one")]
+    pub workers: usize,
 }
 
 impl Config {
@@ -137,13 +269,14 @@ impl Config {
 
     /// The config with `key` set to `value`, checked for type and range.
     fn with_value(&self, key: &str, value: toml::Value, origin: &str) -> Result<Self> {
-        let mut table = self.to_table();
-        if !table.contains_key(key) {
+        let known = known_keys();
+        if !known.contains_key(key) {
             return Err(Error::Config {
                 origin: origin.to_string(),
-                message: unknown_key_message(key, &table),
+                message: unknown_key_message(key, &known),
             });
         }
+        let mut table = self.to_table();
         table.insert(key.to_string(), value.clone());
         let config = Config::deserialize(toml::Value::Table(table)).map_err(|e| Error::Config {
             origin: origin.to_string(),
@@ -176,6 +309,8 @@ impl Config {
             ("critic_lr", self.critic_lr),
             ("adam_eps", self.adam_eps),
             ("reward_scale", self.reward_scale),
+            ("rmsprop_eps", self.rmsprop_eps),
+            ("observation_clip", self.observation_clip),
         ];
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -188,19 +323,48 @@ impl Config {
         for (key, v) in [
             ("adam_beta1", self.adam_beta1),
             ("adam_beta2", self.adam_beta2),
+            ("rmsprop_alpha", self.rmsprop_alpha),
         ] {
             if !(0.0..1.0).contains(&v) {
                 return fail(key, v.to_string(), "a number in [0, 1)");
             }
         }
-        if !(self.entropy_coef.is_finite() && self.entropy_coef >= 0.0) {
-            let v = self.entropy_coef.to_string();
-            return fail("entropy_coef", v, "a finite number >= 0");
+        for (key, v) in [
+            ("entropy_coef", self.entropy_coef),
+            ("value_loss_coef", self.value_loss_coef),
+            ("max_grad_norm", self.max_grad_norm),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return fail(key, v.to_string(), "a finite number >= 0");
+            }
+        }
+        if !(0.0..=1.0).contains(&self.gae_lambda) {
+            let v = self.gae_lambda.to_string();
+            return fail("gae_lambda", v, "a number in [0, 1]");
+        }
+        if !(self.mean_init_scale.is_finite() && self.mean_init_scale > 0.0) {
+            let v = self.mean_init_scale.to_string();
+            return fail("mean_init_scale", v, "a finite number > 0");
+        }
+        if !self.log_std_init.is_finite() {
+            let v = self.log_std_init.to_string();
+            return fail("log_std_init", v, "a finite number");
+        }
+        if self.hidden_layers.is_empty() || self.hidden_layers.contains(&0) {
+            let v = format!("{:?}", self.hidden_layers);
+            return fail(
+                "hidden_layers",
+                v,
+                "a non-empty list of whole numbers >= 1, e.g. [64, 64]",
+            );
         }
         for (key, v) in [
             ("max_episodes", self.max_episodes),
             ("max_episode_steps", self.max_episode_steps),
-            ("hidden_units", self.hidden_units),
+            ("n_envs", self.n_envs),
+            ("n_steps", self.n_steps),
+            ("eval_episodes", self.eval_episodes),
+            ("workers", self.workers),
             ("replay_capacity", self.replay_capacity),
             ("batch_size", self.batch_size),
             ("solve_window", self.solve_window),
@@ -213,9 +377,17 @@ impl Config {
             let expected = format!("at most replay_capacity ({})", self.replay_capacity);
             return fail("batch_size", self.batch_size.to_string(), &expected);
         }
-        if !self.solve_threshold.is_finite() {
-            let v = self.solve_threshold.to_string();
-            return fail("solve_threshold", v, "a finite number");
+        for (key, v) in [
+            ("solve_threshold", self.solve_threshold),
+            ("target_eval_return", self.target_eval_return),
+        ] {
+            if let Some(v) = v.filter(|v| !v.is_finite()) {
+                return fail(
+                    key,
+                    v.to_string(),
+                    "a finite number (leave the key out for none)",
+                );
+            }
         }
         if !(self.pendulum_g.is_finite() && self.pendulum_g >= 0.0) {
             let v = self.pendulum_g.to_string();
@@ -223,6 +395,34 @@ impl Config {
         }
         Ok(())
     }
+
+    /// The optimiser settings for a network with learning rate `lr`.
+    pub fn optimizer_settings(&self, lr: f64) -> OptimizerSettings {
+        match self.optimizer {
+            OptimizerKind::Adam => OptimizerSettings {
+                kind: OptimizerKind::Adam,
+                lr,
+                beta1: self.adam_beta1,
+                beta2: self.adam_beta2,
+                eps: self.adam_eps,
+            },
+            OptimizerKind::Rmsprop => OptimizerSettings {
+                kind: OptimizerKind::Rmsprop,
+                lr,
+                beta1: 0.0,
+                beta2: self.rmsprop_alpha,
+                eps: self.rmsprop_eps,
+            },
+        }
+    }
+}
+
+/// Every key a config can hold (optional ones included), as a table.
+fn known_keys() -> toml::Table {
+    let mut all = Config::preset("book").expect("the book preset is valid");
+    all.solve_threshold = Some(0.0);
+    all.target_eval_return = Some(0.0);
+    all.to_table()
 }
 
 fn parse_table(text: &str, origin: &str) -> Result<toml::Table> {
@@ -290,9 +490,11 @@ mod tests {
         assert_eq!((c.max_episodes, c.max_episode_steps), (3000, 200));
         assert!(c.time_limit_is_terminal && c.store_clipped_action);
         assert_eq!(c.log_density, LogDensity::PdfPlusEpsilon);
-        assert_eq!((c.solve_threshold, c.solve_window), (-20.0, 10));
+        assert_eq!((c.solve_threshold, c.solve_window), (Some(-20.0), 10));
         assert_eq!(c.entropy_coef, 0.01);
-        assert_eq!(c.hidden_units, 30);
+        assert_eq!(c.hidden_layers, vec![30]);
+        assert_eq!(c.policy_spread, Spread::VarianceHead);
+        assert_eq!(c.optimizer, OptimizerKind::Adam);
     }
 
     #[test]

@@ -9,16 +9,15 @@
 //! Train the reference agent for a few episodes and evaluate it:
 //!
 //! ```
-//! use a2c::{algo::BookLearner, config::Config, env::Env, run};
+//! use a2c::{config::Config, run};
 //!
-//! let config = Config::preset("book")?.apply_override("max_episodes=2")?;
-//! let mut env = run::EnvSpec::pendulum_from(&config).make();
-//! let mut learner = BookLearner::new(run::new_model(&env, &config)?, &config);
-//! let outcome = run::train_book(&mut env, &mut learner, &config, |_| Ok(()))?;
-//! assert_eq!(outcome.records.len(), 2);
-//! assert_eq!(outcome.steps, 400);
+//! let config = Config::preset("a2c")?.apply_override("max_steps=2000")?;
+//! let spec = run::EnvSpec::pendulum_from(&config);
+//! let model = run::new_model(&spec.make(), &config)?;
+//! let (model, outcome) = run::train_a2c(|| spec.make(), model, &config, &mut |_| Ok(()))?;
+//! assert!(outcome.steps >= 2000);
 //!
-//! let summary = run::evaluate(&learner.model, &mut env, 3, true, 7)?;
+//! let summary = run::evaluate(&model, &mut spec.make(), 3, true, 7)?;
 //! assert!(summary.mean_return < 0.0);
 //! # Ok::<(), a2c::Error>(())
 //! ```

@@ -357,7 +357,11 @@ fn corrupt_truncated_or_mismatched_checkpoints_are_refused_clearly() {
     assert_bad_input(&missing, "cannot read the weights");
     let version = eval_damaged(|d| edit_json(d, |m| m["format_version"] = 99.into()));
     assert_bad_input(&version, "format version 99");
-    let shapes = eval_damaged(|d| edit_json(d, |m| m["config"]["hidden_units"] = 31.into()));
+    let shapes = eval_damaged(|d| {
+        edit_json(d, |m| {
+            m["config"]["hidden_layers"] = serde_json::json!([31])
+        })
+    });
     assert_bad_input(
         &shapes,
         "shape [3, 30], but the metadata's network needs [3, 31]",

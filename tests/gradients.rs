@@ -4,18 +4,24 @@
 
 use a2c::algo::{BookLearner, Transition};
 use a2c::config::Config;
-use a2c::policy::{actor_loss, critic_loss, LogDensity, MlpActorCritic, MlpShape};
+use a2c::policy::{actor_loss, critic_loss, LogDensity, MlpActorCritic, MlpShape, Spread};
 use candle_core::{DType, Device, Tensor, Var};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
 
-const SHAPE: MlpShape = MlpShape {
-    observation_size: 3,
-    action_size: 1,
-    hidden_units: 30,
-    action_bound: 2.0,
-};
+fn shape() -> MlpShape {
+    MlpShape {
+        observation_size: 3,
+        action_size: 1,
+        hidden_layers: vec![30],
+        action_bound: 2.0,
+        spread: Spread::VarianceHead,
+        log_std_init: 0.0,
+        mean_init_scale: 1.0,
+        squash_mean: true,
+    }
+}
 
 /// The weights of one network, read out of the model: (name, shape, values).
 type Weights = Vec<(String, Vec<usize>, Vec<f64>)>;
@@ -61,8 +67,8 @@ fn softplus(x: f64) -> f64 {
 fn critic_value(w: &Weights, s: &[f64]) -> f64 {
     let h = dense(
         s,
-        get(w, "critic.hidden.weight"),
-        get(w, "critic.hidden.bias"),
+        get(w, "critic.hidden.0.weight"),
+        get(w, "critic.hidden.0.bias"),
         relu,
     );
     dense(
@@ -76,8 +82,8 @@ fn critic_value(w: &Weights, s: &[f64]) -> f64 {
 fn actor_distribution(w: &Weights, s: &[f64]) -> (f64, f64) {
     let h = dense(
         s,
-        get(w, "actor.hidden.weight"),
-        get(w, "actor.hidden.bias"),
+        get(w, "actor.hidden.0.weight"),
+        get(w, "actor.hidden.0.bias"),
         relu,
     );
     let m = dense(
@@ -109,7 +115,7 @@ fn reference_actor_loss(w: &Weights, s: &[f64], a: f64, adv: f64, kind: LogDensi
 
 fn model(seed: u64) -> MlpActorCritic {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    MlpActorCritic::new(SHAPE, &mut rng, DType::F64, &Device::Cpu).unwrap()
+    MlpActorCritic::new(shape(), &mut rng, DType::F64, &Device::Cpu).unwrap()
 }
 
 /// Central finite difference of `loss` with respect to every weight of `w` whose name starts

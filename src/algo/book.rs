@@ -12,7 +12,7 @@
 //! `V(s)` and `V(s')` come from one forward pass of the critic over the stacked states.
 
 use crate::config::Config;
-use crate::nn::{Adam, AdamSettings};
+use crate::nn::Optimizer;
 use crate::policy::{actor_loss, critic_loss, LogDensity, MlpActorCritic};
 use candle_core::{DType, Result, Tensor};
 use rand::Rng;
@@ -139,8 +139,8 @@ pub struct Losses {
 pub struct BookLearner {
     /// The actor-critic being trained.
     pub model: MlpActorCritic,
-    actor_optimizer: Adam,
-    critic_optimizer: Adam,
+    actor_optimizer: Optimizer,
+    critic_optimizer: Optimizer,
     /// The replay deque.
     pub replay: ReplayBuffer,
     settings: BookSettings,
@@ -149,15 +149,15 @@ pub struct BookLearner {
 impl BookLearner {
     /// A learner for `model` with the optimiser and replay settings of `config`.
     pub fn new(model: MlpActorCritic, config: &Config) -> Self {
-        let adam = |lr| AdamSettings {
-            lr,
-            beta1: config.adam_beta1,
-            beta2: config.adam_beta2,
-            eps: config.adam_eps,
-        };
         Self {
-            actor_optimizer: Adam::new(model.actor_vars(), adam(config.actor_lr)),
-            critic_optimizer: Adam::new(model.critic_vars(), adam(config.critic_lr)),
+            actor_optimizer: Optimizer::new(
+                model.actor_vars(),
+                config.optimizer_settings(config.actor_lr),
+            ),
+            critic_optimizer: Optimizer::new(
+                model.critic_vars(),
+                config.optimizer_settings(config.critic_lr),
+            ),
             replay: ReplayBuffer::new(config.replay_capacity),
             settings: BookSettings::from_config(config),
             model,

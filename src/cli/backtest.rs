@@ -1,1 +1,384 @@
-//! The `a2c backtest` command.
+//! The `a2c backtest` command: a policy and the baselines, side by side, over a date range.
+
+use crate::backtest::plot::equity_and_drawdowns;
+use crate::backtest::{
+    backtest, AllocationPolicy, BacktestResult, BacktestSettings, Baseline, Metrics, WeightsFile,
+};
+use crate::env::portfolio::LOOKBACK;
+use crate::error::{Error, Result};
+use crate::market::file::parse_iso_date;
+use crate::market::trading::TradingRules;
+use crate::market::{load_folder, DateRange, LoadOptions, Skipped};
+use chrono::NaiveDate;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// The bundled data set (20 S&P 500 stocks, see its SOURCE.md), found from any working folder.
+pub const DEFAULT_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/sp500");
+
+/// The arguments of `a2c backtest`.
+#[derive(Debug, Clone, clap::Args)]
+#[command(after_help = "Examples:\n  \
+    a2c backtest equal-weight\n  \
+    a2c backtest buy-and-hold --from 2017-01-01 --to 2022-12-28 --cost-bps 10\n  \
+    a2c backtest weights.csv --data prices/ --daily daily.csv --plot equity.png --json\n\n\
+    A weights CSV has the header `date,TICKER1,TICKER2,...`; the line dated D holds the weights\n\
+    (each in [-1, 1]) that earn day D's return, decided at the close of the day before. The\n\
+    first 100 trading days from --from are the first observation's lookback, so the first\n\
+    scored day is the 101st.")]
+pub struct BacktestArgs {
+    /// `equal-weight`, `buy-and-hold`, `cash`, or a CSV file of dated weights.
+    pub policy: String,
+    /// The folder of daily price files (`*.csv` or `*.txt`, with Date and Close columns).
+    #[arg(long, value_name = "DIR", default_value = DEFAULT_DATA)]
+    pub data: PathBuf,
+    /// The first day of data; the first 100 trading days are lookback.
+    #[arg(long, value_name = "YYYY-MM-DD", default_value = "2005-01-01", value_parser = parse_date)]
+    pub from: NaiveDate,
+    /// The last day (default: the end of the data).
+    #[arg(long, value_name = "YYYY-MM-DD", value_parser = parse_date)]
+    pub to: Option<NaiveDate>,
+    /// Trading costs, in basis points of the value traded.
+    #[arg(long, value_name = "BPS", default_value_t = 0.0)]
+    pub cost_bps: f64,
+    /// The column prices are read from (default: `Adj Close` if present, else `Close`).
+    #[arg(long, value_name = "NAME")]
+    pub price_column: Option<String>,
+    /// Write the policy's daily record (`date,portfolio_return,equity,turnover,reward`).
+    #[arg(long, value_name = "FILE")]
+    pub daily: Option<PathBuf>,
+    /// Draw the equity curves and drawdowns of the policy and the baselines as a PNG.
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// Print a JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `a2c backtest`.
+pub fn run(args: BacktestArgs) -> Result<()> {
+    let report = Report::compute(&args)?;
+    if args.json {
+        println!("{}", report.json());
+    } else {
+        print!("{}", report.table());
+    }
+    if let Some(path) = &args.daily {
+        report.results[0].write_daily_csv(path)?;
+    }
+    if let Some(path) = &args.plot {
+        let title = format!(
+            "{} vs baselines, {} bps costs",
+            report.results[0].name, args.cost_bps
+        );
+        equity_and_drawdowns(&report.results, &title, path)?;
+    }
+    Ok(())
+}
+
+/// Parses a `--from` or `--to` date.
+fn parse_date(text: &str) -> std::result::Result<NaiveDate, String> {
+    parse_iso_date(text).ok_or_else(|| format!("`{text}` is not a date in the form YYYY-MM-DD"))
+}
+
+/// What POLICY names.
+enum Chosen {
+    Baseline(Baseline),
+    File(PathBuf),
+}
+
+impl Chosen {
+    fn parse(policy: &str) -> Result<Chosen> {
+        if let Some(b) = Baseline::from_name(policy) {
+            return Ok(Chosen::Baseline(b));
+        }
+        let path = PathBuf::from(policy);
+        if path.is_file() {
+            return Ok(Chosen::File(path));
+        }
+        let nearest = Baseline::ALL
+            .iter()
+            .map(|b| (strsim::levenshtein(policy, b.name()), b.name()))
+            .min()
+            .filter(|(d, _)| *d <= 3);
+        Err(Error::Argument(match nearest {
+            Some((_, name)) => format!("POLICY `{policy}`: no such policy; did you mean `{name}`?"),
+            None => format!(
+                "POLICY `{policy}`: expected equal-weight, buy-and-hold, cash or a CSV file of weights, and there is no file {policy}"
+            ),
+        }))
+    }
+}
+
+/// Everything the command prints.
+struct Report {
+    args: BacktestArgs,
+    skipped: Vec<Skipped>,
+    /// The policy first, then the other baselines.
+    results: Vec<BacktestResult>,
+}
+
+impl Report {
+    fn compute(args: &BacktestArgs) -> Result<Report> {
+        let chosen = Chosen::parse(&args.policy)?;
+        if let Some(to) = args.to.filter(|to| *to < args.from) {
+            return Err(Error::Argument(format!(
+                "--to {to} is before --from {}",
+                args.from
+            )));
+        }
+        let settings = BacktestSettings {
+            trading: TradingRules {
+                cost_bps: args.cost_bps,
+                ..TradingRules::default()
+            },
+            ..BacktestSettings::default()
+        };
+        settings
+            .trading
+            .validate()
+            .map_err(|e| Error::Argument(format!("--cost-bps: {e}")))?;
+        let options = LoadOptions {
+            range: DateRange {
+                from: Some(args.from),
+                to: args.to,
+            },
+            price_column: args.price_column.clone(),
+            min_stocks: 1,
+            min_days: 1,
+        };
+        let loaded = load_folder(&args.data, &options)?;
+        let data = &loaded.market;
+        let mut policies: Vec<Box<dyn AllocationPolicy>> = match chosen {
+            Chosen::Baseline(b) => vec![b.policy()],
+            Chosen::File(path) => vec![Box::new(WeightsFile::read(&path, data)?)],
+        };
+        let main_name = policies[0].name().to_string();
+        policies.extend(
+            Baseline::ALL
+                .iter()
+                .filter(|b| b.name() != main_name)
+                .map(|b| b.policy()),
+        );
+        let per_run = data.n_days().saturating_sub(LOOKBACK) as u64;
+        let bar = ProgressBar::new(per_run * policies.len() as u64);
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} {pos}/{len} days  {msg}  [{elapsed_precise}]")
+                .expect("the template is valid"),
+        );
+        let mut results = Vec::with_capacity(policies.len());
+        for (i, policy) in policies.iter_mut().enumerate() {
+            bar.set_message(policy.name().to_string());
+            let offset = i as u64 * per_run;
+            let result = backtest(data, policy.as_mut(), &settings, |done, _| {
+                bar.set_position(offset + done as u64)
+            })?;
+            results.push(result);
+        }
+        bar.finish_and_clear();
+        Ok(Report {
+            args: args.clone(),
+            skipped: loaded.skipped,
+            results,
+        })
+    }
+
+    fn table(&self) -> String {
+        let main = &self.results[0];
+        let (first, last) = (main.days[0].date, main.days[main.days.len() - 1].date);
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "backtest of {} on {} stocks of {}, costs {} bps of turnover",
+            main.name,
+            main.tickers.len(),
+            self.args.data.display(),
+            self.args.cost_bps
+        );
+        let _ = writeln!(
+            out,
+            "scored {first} to {last} ({} days), after {LOOKBACK} trading days of lookback from {}",
+            main.days.len(),
+            main.lookback_start
+        );
+        if !self.skipped.is_empty() {
+            let _ = writeln!(
+                out,
+                "{} file(s) skipped (see the warnings above)",
+                self.skipped.len()
+            );
+        }
+        let width = self
+            .results
+            .iter()
+            .map(|r| r.name.len())
+            .max()
+            .unwrap_or(0)
+            .max(12);
+        let _ = write!(out, "\n{:<24}", "");
+        for r in &self.results {
+            let _ = write!(out, "  {:>width$}", r.name);
+        }
+        out.push('\n');
+        for (label, value) in ROWS {
+            let _ = write!(out, "{label:<24}");
+            for r in &self.results {
+                let _ = write!(out, "  {:>width$}", value(&r.metrics));
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    fn json(&self) -> String {
+        let results: Vec<serde_json::Value> = self
+            .results
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "policy": r.name,
+                    "stocks": r.tickers.len(),
+                    "lookback_start": r.lookback_start.to_string(),
+                    "first_day": r.days[0].date.to_string(),
+                    "last_day": r.days[r.days.len() - 1].date.to_string(),
+                    "metrics": r.metrics,
+                })
+            })
+            .collect();
+        let skipped: Vec<serde_json::Value> = self
+            .skipped
+            .iter()
+            .map(|s| serde_json::json!({"path": s.path, "reason": s.reason}))
+            .collect();
+        serde_json::json!({
+            "data": self.args.data,
+            "from": self.args.from.to_string(),
+            "to": self.args.to.map(|d| d.to_string()),
+            "cost_bps": self.args.cost_bps,
+            "skipped": skipped,
+            "results": results,
+        })
+        .to_string()
+    }
+}
+
+/// The rows of the table: a label and how to show the metric.
+type Row = (&'static str, fn(&Metrics) -> String);
+
+const ROWS: [Row; 10] = [
+    ("days", |m| m.days.to_string()),
+    ("total return", |m| percent(m.total_return)),
+    ("annualised return", |m| percent(m.annualised_return)),
+    ("annualised volatility", |m| {
+        m.annualised_volatility.map_or("n/a".into(), percent)
+    }),
+    ("Sharpe (sqrt 252)", |m| ratio(m.sharpe)),
+    ("Sortino", |m| ratio(m.sortino)),
+    ("max drawdown", |m| percent(m.max_drawdown)),
+    ("Calmar", |m| ratio(m.calmar)),
+    ("avg daily turnover", |m| percent(m.average_turnover)),
+    ("game reward sum", |m| format!("{:.2}", m.reward_sum)),
+];
+
+fn percent(x: f64) -> String {
+    format!("{:.2}%", 100.0 * x)
+}
+
+fn ratio(x: Option<f64>) -> String {
+    x.map_or("n/a".into(), |x| format!("{x:.3}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Command {
+        #[command(flatten)]
+        args: BacktestArgs,
+    }
+
+    fn args(line: &[&str]) -> BacktestArgs {
+        Command::try_parse_from(std::iter::once("backtest").chain(line.iter().copied()))
+            .unwrap()
+            .args
+    }
+
+    #[test]
+    fn the_bundled_data_is_the_default_and_the_baselines_come_along() {
+        let report = Report::compute(&args(&["buy-and-hold", "--from", "2020-01-01"])).unwrap();
+        let names: Vec<&str> = report.results.iter().map(|r| r.name.as_str()).collect();
+        assert_eq!(names, ["buy-and-hold", "equal-weight", "cash"]);
+        assert_eq!(report.results[0].tickers.len(), 20);
+        let table = report.table();
+        assert!(
+            table.contains("backtest of buy-and-hold on 20 stocks"),
+            "{table}"
+        );
+        assert!(
+            table.contains("after 100 trading days of lookback from 2020-01-02"),
+            "{table}"
+        );
+        let json: serde_json::Value = serde_json::from_str(&report.json()).unwrap();
+        assert_eq!(json["results"][2]["policy"], "cash");
+        assert!(json["results"][2]["metrics"]["sharpe"].is_null());
+        assert_eq!(json["cost_bps"], 0.0);
+    }
+
+    #[test]
+    fn a_weights_file_is_compared_with_all_three_baselines() {
+        let dir = tempfile::tempdir().unwrap();
+        let prices = dir.path().join("prices");
+        std::fs::create_dir(&prices).unwrap();
+        let mut a = String::from("Date,Close\n");
+        let mut b = a.clone();
+        let start = NaiveDate::from_ymd_opt(2020, 1, 1).unwrap();
+        let mut weights = String::from("date,B\n");
+        for d in 0..110u64 {
+            let date = start + chrono::Days::new(d);
+            let _ = writeln!(a, "{date},{}", 10.0 + d as f64);
+            let _ = writeln!(b, "{date},{}", 20.0 + (d % 3) as f64);
+            let _ = writeln!(weights, "{date},0.5");
+        }
+        std::fs::write(prices.join("A.csv"), a).unwrap();
+        std::fs::write(prices.join("B.csv"), b).unwrap();
+        let file = dir.path().join("w.csv");
+        std::fs::write(&file, weights).unwrap();
+        let daily = dir.path().join("daily.csv");
+        let plot = dir.path().join("equity.png");
+        let line = [
+            file.to_str().unwrap(),
+            "--data",
+            prices.to_str().unwrap(),
+            "--from",
+            "2019-01-01",
+            "--daily",
+            daily.to_str().unwrap(),
+            "--plot",
+            plot.to_str().unwrap(),
+        ];
+        run(args(&line)).unwrap();
+        let csv = std::fs::read_to_string(&daily).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 10);
+        assert!(std::fs::read(&plot).unwrap().starts_with(b"\x89PNG"));
+        let report = Report::compute(&args(&line)).unwrap();
+        assert_eq!(report.results.len(), 4);
+        assert_eq!(report.results[0].tickers, ["B"]);
+        assert_eq!(report.results[1].tickers, ["A", "B"]);
+    }
+
+    #[test]
+    fn bad_arguments_are_explained() {
+        let e = |line: &[&str]| Report::compute(&args(line)).err().unwrap().to_string();
+        assert!(e(&["equal-weights"]).contains("did you mean `equal-weight`?"));
+        assert!(e(&["momentum"]).contains("there is no file momentum"));
+        let reversed = e(&["cash", "--from", "2010-01-01", "--to", "2009-01-01"]);
+        assert!(reversed.contains("--to 2009-01-01 is before --from 2010-01-01"));
+        assert!(e(&["cash", "--cost-bps=-1"]).contains("--cost-bps"));
+        let short = e(&["cash", "--from", "2022-12-01"]);
+        assert!(short.contains("a backtest needs at least 101"), "{short}");
+        assert!(Command::try_parse_from(["backtest", "cash", "--from", "2010-1-1"]).is_err());
+    }
+}

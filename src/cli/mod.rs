@@ -38,6 +38,7 @@ pub enum Command {
     #[command(after_help = "Examples:\n  \
         a2c train pendulum\n  \
         a2c train pendulum --preset book --seed 3 --episodes 500 --out runs/book3\n  \
+        a2c train pendulum --preset a2c --max-steps 200000 --target -200\n  \
         a2c train pendulum --set gamma=0.95 --set log_density=exact")]
     Train {
         /// The environment to train on.
@@ -57,6 +58,15 @@ pub enum Command {
         /// Episodes to run at most (same as `--set max_episodes=N`).
         #[arg(long)]
         episodes: Option<usize>,
+        /// Environment steps (over all environments) to run at most (same as
+        /// `--set max_steps=N`).
+        #[arg(long, value_name = "N")]
+        max_steps: Option<u64>,
+        /// Stop when a deterministic evaluation during training reaches this mean return (same
+        /// as `--set target_eval_return=X`; needs `eval_every_steps`, which the a2c and a3c
+        /// presets set).
+        #[arg(long, value_name = "RETURN", allow_hyphen_values = true)]
+        target: Option<f64>,
         /// The run folder (must be new or empty). Default: runs/pendulum-PRESET-seedN.
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
@@ -127,6 +137,8 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         actions: PathBuf,
     },
+    /// Backtest an allocation policy against the baselines (equal weight, buy and hold, cash).
+    Backtest(backtest::BacktestArgs),
 }
 
 /// Runs a parsed command line.
@@ -139,6 +151,8 @@ pub fn run(cli: Cli) -> Result<()> {
             overrides,
             seed,
             episodes,
+            max_steps,
+            target,
             out,
         } => {
             let mut cfg = Config::preset(&preset)?;
@@ -150,6 +164,12 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             if let Some(episodes) = episodes {
                 cfg = cfg.apply_override(&format!("max_episodes={episodes}"))?;
+            }
+            if let Some(steps) = max_steps {
+                cfg = cfg.apply_override(&format!("max_steps={steps}"))?;
+            }
+            if let Some(target) = target {
+                cfg = cfg.apply_override(&format!("target_eval_return={target:?}"))?;
             }
             for assignment in &overrides {
                 cfg = cfg.apply_override(assignment)?;
@@ -229,55 +249,72 @@ pub fn run(cli: Cli) -> Result<()> {
             v0,
             actions,
         } => replay_pendulum(&init_state, g, v0, &actions),
+        Command::Backtest(args) => backtest::run(args),
     }
 }
 
 fn train_pendulum(config: &Config, preset: &str, out: Option<&Path>) -> Result<()> {
     let base = format!("pendulum-{preset}-seed{}", config.seed);
     let dir = files::create_run_folder(out, &base)?;
-    let bar = ProgressBar::new(config.max_episodes as u64);
+    // The bar counts steps when the run is bounded by steps, episodes otherwise.
+    let by_steps = config.max_steps > 0;
+    let (length, unit) = if by_steps {
+        (config.max_steps, "steps")
+    } else {
+        (config.max_episodes as u64, "episodes")
+    };
+    let bar = ProgressBar::new(length);
     bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}, eta {eta}]",
-        )
+        ProgressStyle::with_template(&format!(
+            "{{bar:30}} {{pos}}/{{len}} {unit}  {{msg}}  [{{elapsed_precise}}, eta {{eta}}]"
+        ))
         .expect("the template is valid"),
     );
     let window = config.solve_window;
+    let mut last_eval = String::new();
     let result = run::train_pendulum(
         config,
         &dir,
-        |record| {
-            bar.set_position(record.episode as u64);
-            bar.set_message(format!(
-                "score {:8.2}  mean{window} {:8.2}",
-                record.score, record.rolling_mean
-            ));
+        |event| match event {
+            run::Event::Episode(record) => {
+                bar.set_position(if by_steps {
+                    record.steps
+                } else {
+                    record.episode as u64
+                });
+                bar.set_message(format!(
+                    "episode {}  score {:8.2}  mean{window} {:8.2}{last_eval}",
+                    record.episode, record.score, record.rolling_mean
+                ));
+            }
+            run::Event::Evaluation(record) => {
+                last_eval = format!("  eval {:8.2}", record.mean_return);
+            }
         },
         |model| println!("{}", model.summary()),
     )?;
     bar.finish_and_clear();
     let outcome = &result.outcome;
-    let last = outcome
-        .records
-        .last()
-        .expect("a run has at least one episode");
-    match outcome.solved_at_episode {
-        Some(episode) => println!(
-            "solved at episode {episode} (mean of last {window} scores {:.2} > {})",
-            last.rolling_mean, config.solve_threshold
-        ),
-        None => println!(
-            "not solved in {} episodes (last rolling mean {:.2}, threshold {})",
-            outcome.records.len(),
-            last.rolling_mean,
-            config.solve_threshold
-        ),
+    let board = &outcome.scoreboard;
+    println!("{}", board.stop_reason(outcome.steps));
+    if let Some(last) = board.records.last() {
+        println!(
+            "last episode {}: score {:.2}, rolling mean {:.2}",
+            last.episode, last.score, last.rolling_mean
+        );
+    }
+    if let Some(eval) = board.evals.last() {
+        println!(
+            "last evaluation after {} steps: mean return {:.2} ± {:.2}",
+            eval.steps, eval.mean_return, eval.std_return
+        );
     }
     println!(
-        "{} steps in {:.1} s; wrote {}/{{config.toml, scores.csv, checkpoint.safetensors, checkpoint.json, learning_curve.png}}",
+        "{} steps in {:.1} s; wrote {}/{{config.toml, scores.csv, {}checkpoint.safetensors, checkpoint.json, learning_curve.png}}",
         outcome.steps,
-        last.wall_seconds,
-        result.dir.display()
+        board.elapsed(),
+        result.dir.display(),
+        if board.evals.is_empty() { "" } else { "evals.csv, " },
     );
     Ok(())
 }

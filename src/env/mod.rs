@@ -10,8 +10,10 @@
 
 pub mod pendulum;
 pub mod portfolio;
+pub mod vector;
 
 pub use pendulum::{Pendulum, PendulumSettings, PendulumVersion};
+pub use vector::{VecEnv, VecStep};
 
 /// A box-shaped space: every coordinate `i` lies in `[low[i], high[i]]`.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,1 +1,573 @@
 //! The stock-portfolio allocation game of SPEC.md section 3.
+//!
+//! At each reset a universe of `N` stocks is drawn from a [`Market`]. The agent sees the last
+//! [`LOOKBACK`] days of the universe's daily returns and answers with an allocation in
+//! `[-1, 1]^N` (negative means short); it is scored on the next day's returns. Window `i` of
+//! the universe's return matrix is rows `i..i+101`: its first 100 rows are the observation,
+//! flattened row-major (`100 * N` values, oldest day first), and its last row scores the
+//! action. An episode walks the windows `i = 0 .. n_days - 101` (the last possible window is
+//! dropped, as the reference does).
+//!
+//! The default [`PortfolioSettings`] are the book's: all stocks of the data (up to
+//! [`BOOK_UNIVERSE`]), no costs, no exposure limit, the rolling 20-day Sharpe reward, and
+//! episodes over all windows. Every improvement is an option, off by default: costs and
+//! slippage ([`TradingRules`]), a gross-exposure limit, other [`Reward`]s, random episode
+//! starts and a maximum episode length. The date range is chosen when the market is loaded
+//! ([`crate::market::LoadOptions::range`]), so that training and testing can use disjoint
+//! periods.
+
+use super::{BoxSpace, Env, Step};
+use crate::error::{Error, Result};
+use crate::market::trading::{Account, Trade, TradingRules};
+use crate::market::Market;
+use rand::Rng;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// Days of returns in one observation.
+pub const LOOKBACK: usize = 100;
+/// The reference's universe size; the default universe is all stocks, up to this many.
+pub const BOOK_UNIVERSE: usize = 100;
+/// Days in the rolling Sharpe ratio of the book reward.
+pub const SHARPE_WINDOW: usize = 20;
+/// Added to the standard deviation of the rolling Sharpe ratio.
+pub const SHARPE_EPSILON: f64 = 1e-4;
+/// The default adaptation rate of the differential Sharpe ratio: a memory of about 100 days.
+pub const DEFAULT_DSR_ETA: f64 = 0.01;
+/// The smallest `1 + return` whose logarithm the log-return reward takes, so that a loss of
+/// everything gives `ln(1e-8) = -18.4` rather than minus infinity.
+pub const LOG_RETURN_FLOOR: f64 = 1e-8;
+
+/// How a step's portfolio return (net of costs) becomes a reward.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reward {
+    /// The book's: the returns of the episode so far are kept; once there are at least
+    /// [`SHARPE_WINDOW`], the reward is `mean / (std + 1e-4)` of the last 20 (population
+    /// standard deviation), and 0 before.
+    #[default]
+    RollingSharpe,
+    /// `ln(1 + return)`, the growth of the portfolio's log value (with `1 + return` floored at
+    /// [`LOG_RETURN_FLOOR`]).
+    LogReturn,
+    /// The differential Sharpe ratio of Moody and Saffell ("Learning to trade via direct
+    /// reinforcement", 2001): with exponential moving averages `A` of returns and `B` of
+    /// squared returns, both starting at 0 and updated as `A += eta (R - A)` and
+    /// `B += eta (R^2 - B)`, the reward is
+    /// `(B_prev dA - A_prev dB / 2) / (B_prev - A_prev^2)^(3/2)` with `dA = R - A_prev` and
+    /// `dB = R^2 - B_prev`: the first-order effect of this return on an exponential moving
+    /// Sharpe ratio. It is 0 while the moving variance `B_prev - A_prev^2` is not positive (the
+    /// first step).
+    DifferentialSharpe {
+        /// The adaptation rate, in `(0, 1]`; [`DEFAULT_DSR_ETA`] is a good start.
+        eta: f64,
+    },
+}
+
+/// The state a [`Reward`] needs within an episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RewardTracker {
+    reward: Reward,
+    recent: VecDeque<f64>,
+    mean: f64,
+    mean_square: f64,
+}
+
+impl RewardTracker {
+    /// A tracker at the start of an episode.
+    pub fn new(reward: Reward) -> Self {
+        Self {
+            reward,
+            recent: VecDeque::with_capacity(SHARPE_WINDOW),
+            mean: 0.0,
+            mean_square: 0.0,
+        }
+    }
+
+    /// Records the step's portfolio return and returns its reward.
+    pub fn push(&mut self, ret: f64) -> f64 {
+        match self.reward {
+            Reward::RollingSharpe => {
+                if self.recent.len() == SHARPE_WINDOW {
+                    self.recent.pop_front();
+                }
+                self.recent.push_back(ret);
+                if self.recent.len() < SHARPE_WINDOW {
+                    return 0.0;
+                }
+                let n = SHARPE_WINDOW as f64;
+                let mean = self.recent.iter().sum::<f64>() / n;
+                let variance = self.recent.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+                mean / (variance.sqrt() + SHARPE_EPSILON)
+            }
+            Reward::LogReturn => (1.0 + ret).max(LOG_RETURN_FLOOR).ln(),
+            Reward::DifferentialSharpe { eta } => {
+                let (a, b) = (self.mean, self.mean_square);
+                let (delta_a, delta_b) = (ret - a, ret * ret - b);
+                self.mean = a + eta * delta_a;
+                self.mean_square = b + eta * delta_b;
+                let variance = b - a * a;
+                if variance > 0.0 {
+                    (b * delta_a - 0.5 * a * delta_b) / variance.powf(1.5)
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}
+
+/// The settings of the game; the default is the book's.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PortfolioSettings {
+    /// Stocks in the universe, drawn at each reset; `None`: all stocks of the market, up to
+    /// [`BOOK_UNIVERSE`].
+    pub universe_size: Option<usize>,
+    /// Costs, slippage and exposure limit.
+    pub trading: TradingRules,
+    /// The reward.
+    pub reward: Reward,
+    /// Start each episode at a window drawn uniformly at random (such that a full
+    /// `max_episode_steps` episode fits) instead of the first.
+    pub random_start: bool,
+    /// End an episode, as truncated, after this many steps.
+    pub max_episode_steps: Option<usize>,
+}
+
+/// The portfolio game; see the [module documentation](self).
+///
+/// Observations are `LOOKBACK * N` returns, row-major; actions are `N` weights, clipped into
+/// `[-1, 1]` (then scaled to the exposure limit, if any). A step that reaches the last window
+/// is *terminated*; one that reaches `max_episode_steps` first is *truncated*. The final
+/// step's observation is the window that would come next (the one the book drops): it has the
+/// right shape, and as the step is terminated its value is never used.
+#[derive(Debug, Clone)]
+pub struct Portfolio {
+    market: Market,
+    settings: PortfolioSettings,
+    universe_size: usize,
+    rng: ChaCha8Rng,
+    /// The market of the episode's universe; `None` when it is all of `market`.
+    universe: Option<Market>,
+    /// The window to be scored next.
+    window: usize,
+    /// The window at which the episode stops.
+    end: usize,
+    account: Account,
+    tracker: RewardTracker,
+    last_trade: Option<Trade>,
+    done: bool,
+}
+
+impl Portfolio {
+    /// The game on `market` with `settings`. Its random generator is seeded with 0 until the
+    /// first seeded [`reset`](Env::reset); until the first reset, the episode is the one over
+    /// the first `N` stocks from the first window.
+    ///
+    /// Fails if the universe size is 0 or larger than the market, the trading rules or the
+    /// reward's rate are invalid, `max_episode_steps` is 0, or some stock has fewer than
+    /// `LOOKBACK + 2` days of its own prices (then some universe would have no window).
+    pub fn new(market: Market, settings: PortfolioSettings) -> Result<Self> {
+        let stocks = market.n_stocks();
+        let universe_size = settings.universe_size.unwrap_or(stocks.min(BOOK_UNIVERSE));
+        if universe_size == 0 || universe_size > stocks {
+            return Err(Error::Argument(format!(
+                "universe of {universe_size} stocks: expected 1 to {stocks}, the stocks of the data"
+            )));
+        }
+        settings.trading.validate()?;
+        if let Reward::DifferentialSharpe { eta } = settings.reward {
+            if !(eta > 0.0 && eta <= 1.0) {
+                return Err(Error::Argument(format!(
+                    "differential Sharpe rate {eta}: expected a number in (0, 1]"
+                )));
+            }
+        }
+        if settings.max_episode_steps == Some(0) {
+            return Err(Error::Argument(
+                "maximum episode length 0: expected at least 1 step".into(),
+            ));
+        }
+        let needed = LOOKBACK + 2;
+        if let Some(col) = (0..stocks).find(|c| market.days_traded(*c) < needed) {
+            return Err(Error::Argument(format!(
+                "{} has {} days of prices in the chosen range; the game needs at least {needed}",
+                market.tickers()[col],
+                market.days_traded(col)
+            )));
+        }
+        let mut game = Self {
+            market,
+            settings,
+            universe_size,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            universe: None,
+            window: 0,
+            end: 0,
+            account: Account::new(universe_size),
+            tracker: RewardTracker::new(settings.reward),
+            last_trade: None,
+            done: false,
+        };
+        let first: Vec<usize> = (0..universe_size).collect();
+        game.start_episode(&first, false);
+        Ok(game)
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &PortfolioSettings {
+        &self.settings
+    }
+
+    /// The whole market the universes are drawn from.
+    pub fn market(&self) -> &Market {
+        &self.market
+    }
+
+    /// The market of the current episode's universe.
+    pub fn universe(&self) -> &Market {
+        self.universe.as_ref().unwrap_or(&self.market)
+    }
+
+    /// The tickers of the current universe, in the order of the action's entries.
+    pub fn tickers(&self) -> &[String] {
+        self.universe().tickers()
+    }
+
+    /// Windows of the current universe: the steps of an episode over all of them.
+    pub fn windows(&self) -> usize {
+        self.universe().n_days() - LOOKBACK - 1
+    }
+
+    /// Returns, turnover and cost of the last step; `None` right after a reset.
+    pub fn last_trade(&self) -> Option<&Trade> {
+        self.last_trade.as_ref()
+    }
+
+    fn observation(&self) -> Vec<f64> {
+        self.universe()
+            .rows(self.window..self.window + LOOKBACK)
+            .to_vec()
+    }
+
+    /// Starts an episode over the stocks `columns` of the market.
+    fn start_episode(&mut self, columns: &[usize], random_start: bool) {
+        self.universe =
+            (columns.len() < self.market.n_stocks()).then(|| self.market.select(columns));
+        let windows = self.windows();
+        let length = self
+            .settings
+            .max_episode_steps
+            .unwrap_or(windows)
+            .min(windows);
+        let start = if random_start {
+            self.rng.random_range(0..=windows - length)
+        } else {
+            0
+        };
+        self.window = start;
+        self.end = start + length;
+        self.account = Account::new(columns.len());
+        self.tracker = RewardTracker::new(self.settings.reward);
+        self.last_trade = None;
+        self.done = false;
+    }
+}
+
+impl Env for Portfolio {
+    fn id(&self) -> &str {
+        "Portfolio-v0"
+    }
+
+    /// Returns are at least -1 and have no upper bound.
+    fn observation_space(&self) -> BoxSpace {
+        let dim = LOOKBACK * self.universe_size;
+        BoxSpace {
+            low: vec![-1.0; dim],
+            high: vec![f64::INFINITY; dim],
+        }
+    }
+
+    fn action_space(&self) -> BoxSpace {
+        BoxSpace::symmetric(self.universe_size, 1.0)
+    }
+
+    /// Draws the universe (all stocks, in alphabetical order, when `N` is all of them;
+    /// otherwise `N` distinct stocks, also kept in alphabetical order), then the start window
+    /// if starts are random.
+    fn reset(&mut self, seed: Option<u64>) -> Vec<f64> {
+        if let Some(seed) = seed {
+            self.rng = ChaCha8Rng::seed_from_u64(seed);
+        }
+        let stocks = self.market.n_stocks();
+        let columns: Vec<usize> = if self.universe_size == stocks {
+            (0..stocks).collect()
+        } else {
+            rand::seq::index::sample(&mut self.rng, stocks, self.universe_size).into_vec()
+        };
+        self.start_episode(&columns, self.settings.random_start);
+        self.observation()
+    }
+
+    /// Scores `action` on the next day's returns.
+    ///
+    /// # Panics
+    /// If the episode is over (call [`reset`](Env::reset)), or `action` does not have one
+    /// entry per stock of the universe.
+    fn step(&mut self, action: &[f64]) -> Step {
+        assert!(
+            !self.done,
+            "Portfolio::step called after the episode ended; call reset first"
+        );
+        assert_eq!(
+            action.len(),
+            self.universe_size,
+            "the action needs one weight per stock of the universe"
+        );
+        let target = self.settings.trading.target(action);
+        // Borrow the fields one by one, so that the account can change while the row is read.
+        let universe = self.universe.as_ref().unwrap_or(&self.market);
+        let scored = universe.row(self.window + LOOKBACK);
+        let trade = self.account.trade(&target, scored, &self.settings.trading);
+        let reward = self.tracker.push(trade.net_return);
+        self.last_trade = Some(trade);
+        self.window += 1;
+        let terminated = self.window == self.windows();
+        let truncated = !terminated && self.window == self.end;
+        self.done = terminated || truncated;
+        Step {
+            observation: self.observation(),
+            reward,
+            terminated,
+            truncated,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+    use chrono::NaiveDate;
+
+    /// A market of `stocks` stocks over `days` days; stock `s` returns `0.001 * (s + 1)` on
+    /// even days and `-0.0005 * (s + 1)` on odd ones, and day `d` of stock 0 adds `d * 1e-6`
+    /// so that windows can be told apart.
+    fn market(days: usize, stocks: usize) -> Market {
+        let start = NaiveDate::from_ymd_opt(2000, 1, 1).unwrap();
+        let dates = (0..days)
+            .map(|d| start + chrono::Days::new(d as u64))
+            .collect();
+        let returns = (0..days)
+            .flat_map(|d| {
+                (0..stocks).map(move |s| {
+                    let base = if d % 2 == 0 { 0.001 } else { -0.0005 };
+                    base * (s + 1) as f64 + if s == 0 { d as f64 * 1e-6 } else { 0.0 }
+                })
+            })
+            .collect();
+        let tickers = (0..stocks).map(|s| format!("S{s:02}")).collect();
+        Market::from_returns(tickers, dates, returns).unwrap()
+    }
+
+    #[test]
+    fn rolling_sharpe_is_zero_until_twenty_returns_then_mean_over_std() {
+        let mut tracker = RewardTracker::new(Reward::RollingSharpe);
+        // Returns 1..=19 (times 0.01) give 0; the 20th gives the Sharpe ratio of 1..=20.
+        for k in 1..20 {
+            assert_eq!(tracker.push(0.01 * k as f64), 0.0);
+        }
+        // mean = 0.105; population variance of 0.01*(1..=20) = 1e-4 * (20^2 - 1)/12 = 0.003325.
+        let expected = 0.105 / (0.003325f64.sqrt() + 1e-4);
+        assert_abs_diff_eq!(tracker.push(0.2), expected, epsilon = 1e-12);
+        // The 21st return drops the first: window 0.02..=0.21, mean 0.115, same variance.
+        let expected = 0.115 / (0.003325f64.sqrt() + 1e-4);
+        assert_abs_diff_eq!(tracker.push(0.21), expected, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn a_constant_return_has_a_sharpe_of_mean_over_epsilon() {
+        let mut tracker = RewardTracker::new(Reward::RollingSharpe);
+        let last = (0..20).map(|_| tracker.push(0.002)).last().unwrap();
+        assert_abs_diff_eq!(last, 0.002 / 1e-4, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn log_return_reward() {
+        let mut tracker = RewardTracker::new(Reward::LogReturn);
+        assert_abs_diff_eq!(tracker.push(0.1), 1.1f64.ln(), epsilon = 1e-15);
+        assert_abs_diff_eq!(tracker.push(-0.5), 0.5f64.ln(), epsilon = 1e-15);
+        assert_abs_diff_eq!(tracker.push(-3.0), 1e-8f64.ln(), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn differential_sharpe_by_hand() {
+        let mut tracker = RewardTracker::new(Reward::DifferentialSharpe { eta: 0.5 });
+        // Step 1: A = B = 0, variance 0 -> reward 0; then A = 0.5*0.1 = 0.05, B = 0.5*0.01 = 0.005.
+        assert_eq!(tracker.push(0.1), 0.0);
+        // Step 2, R = -0.1: dA = -0.15, dB = 0.01 - 0.005 = 0.005, variance 0.005 - 0.0025 =
+        // 0.0025, reward = (0.005*(-0.15) - 0.5*0.05*0.005) / 0.0025^1.5
+        //        = (-0.00075 - 0.000125) / 0.000125 = -7.
+        assert_abs_diff_eq!(tracker.push(-0.1), -7.0, epsilon = 1e-12);
+        // Then A = 0.05 - 0.075 = -0.025, B = 0.005 + 0.0025 = 0.0075.
+        // Step 3, R = 0: dA = 0.025, dB = -0.0075, variance 0.0075 - 0.000625 = 0.006875,
+        // reward = (0.0075*0.025 - 0.5*(-0.025)*(-0.0075)) / 0.006875^1.5
+        //        = (0.0001875 - 0.00009375) / 0.00057004... = 0.1644607...
+        let expected = 0.00009375 / 0.006875f64.powf(1.5);
+        assert_abs_diff_eq!(tracker.push(0.0), expected, epsilon = 1e-12);
+        assert_abs_diff_eq!(expected, 0.1644607, epsilon = 1e-7);
+    }
+
+    #[test]
+    fn an_episode_walks_every_window_but_the_last() {
+        let m = market(130, 3);
+        let mut env = Portfolio::new(m.clone(), PortfolioSettings::default()).unwrap();
+        let obs = env.reset(Some(1));
+        assert_eq!(obs.len(), LOOKBACK * 3);
+        assert_eq!(obs, m.rows(0..100));
+        assert_eq!(env.windows(), 130 - 101);
+        let action = [0.2, -0.3, 0.5];
+        let mut steps = 0;
+        loop {
+            let step = env.step(&action);
+            // Window `steps` is scored on row steps + 100.
+            let r = m.row(steps + 100);
+            let ret = 0.2 * r[0] - 0.3 * r[1] + 0.5 * r[2];
+            assert_abs_diff_eq!(env.last_trade().unwrap().net_return, ret, epsilon = 1e-15);
+            steps += 1;
+            assert_eq!(step.observation, m.rows(steps..steps + 100));
+            assert!(!step.truncated);
+            if step.terminated {
+                break;
+            }
+        }
+        assert_eq!(steps, 29);
+        // The scored rows were 100..=128: the last row (129) is never scored.
+    }
+
+    #[test]
+    fn actions_are_clipped_and_the_exposure_limited() {
+        let m = market(110, 2);
+        let settings = PortfolioSettings {
+            trading: TradingRules {
+                max_gross_exposure: Some(1.0),
+                cost_bps: 10.0,
+                slippage_bps: 0.0,
+            },
+            ..PortfolioSettings::default()
+        };
+        let mut env = Portfolio::new(m.clone(), settings).unwrap();
+        env.reset(None);
+        env.step(&[3.0, -1.0]);
+        // Clipped to [1, -1], scaled to [0.5, -0.5]; from cash the turnover is 1, cost 0.001.
+        let r = m.row(100);
+        let trade = env.last_trade().unwrap();
+        assert_abs_diff_eq!(trade.gross_return, 0.5 * r[0] - 0.5 * r[1], epsilon = 1e-15);
+        assert_abs_diff_eq!(trade.turnover, 1.0, epsilon = 1e-15);
+        assert_abs_diff_eq!(
+            trade.net_return,
+            trade.gross_return - 0.001,
+            epsilon = 1e-15
+        );
+    }
+
+    #[test]
+    fn universes_are_drawn_reproducibly_and_kept_sorted() {
+        let m = market(120, 6);
+        let settings = PortfolioSettings {
+            universe_size: Some(3),
+            ..PortfolioSettings::default()
+        };
+        let mut env = Portfolio::new(m.clone(), settings).unwrap();
+        env.reset(Some(5));
+        let first = env.tickers().to_vec();
+        assert_eq!(first.len(), 3);
+        assert!(first.windows(2).all(|w| w[0] < w[1]));
+        let mut draws = std::collections::BTreeSet::new();
+        for _ in 0..20 {
+            env.reset(None);
+            draws.insert(env.tickers().to_vec());
+        }
+        assert!(draws.len() > 1, "the universe changes between resets");
+        env.reset(Some(5));
+        assert_eq!(env.tickers(), first);
+        // The observation holds the universe's columns.
+        let cols = m.columns_of(&first).unwrap();
+        let obs = env.reset(Some(5));
+        assert_eq!(
+            obs[..3],
+            [m.row(0)[cols[0]], m.row(0)[cols[1]], m.row(0)[cols[2]]]
+        );
+        assert_eq!(env.action_space().dim(), 3);
+        assert_eq!(env.observation_space().dim(), 300);
+    }
+
+    #[test]
+    fn random_starts_and_episode_limits_truncate() {
+        let m = market(200, 2);
+        let settings = PortfolioSettings {
+            random_start: true,
+            max_episode_steps: Some(10),
+            ..PortfolioSettings::default()
+        };
+        let mut env = Portfolio::new(m.clone(), settings).unwrap();
+        let mut starts = std::collections::BTreeSet::new();
+        for seed in 0..10 {
+            let obs = env.reset(Some(seed));
+            let start = (0..env.windows())
+                .find(|i| m.rows(*i..*i + 100) == obs)
+                .unwrap();
+            starts.insert(start);
+            for k in 1..=10 {
+                let step = env.step(&[0.1, 0.1]);
+                let at_data_end = start + k == env.windows();
+                assert_eq!(step.terminated, at_data_end);
+                assert_eq!(step.truncated, k == 10 && !at_data_end);
+            }
+            assert!(start + 10 <= env.windows());
+        }
+        assert!(starts.len() > 1);
+    }
+
+    #[test]
+    #[should_panic(expected = "after the episode ended")]
+    fn stepping_a_finished_episode_panics() {
+        let settings = PortfolioSettings {
+            max_episode_steps: Some(1),
+            ..PortfolioSettings::default()
+        };
+        let mut env = Portfolio::new(market(110, 1), settings).unwrap();
+        env.reset(None);
+        assert!(env.step(&[0.0]).truncated);
+        env.step(&[0.0]);
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        let bad = |settings: PortfolioSettings, days: usize| {
+            Portfolio::new(market(days, 2), settings)
+                .unwrap_err()
+                .to_string()
+        };
+        let base = PortfolioSettings::default();
+        let size = |n| PortfolioSettings {
+            universe_size: Some(n),
+            ..base
+        };
+        assert!(bad(size(0), 120).contains("universe of 0 stocks"));
+        assert!(bad(size(3), 120).contains("expected 1 to 2"));
+        assert!(bad(base, 101).contains("needs at least 102"));
+        let eta = PortfolioSettings {
+            reward: Reward::DifferentialSharpe { eta: 0.0 },
+            ..base
+        };
+        assert!(bad(eta, 120).contains("differential Sharpe rate 0"));
+        let zero = PortfolioSettings {
+            max_episode_steps: Some(0),
+            ..base
+        };
+        assert!(bad(zero, 120).contains("maximum episode length 0"));
+    }
+}

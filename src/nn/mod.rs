@@ -4,9 +4,11 @@
 //! Weights are drawn from the run's own seeded generator (candle's CPU generator cannot be
 //! seeded), so the same seed gives the same initial network on every machine.
 
-pub mod adam;
+pub mod normalize;
+pub mod optim;
 
-pub use adam::{Adam, AdamSettings};
+pub use normalize::{RewardScaler, RunningMeanStd};
+pub use optim::{global_norm, Optimizer, OptimizerKind, OptimizerSettings};
 
 use candle_core::{
     backend::BackendStorage, CpuStorage, CustomOp1, DType, Device, Layout, Result, Shape, Tensor,
@@ -156,6 +158,16 @@ impl Dense {
             .matmul(self.weight.as_tensor())?
             .broadcast_add(self.bias.as_tensor())?;
         self.activation.apply(&z)
+    }
+
+    /// A copy with variables of its own.
+    pub fn deep_copy(&self) -> Result<Self> {
+        Ok(Self {
+            name: self.name.clone(),
+            weight: Var::from_tensor(&self.weight.as_tensor().copy()?)?,
+            bias: Var::from_tensor(&self.bias.as_tensor().copy()?)?,
+            activation: self.activation,
+        })
     }
 
     /// The layer's variables, weight first.

@@ -176,7 +176,8 @@ pub fn actor_loss(
         entropy_coef,
         kind,
     };
-    mean.apply_op2(variance, op)
+    // A broadcast (state-independent) variance is a strided view; the op reads plain rows.
+    mean.contiguous()?.apply_op2(&variance.contiguous()?, op)
 }
 
 /// The critic's loss: mean squared error between the first `targets.len()` values and the

@@ -8,162 +8,353 @@ pub mod gaussian;
 
 pub use gaussian::{actor_loss, critic_loss, entropy, log_density, LogDensity};
 
-use crate::nn::{summary, Activation, Dense, SummaryRow};
+use crate::nn::{summary, Activation, Dense, RunningMeanStd, SummaryRow};
 use candle_core::{DType, Device, Result, Tensor, Var};
 use rand::Rng;
 use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
 
 /// Added to the softplus output so the variance never reaches zero.
 pub const MIN_VARIANCE: f64 = 1e-4;
 
+/// How the actor expresses the spread of its Gaussian.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Spread {
+    /// The reference: a second head `Dense(A, softplus) + 1e-4` outputs the variance, so the
+    /// spread depends on the state.
+    VarianceHead,
+    /// A learned, state-independent log standard deviation per action coordinate (variance
+    /// `exp(2 log_std)`), as Stable-Baselines3 and CleanRL use.
+    LogStd,
+}
+
 /// The shape of an [`MlpActorCritic`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct MlpShape {
     /// Length of an observation.
     pub observation_size: usize,
     /// Number of action coordinates.
     pub action_size: usize,
-    /// Units of the single hidden layer of the actor and of the critic.
-    pub hidden_units: usize,
+    /// Units of each relu hidden layer, input side first, for the actor and for the critic.
+    pub hidden_layers: Vec<usize>,
     /// Actions lie in `[-action_bound, action_bound]`; the mean is `tanh(...) * action_bound`.
     pub action_bound: f64,
+    /// How the spread is expressed.
+    pub spread: Spread,
+    /// Initial log standard deviation, for [`Spread::LogStd`].
+    pub log_std_init: f64,
+    /// Factor on the he_uniform initial weights of the mean head (1: the reference; a small
+    /// value starts the policy near a zero mean, away from tanh's saturation).
+    pub mean_init_scale: f64,
+    /// The reference's `tanh(...) * action_bound` mean; `false` leaves the mean unbounded
+    /// (actions are clipped to the bounds either way), so it never saturates.
+    pub squash_mean: bool,
 }
 
-/// Actor: `obs -> Dense(hidden, relu) -> {mean: Dense(A, tanh) * bound,
-/// variance: Dense(A, softplus) + 1e-4}`.
+/// The actor's spread parameters.
+#[derive(Debug, Clone)]
+enum SpreadParams {
+    Head(Dense),
+    LogStd(Var),
+}
+
+/// Actor: `obs -> Dense(h, relu) x layers -> {mean: Dense(A, tanh) * bound,
+/// variance: Dense(A, softplus) + 1e-4, or exp(2 log_std)}`.
 #[derive(Debug, Clone)]
 pub struct MlpActor {
-    hidden: Dense,
+    hidden: Vec<Dense>,
     mean: Dense,
-    variance: Dense,
+    spread: SpreadParams,
     action_bound: f64,
 }
 
-/// Critic: `obs -> Dense(hidden, relu) -> Dense(1, linear)`.
+/// Critic: `obs -> Dense(h, relu) x layers -> Dense(1, linear)`.
 #[derive(Debug, Clone)]
 pub struct MlpCritic {
-    hidden: Dense,
+    hidden: Vec<Dense>,
     value: Dense,
 }
 
-/// The actor and the critic of SPEC.md section 1; they share no weights.
+/// The actor and the critic of SPEC.md section 1 (they share no weights), and optionally the
+/// running statistics that normalise observations before either sees them.
 #[derive(Debug, Clone)]
 pub struct MlpActorCritic {
     /// The policy network.
     pub actor: MlpActor,
     /// The value network.
     pub critic: MlpCritic,
+    /// Observation statistics; when present, every observation given to this model is
+    /// normalised with them (and clipped to `observation_clip`). Learners update them.
+    pub observation_normalizer: Option<RunningMeanStd>,
+    /// Bound of normalised observations.
+    pub observation_clip: f64,
     shape: MlpShape,
 }
 
+fn through(layers: &[Dense], x: &Tensor) -> Result<Tensor> {
+    layers
+        .iter()
+        .try_fold(x.clone(), |h, layer| layer.forward(&h))
+}
+
 impl MlpActor {
-    /// Mean and variance, each `(batch, action_size)`, for a batch of observations.
+    /// Mean and variance, each `(batch, action_size)`, for a batch of (prepared) observations.
     pub fn forward(&self, observations: &Tensor) -> Result<(Tensor, Tensor)> {
-        let h = self.hidden.forward(observations)?;
-        let mean = self.mean.forward(&h)?.affine(self.action_bound, 0.0)?;
-        let variance = self.variance.forward(&h)?.affine(1.0, MIN_VARIANCE)?;
+        let h = through(&self.hidden, observations)?;
+        let mean = match self.mean.activation {
+            Activation::Tanh => self.mean.forward(&h)?.affine(self.action_bound, 0.0)?,
+            _ => self.mean.forward(&h)?,
+        };
+        let variance = match &self.spread {
+            SpreadParams::Head(head) => head.forward(&h)?.affine(1.0, MIN_VARIANCE)?,
+            SpreadParams::LogStd(log_std) => log_std
+                .as_tensor()
+                .affine(2.0, 0.0)?
+                .exp()?
+                .broadcast_as(mean.shape())?,
+        };
         Ok((mean, variance))
     }
 
-    /// The layers, input first.
-    pub fn layers(&self) -> [&Dense; 3] {
-        [&self.hidden, &self.mean, &self.variance]
+    /// The dense layers, input first.
+    pub fn layers(&self) -> Vec<&Dense> {
+        let mut layers: Vec<&Dense> = self.hidden.iter().collect();
+        layers.push(&self.mean);
+        if let SpreadParams::Head(head) = &self.spread {
+            layers.push(head);
+        }
+        layers
+    }
+
+    /// Every variable with its checkpoint name.
+    fn named_vars(&self) -> Vec<(String, Var)> {
+        let mut vars = named_vars_of(&self.layers());
+        if let SpreadParams::LogStd(log_std) = &self.spread {
+            vars.push(("actor.log_std".into(), log_std.clone()));
+        }
+        vars
     }
 }
 
 impl MlpCritic {
-    /// State values `(batch, 1)` for a batch of observations.
+    /// State values `(batch, 1)` for a batch of (prepared) observations.
     pub fn forward(&self, observations: &Tensor) -> Result<Tensor> {
-        self.value.forward(&self.hidden.forward(observations)?)
+        self.value.forward(&through(&self.hidden, observations)?)
     }
 
     /// The layers, input first.
-    pub fn layers(&self) -> [&Dense; 2] {
-        [&self.hidden, &self.value]
+    pub fn layers(&self) -> Vec<&Dense> {
+        self.hidden.iter().chain([&self.value]).collect()
     }
 }
 
-fn vars_of(layers: &[&Dense]) -> Vec<Var> {
+/// The relu hidden layers `{net}.hidden.{i}` for inputs of `inputs` values; returns them and
+/// the width of the last one.
+fn hidden_stack(
+    net: &str,
+    inputs: usize,
+    units: &[usize],
+    rng: &mut impl Rng,
+    dtype: DType,
+    device: &Device,
+) -> Result<(Vec<Dense>, usize)> {
+    let mut width = inputs;
+    let mut layers = Vec::with_capacity(units.len());
+    for (i, &u) in units.iter().enumerate() {
+        let name = format!("{net}.hidden.{i}");
+        layers.push(Dense::he_uniform(
+            &name,
+            width,
+            u,
+            Activation::Relu,
+            rng,
+            dtype,
+            device,
+        )?);
+        width = u;
+    }
+    Ok((layers, width))
+}
+
+fn named_vars_of(layers: &[&Dense]) -> Vec<(String, Var)> {
     layers
         .iter()
-        .flat_map(|l| l.vars().map(Var::clone))
+        .flat_map(|l| {
+            [
+                (format!("{}.weight", l.name), l.weight.clone()),
+                (format!("{}.bias", l.name), l.bias.clone()),
+            ]
+        })
         .collect()
 }
 
 impl MlpActorCritic {
     /// A freshly initialised (he_uniform) actor-critic, with weights drawn from `rng`.
     pub fn new(shape: MlpShape, rng: &mut impl Rng, dtype: DType, device: &Device) -> Result<Self> {
-        let MlpShape {
-            observation_size: obs,
-            action_size: act,
-            hidden_units: hid,
-            action_bound,
-        } = shape;
+        let (obs, act) = (shape.observation_size, shape.action_size);
+        let (actor_hidden, width) =
+            hidden_stack("actor", obs, &shape.hidden_layers, rng, dtype, device)?;
         let mut dense = |name: &str, i, o, a| Dense::he_uniform(name, i, o, a, rng, dtype, device);
-        let actor = MlpActor {
-            hidden: dense("actor.hidden", obs, hid, Activation::Relu)?,
-            mean: dense("actor.mean", hid, act, Activation::Tanh)?,
-            variance: dense("actor.variance", hid, act, Activation::Softplus)?,
-            action_bound,
+        let mean_activation = if shape.squash_mean {
+            Activation::Tanh
+        } else {
+            Activation::Linear
         };
+        let mean = dense("actor.mean", width, act, mean_activation)?;
+        if shape.mean_init_scale != 1.0 {
+            let scaled = mean.weight.as_tensor().affine(shape.mean_init_scale, 0.0)?;
+            mean.weight.set(&scaled)?;
+        }
+        let spread = match shape.spread {
+            Spread::VarianceHead => {
+                SpreadParams::Head(dense("actor.variance", width, act, Activation::Softplus)?)
+            }
+            Spread::LogStd => SpreadParams::LogStd(Var::from_tensor(
+                &Tensor::full(shape.log_std_init, act, device)?.to_dtype(dtype)?,
+            )?),
+        };
+        let actor = MlpActor {
+            hidden: actor_hidden,
+            mean,
+            spread,
+            action_bound: shape.action_bound,
+        };
+        let (critic_hidden, width) =
+            hidden_stack("critic", obs, &shape.hidden_layers, rng, dtype, device)?;
+        let value = Dense::he_uniform(
+            "critic.value",
+            width,
+            1,
+            Activation::Linear,
+            rng,
+            dtype,
+            device,
+        )?;
         let critic = MlpCritic {
-            hidden: dense("critic.hidden", obs, hid, Activation::Relu)?,
-            value: dense("critic.value", hid, 1, Activation::Linear)?,
+            hidden: critic_hidden,
+            value,
         };
         Ok(Self {
             actor,
             critic,
+            observation_normalizer: None,
+            observation_clip: 10.0,
             shape,
         })
     }
 
+    /// An independent copy: same weights and statistics, its own memory (A3C's workers each
+    /// hold one).
+    pub fn deep_copy(&self) -> Result<Self> {
+        // `clone` would share the variables' storage.
+        let copy_all = |layers: &[Dense]| -> Result<Vec<Dense>> {
+            layers.iter().map(Dense::deep_copy).collect()
+        };
+        let spread = match &self.actor.spread {
+            SpreadParams::Head(head) => SpreadParams::Head(head.deep_copy()?),
+            SpreadParams::LogStd(v) => {
+                SpreadParams::LogStd(Var::from_tensor(&v.as_tensor().copy()?)?)
+            }
+        };
+        Ok(Self {
+            actor: MlpActor {
+                hidden: copy_all(&self.actor.hidden)?,
+                mean: self.actor.mean.deep_copy()?,
+                spread,
+                action_bound: self.actor.action_bound,
+            },
+            critic: MlpCritic {
+                hidden: copy_all(&self.critic.hidden)?,
+                value: self.critic.value.deep_copy()?,
+            },
+            observation_normalizer: self.observation_normalizer.clone(),
+            observation_clip: self.observation_clip,
+            shape: self.shape.clone(),
+        })
+    }
+
+    /// Overwrites this model's weights and observation statistics with `other`'s (which must
+    /// have the same shape).
+    pub fn copy_from(&mut self, other: &MlpActorCritic) -> Result<()> {
+        for ((_, mine), (_, theirs)) in self.named_vars().iter().zip(other.named_vars()) {
+            mine.set(theirs.as_tensor())?;
+        }
+        self.observation_normalizer
+            .clone_from(&other.observation_normalizer);
+        Ok(())
+    }
+
     /// The shape it was built with.
-    pub fn shape(&self) -> MlpShape {
-        self.shape
+    pub fn shape(&self) -> &MlpShape {
+        &self.shape
     }
 
     /// The actor's variables (for its optimiser).
     pub fn actor_vars(&self) -> Vec<Var> {
-        vars_of(&self.actor.layers())
+        self.actor
+            .named_vars()
+            .into_iter()
+            .map(|(_, v)| v)
+            .collect()
     }
 
     /// The critic's variables (for its optimiser).
     pub fn critic_vars(&self) -> Vec<Var> {
-        vars_of(&self.critic.layers())
+        named_vars_of(&self.critic.layers())
+            .into_iter()
+            .map(|(_, v)| v)
+            .collect()
     }
 
-    /// Every variable with its checkpoint name, e.g. `actor.hidden.weight`.
+    /// Every variable with its checkpoint name, e.g. `actor.hidden.0.weight`.
     pub fn named_vars(&self) -> Vec<(String, Var)> {
-        let layers = self.actor.layers().into_iter().chain(self.critic.layers());
-        layers
-            .flat_map(|l| {
-                [
-                    (format!("{}.weight", l.name), l.weight.clone()),
-                    (format!("{}.bias", l.name), l.bias.clone()),
-                ]
-            })
-            .collect()
+        let mut vars = self.actor.named_vars();
+        vars.extend(named_vars_of(&self.critic.layers()));
+        vars
     }
 
     /// The dtype of the weights.
     pub fn dtype(&self) -> DType {
-        self.actor.hidden.weight.dtype()
+        self.actor.mean.weight.dtype()
     }
 
     /// The device of the weights.
     pub fn device(&self) -> &Device {
-        self.actor.hidden.weight.device()
+        self.actor.mean.weight.device()
     }
 
-    /// A batch-of-one tensor holding `observation`.
-    pub fn observation_tensor(&self, observation: &[f64]) -> Result<Tensor> {
-        Tensor::from_slice(observation, (1, observation.len()), self.device())?
+    /// The observations given row after row in `observations`, normalised (and clipped) if
+    /// this model normalises, as the networks see them.
+    pub fn normalized(&self, observations: &[f64]) -> Vec<f64> {
+        let mut rows = observations.to_vec();
+        if let Some(stats) = &self.observation_normalizer {
+            for row in rows.chunks_mut(self.shape.observation_size) {
+                stats.normalize(row, self.observation_clip);
+            }
+        }
+        rows
+    }
+
+    /// A `(rows, observation_size)` input tensor of already [`normalized`](Self::normalized)
+    /// observations.
+    pub fn input_tensor(&self, normalized: &[f64]) -> Result<Tensor> {
+        let size = self.shape.observation_size;
+        Tensor::from_slice(normalized, (normalized.len() / size, size), self.device())?
             .to_dtype(self.dtype())
+    }
+
+    /// A `(rows, observation_size)` input tensor of raw observations given row after row.
+    pub fn prepare(&self, observations: &[f64]) -> Result<Tensor> {
+        match self.observation_normalizer {
+            None => self.input_tensor(observations),
+            Some(_) => self.input_tensor(&self.normalized(observations)),
+        }
     }
 
     /// Mean and variance of the policy at one observation.
     pub fn distribution(&self, observation: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
-        let (mean, variance) = self.actor.forward(&self.observation_tensor(observation)?)?;
+        let (mean, variance) = self.actor.forward(&self.prepare(observation)?)?;
         let to_vec = |t: Tensor| -> Result<Vec<f64>> {
             t.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()
         };
@@ -207,30 +398,39 @@ impl MlpActorCritic {
 
     /// Keras-style summaries of the actor and the critic.
     pub fn summary(&self) -> String {
-        let row = |d: &Dense, note: &str| SummaryRow {
-            layer: format!("{} (Dense, {}{note})", d.name, d.activation.name()),
-            output_shape: format!("(batch, {})", d.outputs()),
-            parameters: d.parameter_count(),
+        let row = |d: &Dense| {
+            let note = match d.activation {
+                Activation::Tanh => format!(", x {}", self.shape.action_bound),
+                Activation::Softplus => format!(", + {MIN_VARIANCE:e}"),
+                _ => String::new(),
+            };
+            SummaryRow {
+                layer: format!("{} (Dense, {}{note})", d.name, d.activation.name()),
+                output_shape: format!("(batch, {})", d.outputs()),
+                parameters: d.parameter_count(),
+            }
         };
         let input = SummaryRow {
-            layer: "input".into(),
+            layer: match self.observation_normalizer {
+                Some(_) => "input (normalised)".into(),
+                None => "input".into(),
+            },
             output_shape: format!("(batch, {})", self.shape.observation_size),
             parameters: 0,
         };
-        let actor = [
-            input.clone(),
-            row(&self.actor.hidden, ""),
-            row(
-                &self.actor.mean,
-                &format!(", x {}", self.shape.action_bound),
-            ),
-            row(&self.actor.variance, &format!(", + {MIN_VARIANCE:e}")),
-        ];
-        let critic = [
-            input,
-            row(&self.critic.hidden, ""),
-            row(&self.critic.value, ""),
-        ];
+        let mut actor: Vec<SummaryRow> = std::iter::once(input.clone())
+            .chain(self.actor.layers().into_iter().map(row))
+            .collect();
+        if let SpreadParams::LogStd(log_std) = &self.actor.spread {
+            actor.push(SummaryRow {
+                layer: "actor.log_std (state-independent)".into(),
+                output_shape: format!("({})", self.shape.action_size),
+                parameters: log_std.elem_count(),
+            });
+        }
+        let critic: Vec<SummaryRow> = std::iter::once(input)
+            .chain(self.critic.layers().into_iter().map(row))
+            .collect();
         format!(
             "{}\n{}",
             summary("actor", &actor),
@@ -249,8 +449,12 @@ mod tests {
         let shape = MlpShape {
             observation_size: 3,
             action_size: 1,
-            hidden_units: 30,
+            hidden_layers: vec![30],
             action_bound: 2.0,
+            spread: Spread::VarianceHead,
+            log_std_init: 0.0,
+            mean_init_scale: 1.0,
+            squash_mean: true,
         };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu).unwrap()
@@ -265,6 +469,65 @@ mod tests {
         assert_eq!(count(m.critic_vars()), 151);
         let text = m.summary();
         assert!(text.contains("Total params: 182") && text.contains("Total params: 151"));
+    }
+
+    #[test]
+    fn log_std_spread_is_state_independent_and_two_layers_stack() {
+        let shape = MlpShape {
+            observation_size: 3,
+            action_size: 2,
+            hidden_layers: vec![16, 8],
+            action_bound: 1.0,
+            spread: Spread::LogStd,
+            log_std_init: -0.5,
+            mean_init_scale: 0.01,
+            squash_mean: true,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let m = MlpActorCritic::new(shape, &mut rng, DType::F64, &Device::Cpu).unwrap();
+        let (_, v1) = m.distribution(&[1.0, 0.0, 2.0]).unwrap();
+        let (_, v2) = m.distribution(&[0.0, 1.0, -5.0]).unwrap();
+        assert_eq!(v1, v2);
+        assert!((v1[0] - (-1.0f64).exp()).abs() < 1e-12);
+        let names: Vec<String> = m.named_vars().into_iter().map(|(n, _)| n).collect();
+        assert!(names.contains(&"actor.hidden.1.weight".to_string()));
+        assert!(names.contains(&"actor.log_std".to_string()));
+        // actor: 3*16+16 + 16*8+8 + 8*2+2 + 2
+        let count: usize = m.actor_vars().iter().map(|v| v.elem_count()).sum();
+        assert_eq!(count, 64 + 136 + 18 + 2);
+    }
+
+    #[test]
+    fn normalised_observations_are_centred_and_clipped() {
+        let mut m = model(0);
+        let mut stats = RunningMeanStd::new(3);
+        stats.update(&[0.0, 0.0, 1.0, 2.0, 2.0, 3.0]);
+        m.observation_normalizer = Some(stats);
+        let t = m.prepare(&[1.0, 1.0, 2.0, 1e6, 1.0, 2.0]).unwrap();
+        let rows: Vec<Vec<f32>> = t.to_vec2().unwrap();
+        assert!(rows[0].iter().all(|x| x.abs() < 1e-3));
+        assert_eq!(rows[1][0], 10.0);
+    }
+
+    #[test]
+    fn a_deep_copy_is_independent_and_copy_from_brings_it_back() {
+        let original = model(0);
+        let mut copy = original.deep_copy().unwrap();
+        let first = |m: &MlpActorCritic| {
+            m.actor_vars()[0]
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap()
+        };
+        let before = first(&original);
+        copy.actor_vars()[0]
+            .set(&copy.actor_vars()[0].as_tensor().affine(0.0, 1.0).unwrap())
+            .unwrap();
+        assert_eq!(first(&original), before);
+        assert!(first(&copy).iter().all(|x| *x == 1.0));
+        copy.copy_from(&original).unwrap();
+        assert_eq!(first(&copy), before);
     }
 
     #[test]

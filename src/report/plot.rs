@@ -3,28 +3,54 @@
 use crate::error::{Error, Result};
 use crate::report::register_font;
 use crate::run::files::write_atomic_with;
-use crate::run::EpisodeRecord;
+use crate::run::{EpisodeRecord, EvalRecord};
 use plotters::prelude::*;
 use std::path::Path;
 
-/// Draws each episode's score (thin), the rolling mean (thick) and the solve threshold
-/// (dashed) against the episode number, as a PNG at `path`.
+/// Draws each episode's score (thin) and the rolling mean (thick) against environment steps,
+/// the evaluations during training (points, in score units: mean return times
+/// `reward_scale`), and the solve threshold and eval target (dashed), as a PNG at `path`.
 pub fn learning_curve(
     records: &[EpisodeRecord],
-    threshold: f64,
+    evals: &[EvalRecord],
+    solve_threshold: Option<f64>,
+    eval_target: Option<f64>,
+    reward_scale: f64,
     title: &str,
     path: &Path,
 ) -> Result<()> {
     register_font();
-    let drawing_error = |e: String| Error::Drawing {
-        path: path.to_path_buf(),
-        message: e,
+    let eval_points: Vec<(f64, f64)> = evals
+        .iter()
+        .map(|e| (e.steps as f64, e.mean_return * reward_scale))
+        .collect();
+    let lines: Vec<(String, f64, RGBColor)> = [
+        solve_threshold.map(|t| (format!("solved above {t}"), t, RED)),
+        eval_target.map(|t| (format!("eval target {t}"), t * reward_scale, GREEN)),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let ys = records
+        .iter()
+        .map(|r| r.score)
+        .chain(eval_points.iter().map(|p| p.1))
+        .chain(lines.iter().map(|l| l.1));
+    let lowest = ys.clone().fold(f64::INFINITY, f64::min);
+    let highest = ys.fold(f64::NEG_INFINITY, f64::max);
+    let (lowest, highest) = if lowest.is_finite() {
+        (lowest, highest)
+    } else {
+        (-1.0, 0.0)
     };
-    let scores = records.iter().map(|r| r.score);
-    let lowest = scores.clone().fold(threshold, f64::min);
-    let highest = scores.fold(threshold, f64::max);
-    let margin = ((highest - lowest) * 0.05).max(1.0);
-    let last_episode = records.last().map_or(1, |r| r.episode).max(2);
+    let margin = ((highest - lowest) * 0.05).max(1e-3);
+    let last_step = records
+        .iter()
+        .map(|r| r.steps)
+        .chain(evals.iter().map(|e| e.steps))
+        .max()
+        .unwrap_or(1)
+        .max(2) as f64;
     let mut failure = None;
     write_atomic_with(path, |tmp| {
         let result = (|| -> std::result::Result<(), Box<dyn std::error::Error>> {
@@ -35,42 +61,55 @@ pub fn learning_curve(
                 .margin(12)
                 .x_label_area_size(40)
                 .y_label_area_size(60)
-                .build_cartesian_2d(
-                    1f64..last_episode as f64,
-                    // Extra room at the bottom for the legend.
-                    (lowest - 4.0 * margin)..(highest + margin),
-                )?;
+                // Extra room at the bottom for the legend.
+                .build_cartesian_2d(0f64..last_step, (lowest - 5.0 * margin)..(highest + margin))?;
             chart
                 .configure_mesh()
-                .x_desc("episode")
+                .x_desc("environment steps")
+                .y_desc("score (sum of rewards x reward_scale)")
                 .x_label_formatter(&|x| format!("{x:.0}"))
-                .y_desc("score (sum of scaled rewards)")
                 .light_line_style(WHITE.mix(0.0))
                 .draw()?;
             let light = RGBColor(120, 160, 220);
             chart
                 .draw_series(LineSeries::new(
-                    records.iter().map(|r| (r.episode as f64, r.score)),
+                    records.iter().map(|r| (r.steps as f64, r.score)),
                     light.stroke_width(1),
                 ))?
                 .label("episode score")
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], light));
             chart
                 .draw_series(LineSeries::new(
-                    records.iter().map(|r| (r.episode as f64, r.rolling_mean)),
+                    records.iter().map(|r| (r.steps as f64, r.rolling_mean)),
                     BLUE.stroke_width(3),
                 ))?
                 .label("rolling mean")
                 .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(3)));
-            chart
-                .draw_series(DashedLineSeries::new(
-                    [(1.0, threshold), (last_episode as f64, threshold)],
-                    8,
-                    6,
-                    RED.stroke_width(2),
-                ))?
-                .label(format!("solved above {threshold}"))
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
+            if !eval_points.is_empty() {
+                let orange = RGBColor(230, 120, 0);
+                chart
+                    .draw_series(
+                        eval_points
+                            .iter()
+                            .map(|&p| Circle::new(p, 4, orange.filled())),
+                    )?
+                    .label("deterministic eval (mean return x reward_scale)")
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 4, orange.filled()));
+            }
+            for (label, y, color) in &lines {
+                let color = *color;
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        [(0.0, *y), (last_step, *y)],
+                        8,
+                        6,
+                        color.stroke_width(2),
+                    ))?
+                    .label(label.as_str())
+                    .legend(move |(x, y)| {
+                        PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
+            }
             chart
                 .configure_series_labels()
                 .position(SeriesLabelPosition::LowerRight)
@@ -86,7 +125,10 @@ pub fn learning_curve(
         })
     })
     .map_err(|e| match failure.take() {
-        Some(message) => drawing_error(message),
+        Some(message) => Error::Drawing {
+            path: path.to_path_buf(),
+            message,
+        },
         None => e,
     })
 }
@@ -108,7 +150,22 @@ mod tests {
                 wall_seconds: i as f64,
             })
             .collect();
-        learning_curve(&records, -20.0, "test", &path).unwrap();
+        let evals = [EvalRecord {
+            steps: 3000,
+            mean_return: -1200.0,
+            std_return: 50.0,
+            wall_seconds: 1.0,
+        }];
+        learning_curve(
+            &records,
+            &evals,
+            Some(-20.0),
+            Some(-200.0),
+            0.1,
+            "test",
+            &path,
+        )
+        .unwrap();
         let bytes = std::fs::read(&path).unwrap();
         assert_eq!(&bytes[1..4], b"PNG");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);

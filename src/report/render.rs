@@ -194,7 +194,7 @@ fn draw_frame(
 mod tests {
     use super::*;
     use crate::env::PendulumSettings;
-    use crate::policy::MlpShape;
+    use crate::policy::{MlpShape, Spread};
     use candle_core::{DType, Device};
 
     #[test]
@@ -202,8 +202,12 @@ mod tests {
         let shape = MlpShape {
             observation_size: 3,
             action_size: 1,
-            hidden_units: 8,
+            hidden_layers: vec![8],
             action_bound: 2.0,
+            spread: Spread::VarianceHead,
+            log_std_init: 0.0,
+            mean_init_scale: 1.0,
+            squash_mean: true,
         };
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let model = MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu).unwrap();

@@ -8,8 +8,10 @@
 use crate::config::Config;
 use crate::env::{Pendulum, PendulumSettings, TimeLimit};
 use crate::error::{Error, Result};
-use crate::policy::{MlpActorCritic, MlpShape};
+use crate::nn::RunningMeanStd;
+use crate::policy::MlpActorCritic;
 use crate::run::files::{write_atomic, write_atomic_with};
+use crate::run::model_shape;
 use candle_core::{DType, Device, Tensor};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -117,11 +119,20 @@ pub struct Checkpoint {
 
 /// Writes the weights of `model` and then `metadata` into `dir`, each atomically.
 pub fn save(dir: &Path, model: &MlpActorCritic, metadata: &Metadata) -> Result<()> {
-    let tensors: HashMap<String, Tensor> = model
+    let mut tensors: HashMap<String, Tensor> = model
         .named_vars()
         .into_iter()
         .map(|(name, var)| (name, var.as_tensor().clone()))
         .collect();
+    if let Some(stats) = &model.observation_normalizer {
+        let device = model.device();
+        tensors.insert(
+            NORM_MEAN.into(),
+            Tensor::new(stats.mean.as_slice(), device)?,
+        );
+        tensors.insert(NORM_VAR.into(), Tensor::new(stats.var.as_slice(), device)?);
+        tensors.insert(NORM_COUNT.into(), Tensor::new(&[stats.count], device)?);
+    }
     let weights = dir.join(&metadata.weights_file);
     write_atomic_with(&weights, |tmp| {
         candle_core::safetensors::save(&tensors, tmp).map_err(std::io::Error::other)
@@ -129,6 +140,11 @@ pub fn save(dir: &Path, model: &MlpActorCritic, metadata: &Metadata) -> Result<(
     let json = serde_json::to_string_pretty(metadata).expect("metadata always serialises");
     write_atomic(&dir.join(METADATA_FILE), json.as_bytes())
 }
+
+/// Names of the observation statistics in the weights file.
+const NORM_MEAN: &str = "observation_normalizer.mean";
+const NORM_VAR: &str = "observation_normalizer.var";
+const NORM_COUNT: &str = "observation_normalizer.count";
 
 /// The metadata file that `path` designates: a run folder, a metadata file, or a weights file
 /// (whose metadata is `checkpoint.json` beside it).
@@ -221,14 +237,14 @@ fn load_weights(path: &Path, meta: &Metadata) -> Result<MlpActorCritic> {
         .map_err(|e| Error::bad_file(path, format!("cannot read the weights: {e}")))?;
     let mut tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
         .map_err(|e| Error::bad_file(path, format!("not a valid safetensors file: {e}")))?;
-    let shape = MlpShape {
-        observation_size: meta.observation_size,
-        action_size: meta.action_size,
-        hidden_units: meta.config.hidden_units,
-        action_bound: meta.action_bound,
-    };
+    let shape = model_shape(
+        meta.observation_size,
+        meta.action_size,
+        meta.action_bound,
+        &meta.config,
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let model = MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu)?;
+    let mut model = MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu)?;
     for (name, var) in model.named_vars() {
         let Some(tensor) = tensors.remove(&name) else {
             return Err(Error::bad_file(path, format!("tensor `{name}` is missing")));
@@ -255,6 +271,10 @@ fn load_weights(path: &Path, meta: &Metadata) -> Result<MlpActorCritic> {
         }
         var.set(&tensor.to_dtype(DType::F32)?)?;
     }
+    if meta.config.normalize_observations {
+        model.observation_clip = meta.config.observation_clip;
+        model.observation_normalizer = Some(load_normalizer(&mut tensors, path, meta)?);
+    }
     if let Some(extra) = tensors.keys().next() {
         return Err(Error::bad_file(
             path,
@@ -262,4 +282,38 @@ fn load_weights(path: &Path, meta: &Metadata) -> Result<MlpActorCritic> {
         ));
     }
     Ok(model)
+}
+
+/// Takes the observation statistics out of `tensors`, checking their sizes and values.
+fn load_normalizer(
+    tensors: &mut HashMap<String, Tensor>,
+    path: &Path,
+    meta: &Metadata,
+) -> Result<RunningMeanStd> {
+    let mut take = |name: &str, len: usize| -> Result<Vec<f64>> {
+        let Some(t) = tensors.remove(name) else {
+            return Err(Error::bad_file(
+                path,
+                format!("tensor `{name}` is missing (the config normalises observations)"),
+            ));
+        };
+        let values: Vec<f64> = t.to_dtype(DType::F64)?.flatten_all()?.to_vec1()?;
+        if values.len() != len || values.iter().any(|v| !v.is_finite()) {
+            return Err(Error::bad_file(
+                path,
+                format!("tensor `{name}` must hold {len} finite values"),
+            ));
+        }
+        Ok(values)
+    };
+    let mean = take(NORM_MEAN, meta.observation_size)?;
+    let var = take(NORM_VAR, meta.observation_size)?;
+    let count = take(NORM_COUNT, 1)?[0];
+    if var.iter().any(|v| *v < 0.0) || count <= 0.0 {
+        return Err(Error::bad_file(
+            path,
+            "observation statistics hold a negative variance or count",
+        ));
+    }
+    Ok(RunningMeanStd { mean, var, count })
 }

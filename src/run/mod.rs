@@ -1,20 +1,24 @@
-//! Runs: the training loop, evaluation, and the run folder that keeps what happened.
+//! Runs: the training loops, evaluation, stopping rules, and the run folder that keeps what
+//! happened.
 //!
 //! A run folder holds `config.toml` (every setting), `scores.csv` (one row per episode),
+//! `evals.csv` (one row per evaluation during training, when there are any),
 //! `checkpoint.safetensors` + `checkpoint.json` (the final weights and their metadata) and
 //! `learning_curve.png`.
 
 pub mod checkpoint;
 pub mod eval;
 pub mod files;
+pub mod loops;
 
 pub use checkpoint::{Checkpoint, EnvSpec, Metadata, Progress};
 pub use eval::{evaluate, EvalSummary};
+pub use loops::{train_a2c, train_book};
 
-use crate::algo::{BookLearner, Transition};
-use crate::config::Config;
+use crate::config::{Algorithm, Config};
 use crate::env::Env;
 use crate::error::Result;
+use crate::nn::RunningMeanStd;
 use crate::policy::{MlpActorCritic, MlpShape};
 use candle_core::{DType, Device};
 use rand::SeedableRng;
@@ -25,6 +29,8 @@ use std::time::Instant;
 
 /// Header of `scores.csv`.
 pub const SCORES_HEADER: &str = "episode,steps,score,rolling_mean,wall_seconds";
+/// Header of `evals.csv`.
+pub const EVALS_HEADER: &str = "steps,mean_return,std_return,wall_seconds";
 /// How often (in episodes) `scores.csv` is rewritten during a run.
 pub const SCORES_FLUSH_EPISODES: usize = 50;
 
@@ -33,9 +39,9 @@ pub const SCORES_FLUSH_EPISODES: usize = 50;
 pub struct EpisodeRecord {
     /// The episode's number, from 1.
     pub episode: usize,
-    /// Environment steps since the start of the run, this episode's included.
+    /// Environment steps since the start of the run (over all environments) when it ended.
     pub steps: u64,
-    /// Sum of the episode's scaled rewards.
+    /// Sum of the episode's rewards times `reward_scale`.
     pub score: f64,
     /// Mean score of the last `solve_window` episodes (fewer at the start).
     pub rolling_mean: f64,
@@ -53,13 +59,159 @@ impl EpisodeRecord {
     }
 }
 
+/// A deterministic evaluation made during training.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalRecord {
+    /// Environment steps of training before it.
+    pub steps: u64,
+    /// Mean raw return.
+    pub mean_return: f64,
+    /// Standard deviation of the raw returns.
+    pub std_return: f64,
+    /// Seconds since the start of the run.
+    pub wall_seconds: f64,
+}
+
+impl EvalRecord {
+    /// The record as an `evals.csv` row.
+    pub fn csv_row(&self) -> String {
+        format!(
+            "{},{},{},{:.3}",
+            self.steps, self.mean_return, self.std_return, self.wall_seconds
+        )
+    }
+}
+
+/// Something a training loop reports as it happens.
+#[derive(Debug, Clone, Copy)]
+pub enum Event<'a> {
+    /// An episode ended.
+    Episode(&'a EpisodeRecord),
+    /// An evaluation was made.
+    Evaluation(&'a EvalRecord),
+}
+
+/// The records of a run so far and its stopping rules: stop when the rolling mean score
+/// exceeds `solve_threshold`, when an evaluation reaches `target_eval_return`, after
+/// `max_episodes` episodes, or after `max_steps` environment steps.
+#[derive(Debug, Clone)]
+pub struct Scoreboard {
+    window: VecDeque<f64>,
+    solve_window: usize,
+    solve_threshold: Option<f64>,
+    target_eval_return: Option<f64>,
+    max_episodes: usize,
+    max_steps: u64,
+    start: Instant,
+    /// One record per episode.
+    pub records: Vec<EpisodeRecord>,
+    /// One record per evaluation.
+    pub evals: Vec<EvalRecord>,
+    /// The episode at which the rolling mean first exceeded the threshold.
+    pub solved_at_episode: Option<usize>,
+    /// The training steps after which an evaluation first reached the target.
+    pub target_reached_at_step: Option<u64>,
+}
+
+impl Scoreboard {
+    /// An empty scoreboard with the stopping rules of `config`; the clock starts now.
+    pub fn new(config: &Config) -> Self {
+        Self {
+            window: VecDeque::with_capacity(config.solve_window),
+            solve_window: config.solve_window,
+            solve_threshold: config.solve_threshold,
+            target_eval_return: config.target_eval_return,
+            max_episodes: config.max_episodes,
+            max_steps: config.max_steps,
+            start: Instant::now(),
+            records: Vec::new(),
+            evals: Vec::new(),
+            solved_at_episode: None,
+            target_reached_at_step: None,
+        }
+    }
+
+    /// Seconds since the start of the run.
+    pub fn elapsed(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    /// Records an episode that scored `score` and ended after `steps` steps of the run.
+    pub fn episode(&mut self, score: f64, steps: u64) -> &EpisodeRecord {
+        if self.window.len() == self.solve_window {
+            self.window.pop_front();
+        }
+        self.window.push_back(score);
+        let rolling_mean = self.window.iter().sum::<f64>() / self.window.len() as f64;
+        let episode = self.records.len() + 1;
+        if self.solved_at_episode.is_none()
+            && self.solve_threshold.is_some_and(|t| rolling_mean > t)
+        {
+            self.solved_at_episode = Some(episode);
+        }
+        self.records.push(EpisodeRecord {
+            episode,
+            steps,
+            score,
+            rolling_mean,
+            wall_seconds: self.elapsed(),
+        });
+        self.records.last().expect("just pushed")
+    }
+
+    /// Records an evaluation made after `steps` steps of training.
+    pub fn evaluation(&mut self, steps: u64, summary: &EvalSummary) -> &EvalRecord {
+        if self.target_reached_at_step.is_none()
+            && self
+                .target_eval_return
+                .is_some_and(|t| summary.mean_return >= t)
+        {
+            self.target_reached_at_step = Some(steps);
+        }
+        self.evals.push(EvalRecord {
+            steps,
+            mean_return: summary.mean_return,
+            std_return: summary.std_return,
+            wall_seconds: self.elapsed(),
+        });
+        self.evals.last().expect("just pushed")
+    }
+
+    /// Whether a stopping rule holds after `steps` steps.
+    pub fn should_stop(&self, steps: u64) -> bool {
+        self.solved_at_episode.is_some()
+            || self.target_reached_at_step.is_some()
+            || self.records.len() >= self.max_episodes
+            || (self.max_steps > 0 && steps >= self.max_steps)
+    }
+
+    /// Why the run stopped, in words.
+    pub fn stop_reason(&self, steps: u64) -> String {
+        if let Some(episode) = self.solved_at_episode {
+            format!(
+                "solved at episode {episode} (mean of the last {} scores above {})",
+                self.solve_window,
+                self.solve_threshold.unwrap_or_default()
+            )
+        } else if let Some(at) = self.target_reached_at_step {
+            format!(
+                "reached the target eval return {} after {at} steps",
+                self.target_eval_return.unwrap_or_default()
+            )
+        } else {
+            format!(
+                "not solved: stopped after {} episodes and {steps} steps",
+                self.records.len()
+            )
+        }
+    }
+}
+
 /// The outcome of a training loop.
 #[derive(Debug, Clone)]
 pub struct TrainingOutcome {
-    /// One record per episode.
-    pub records: Vec<EpisodeRecord>,
-    /// The episode at which the rolling mean first exceeded the threshold, if it did.
-    pub solved_at_episode: Option<usize>,
+    /// Episode and evaluation records, and which rule stopped the run.
+    pub scoreboard: Scoreboard,
     /// Environment steps taken.
     pub steps: u64,
 }
@@ -77,109 +229,69 @@ pub fn run_rng(seed: u64, purpose: RngPurpose) -> ChaCha8Rng {
 pub enum RngPurpose {
     /// Initial weights.
     Weights = 0,
-    /// Action noise and replay sampling.
+    /// Action noise and replay sampling (A3C: worker `k` uses stream `Learner + 16 k`).
     Learner = 1,
+    /// Seeds of the training environments.
+    Environments = 2,
+    /// Seed of the evaluation environment.
+    Evaluation = 3,
 }
 
-/// A freshly initialised actor-critic for `env`, its weights drawn from the run's seed.
+/// The seed of the environments of a run, or of its evaluations.
+pub fn derived_seed(seed: u64, purpose: RngPurpose) -> u64 {
+    use rand::RngCore;
+    run_rng(seed, purpose).next_u64()
+}
+
+/// The network shape that `config` gives for observations of `observation_size` values and
+/// `action_size` actions bounded by `action_bound`.
+pub fn model_shape(
+    observation_size: usize,
+    action_size: usize,
+    action_bound: f64,
+    config: &Config,
+) -> MlpShape {
+    MlpShape {
+        observation_size,
+        action_size,
+        hidden_layers: config.hidden_layers.clone(),
+        action_bound,
+        spread: config.policy_spread,
+        log_std_init: config.log_std_init,
+        mean_init_scale: config.mean_init_scale,
+        squash_mean: config.squash_mean,
+    }
+}
+
+/// A freshly initialised actor-critic for `env`, its weights drawn from the run's seed, with
+/// observation statistics if the config normalises observations.
 pub fn new_model(env: &impl Env, config: &Config) -> Result<MlpActorCritic> {
     let action_space = env.action_space();
-    let shape = MlpShape {
-        observation_size: env.observation_space().dim(),
-        action_size: action_space.dim(),
-        hidden_units: config.hidden_units,
-        action_bound: action_space.high[0],
-    };
+    let obs_size = env.observation_space().dim();
+    let shape = model_shape(obs_size, action_space.dim(), action_space.high[0], config);
     let mut rng = run_rng(config.seed, RngPurpose::Weights);
-    Ok(MlpActorCritic::new(
-        shape,
-        &mut rng,
-        DType::F32,
-        &Device::Cpu,
-    )?)
-}
-
-/// Trains `learner` on `env` with the book loop of SPEC.md section 1: one stochastic action, one
-/// stored transition and one update per environment step, until `max_episodes` episodes have
-/// run or the rolling mean score exceeds `solve_threshold`. `on_episode` sees each record as it
-/// is made.
-pub fn train_book(
-    env: &mut impl Env,
-    learner: &mut BookLearner,
-    config: &Config,
-    mut on_episode: impl FnMut(&EpisodeRecord) -> Result<()>,
-) -> Result<TrainingOutcome> {
-    let start = Instant::now();
-    let mut rng = run_rng(config.seed, RngPurpose::Learner);
-    let bound = env.action_space();
-    let mut window: VecDeque<f64> = VecDeque::with_capacity(config.solve_window);
-    let mut records = Vec::new();
-    let mut steps = 0u64;
-    let mut solved_at_episode = None;
-
-    for episode in 1..=config.max_episodes {
-        let seed = (episode == 1).then_some(config.seed);
-        let mut observation = env.reset(seed);
-        let mut score = 0.0;
-        loop {
-            let (raw, clipped) = learner.model.sample(&observation, &mut rng)?;
-            debug_assert_eq!(clipped.len(), bound.dim());
-            let step = env.step(&clipped);
-            let reward = step.reward * config.reward_scale;
-            score += reward;
-            steps += 1;
-            let done = step.terminated || (step.truncated && config.time_limit_is_terminal);
-            let ended = step.done();
-            let transition = Transition {
-                observation,
-                action: if config.store_clipped_action {
-                    clipped
-                } else {
-                    raw
-                },
-                reward,
-                next_observation: step.observation,
-                done,
-            };
-            observation = transition.next_observation.clone();
-            learner.observe_and_train(transition, &mut rng)?;
-            if ended {
-                break;
-            }
-        }
-        if window.len() == config.solve_window {
-            window.pop_front();
-        }
-        window.push_back(score);
-        let rolling_mean = window.iter().sum::<f64>() / window.len() as f64;
-        let record = EpisodeRecord {
-            episode,
-            steps,
-            score,
-            rolling_mean,
-            wall_seconds: start.elapsed().as_secs_f64(),
-        };
-        on_episode(&record)?;
-        records.push(record);
-        if rolling_mean > config.solve_threshold {
-            solved_at_episode = Some(episode);
-            break;
-        }
+    let mut model = MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu)?;
+    if config.normalize_observations {
+        model.observation_normalizer = Some(RunningMeanStd::new(obs_size));
+        model.observation_clip = config.observation_clip;
     }
-    Ok(TrainingOutcome {
-        records,
-        solved_at_episode,
-        steps,
-    })
+    Ok(model)
 }
 
 /// `scores.csv` for `records`.
 pub fn scores_csv(records: &[EpisodeRecord]) -> String {
-    let mut out = String::with_capacity(48 * (records.len() + 1));
-    out.push_str(SCORES_HEADER);
-    out.push('\n');
-    for r in records {
-        out.push_str(&r.csv_row());
+    csv_text(SCORES_HEADER, records.iter().map(EpisodeRecord::csv_row))
+}
+
+/// `evals.csv` for `evals`.
+pub fn evals_csv(evals: &[EvalRecord]) -> String {
+    csv_text(EVALS_HEADER, evals.iter().map(EvalRecord::csv_row))
+}
+
+fn csv_text(header: &str, rows: impl Iterator<Item = String>) -> String {
+    let mut out = format!("{header}\n");
+    for row in rows {
+        out.push_str(&row);
         out.push('\n');
     }
     out
@@ -194,17 +306,18 @@ pub struct RunFiles {
     pub outcome: TrainingOutcome,
 }
 
-/// Trains the book agent on Pendulum as `config` says and writes the run folder `dir`:
-/// config, scores (rewritten every [`SCORES_FLUSH_EPISODES`] episodes), final checkpoint and
-/// learning curve. `on_episode` sees every record (for progress display).
+/// Trains on Pendulum with the learner `config.algorithm` names and writes the run folder
+/// `dir`: config, scores (rewritten every [`SCORES_FLUSH_EPISODES`] episodes), evaluations,
+/// final checkpoint and learning curve. `on_event` sees every record (for progress display),
+/// `on_start` the initial model (for its summary).
 pub fn train_pendulum(
     config: &Config,
     dir: &Path,
-    mut on_episode: impl FnMut(&EpisodeRecord),
+    mut on_event: impl FnMut(Event<'_>),
     on_start: impl FnOnce(&MlpActorCritic),
 ) -> Result<RunFiles> {
     let spec = EnvSpec::pendulum_from(config);
-    let mut env = spec.make();
+    let env = spec.make();
     let model = new_model(&env, config)?;
     on_start(&model);
     let header = "# The full config of this run; `a2c train pendulum --config` reads it back.\n";
@@ -212,18 +325,34 @@ pub fn train_pendulum(
         &dir.join("config.toml"),
         format!("{header}{}", config.to_toml()).as_bytes(),
     )?;
-    let mut learner = BookLearner::new(model, config);
     let scores_path = dir.join("scores.csv");
-    let mut so_far: Vec<EpisodeRecord> = Vec::new();
-    let outcome = train_book(&mut env, &mut learner, config, |record| {
-        on_episode(record);
-        so_far.push(record.clone());
-        if record.episode % SCORES_FLUSH_EPISODES == 0 {
-            files::write_atomic(&scores_path, scores_csv(&so_far).as_bytes())?;
+    let evals_path = dir.join("evals.csv");
+    let mut episodes: Vec<EpisodeRecord> = Vec::new();
+    let mut evals: Vec<EvalRecord> = Vec::new();
+    let mut observer = |event: Event<'_>| -> Result<()> {
+        on_event(event);
+        match event {
+            Event::Episode(record) => {
+                episodes.push(record.clone());
+                if record.episode % SCORES_FLUSH_EPISODES == 0 {
+                    files::write_atomic(&scores_path, scores_csv(&episodes).as_bytes())?;
+                }
+            }
+            Event::Evaluation(record) => {
+                evals.push(record.clone());
+                files::write_atomic(&evals_path, evals_csv(&evals).as_bytes())?;
+            }
         }
         Ok(())
-    })?;
-    files::write_atomic(&scores_path, scores_csv(&outcome.records).as_bytes())?;
+    };
+    let make_env = || spec.make();
+    let (model, outcome) = match config.algorithm {
+        Algorithm::Book => loops::train_book(make_env, model, config, &mut observer)?,
+        Algorithm::A2c => loops::train_a2c(make_env, model, config, &mut observer)?,
+        Algorithm::A3c => crate::algo::a3c::train_a3c(make_env, model, config, &mut observer)?,
+    };
+    let board = &outcome.scoreboard;
+    files::write_atomic(&scores_path, scores_csv(&board.records).as_bytes())?;
 
     let metadata = Metadata {
         format: checkpoint::FORMAT.into(),
@@ -237,21 +366,21 @@ pub fn train_pendulum(
         weights_file: checkpoint::WEIGHTS_FILE.into(),
         config: config.clone(),
         progress: Progress {
-            episodes: outcome.records.len(),
+            episodes: board.records.len(),
             steps: outcome.steps,
-            solved_at_episode: outcome.solved_at_episode,
-            last_rolling_mean: outcome.records.last().map(|r| r.rolling_mean),
+            solved_at_episode: board.solved_at_episode,
+            last_rolling_mean: board.records.last().map(|r| r.rolling_mean),
         },
     };
-    checkpoint::save(dir, &learner.model, &metadata)?;
+    checkpoint::save(dir, &model, &metadata)?;
+    let title = format!("Pendulum, {:?}, seed {}", config.algorithm, config.seed);
     crate::report::plot::learning_curve(
-        &outcome.records,
+        &board.records,
+        &board.evals,
         config.solve_threshold,
-        &format!(
-            "Pendulum, preset {:?}, seed {}",
-            config.algorithm, config.seed
-        )
-        .to_lowercase(),
+        config.target_eval_return,
+        config.reward_scale,
+        &title,
         &dir.join("learning_curve.png"),
     )?;
     Ok(RunFiles {

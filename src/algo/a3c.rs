@@ -1,0 +1,165 @@
+//! Asynchronous advantage actor-critic (A3C).
+//!
+//! `workers` threads each own `n_envs` environments, a generator of their own and a local copy
+//! of the model. In a loop, a worker copies the shared weights into its local model, collects
+//! an A2C rollout with it, computes the gradients of the A2C loss on that rollout (see
+//! [`crate::algo::a2c`]), and applies them to the shared weights through the shared optimiser
+//! state, holding the lock only for that update. Workers never wait for each other otherwise.
+//! The main thread records episodes, runs the evaluations on a snapshot of the shared model,
+//! and tells the workers to stop.
+//!
+//! What is deterministic: each worker's environments, action noise and seeds are fixed by the
+//! run's seed. What is not: the order in which the workers' updates reach the shared weights
+//! depends on thread scheduling, so two runs with the same seed differ (use the `a2c` preset
+//! for bit-identical runs).
+
+use crate::algo::a2c::{compute_gradients, A2cSettings, NetworkOptimizers, RolloutCollector};
+use crate::config::Config;
+use crate::env::{Env, VecEnv};
+use crate::error::{Error, Result};
+use crate::policy::MlpActorCritic;
+use crate::run::loops::Evaluator;
+use crate::run::{derived_seed, Event, RngPurpose, Scoreboard, TrainingOutcome};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::sync::mpsc;
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
+/// The parameters and optimiser state all workers update.
+struct Shared {
+    model: MlpActorCritic,
+    optimizers: NetworkOptimizers,
+    steps: u64,
+    stop: bool,
+}
+
+fn lock(shared: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
+    // A worker that panicked cannot leave the state half-updated in a way that matters more
+    // than the panic itself, which is reported through the thread's result.
+    shared.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// What a worker tells the main thread.
+enum Message {
+    /// An episode ended with this score; the shared step count after the update that
+    /// followed it.
+    Episode { score: f64, steps: u64 },
+    /// The worker applied an update; the shared step count after it.
+    Updated { steps: u64 },
+    /// The worker failed.
+    Failed(Error),
+}
+
+/// Trains with A3C until a stopping rule of the config holds, and returns the shared model.
+pub fn train_a3c<E: Env + Send>(
+    make_env: impl Fn() -> E + Sync,
+    model: MlpActorCritic,
+    config: &Config,
+    observer: &mut dyn FnMut(Event<'_>) -> Result<()>,
+) -> Result<(MlpActorCritic, TrainingOutcome)> {
+    let mut board = Scoreboard::new(config);
+    let mut evaluator = Evaluator::new(make_env(), config);
+    let shared = Mutex::new(Shared {
+        optimizers: NetworkOptimizers::new(&model, config),
+        model,
+        steps: 0,
+        stop: false,
+    });
+    let mut failure: Option<Error> = None;
+    std::thread::scope(|scope| {
+        let (tx, rx) = mpsc::channel();
+        for worker in 0..config.workers {
+            let tx = tx.clone();
+            let (shared, make_env) = (&shared, &make_env);
+            scope.spawn(move || {
+                if let Err(e) = run_worker(worker, make_env, shared, config, &tx) {
+                    lock(shared).stop = true;
+                    let _ = tx.send(Message::Failed(e));
+                }
+            });
+        }
+        drop(tx);
+        for message in rx {
+            let result = match message {
+                Message::Episode { score, steps } => {
+                    observer(Event::Episode(board.episode(score, steps)))
+                }
+                Message::Updated { steps } if evaluator.due(steps) => {
+                    let snapshot = lock(&shared).model.deep_copy();
+                    snapshot
+                        .map_err(Error::from)
+                        .and_then(|m| evaluator.run(&m, steps, &mut board, observer))
+                }
+                Message::Updated { .. } => Ok(()),
+                Message::Failed(e) => Err(e),
+            };
+            let steps = lock(&shared).steps;
+            if let Err(e) = result {
+                failure.get_or_insert(e);
+            }
+            if failure.is_some() || board.should_stop(steps) {
+                lock(&shared).stop = true;
+            }
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let shared = shared.into_inner().unwrap_or_else(PoisonError::into_inner);
+    let outcome = TrainingOutcome {
+        scoreboard: board,
+        steps: shared.steps,
+    };
+    Ok((shared.model, outcome))
+}
+
+/// One worker's loop: sync, collect, compute gradients, apply them to the shared model.
+fn run_worker<E: Env>(
+    worker: usize,
+    make_env: &(impl Fn() -> E + Sync),
+    shared: &Mutex<Shared>,
+    config: &Config,
+    tx: &mpsc::Sender<Message>,
+) -> Result<()> {
+    let settings = A2cSettings::from_config(config);
+    let mut local = lock(shared).model.deep_copy()?;
+    let envs = VecEnv::new((0..config.n_envs).map(|_| make_env()).collect());
+    let env_seed = derived_seed(config.seed, RngPurpose::Environments).wrapping_add(worker as u64);
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    rng.set_stream(RngPurpose::Learner as u64 + 16 * worker as u64);
+    let mut collector = RolloutCollector::new(envs, env_seed, rng, settings);
+    loop {
+        {
+            let state = lock(shared);
+            if state.stop {
+                return Ok(());
+            }
+            local.copy_from(&state.model)?;
+        }
+        let (rollout, finished) = collector.collect(&mut local)?;
+        let (gradients, _) = compute_gradients(&local, &rollout, &settings)?;
+        let steps = {
+            let mut state = lock(shared);
+            if state.stop || (config.max_steps > 0 && state.steps >= config.max_steps) {
+                return Ok(());
+            }
+            if let Some(stats) = &mut state.model.observation_normalizer {
+                stats.update(&rollout.raw_observations);
+            }
+            if config.max_steps > 0 {
+                let progress = state.steps as f64 / config.max_steps as f64;
+                state.optimizers.set_progress(progress);
+            }
+            state.optimizers.apply(&gradients)?;
+            state.steps += rollout.rewards.len() as u64;
+            state.steps
+        };
+        for episode in finished {
+            let _ = tx.send(Message::Episode {
+                score: episode.score,
+                steps,
+            });
+        }
+        let _ = tx.send(Message::Updated { steps });
+    }
+}

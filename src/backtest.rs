@@ -1,1 +1,0 @@
-//! Backtests of allocation policies with standard performance metrics.

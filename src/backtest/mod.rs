@@ -1,0 +1,352 @@
+//! Backtests of allocation policies with standard performance metrics.
+//!
+//! A backtest plays an [`AllocationPolicy`] over a [`Market`] by the rules of the portfolio
+//! game ([`crate::env::portfolio`]): the first [`LOOKBACK`] trading days are the first
+//! observation's lookback, so the first scored day is the 101st. For each scored day `t`, the
+//! policy sees the game's observation (the 100 days of returns before `t`) and the weights it
+//! holds, and decides, at the close of day `t-1`, the weights that earn day `t`'s return. The
+//! [`TradingRules`] (costs, exposure limit) and the [`Reward`] are the game's, so the reward
+//! column is exactly what the game would have paid. Unlike the game, which drops the last
+//! window, a backtest scores every day up to the last one.
+//!
+//! The built-in [`baselines`] are equal weight rebalanced daily, buy and hold, and cash;
+//! [`weights_file::WeightsFile`] plays dated weights from a CSV file; a trained agent only has
+//! to implement [`AllocationPolicy`].
+
+pub mod baselines;
+pub mod metrics;
+pub mod plot;
+pub mod weights_file;
+
+pub use baselines::{Baseline, BuyAndHold, Cash, EqualWeight};
+pub use metrics::Metrics;
+pub use weights_file::WeightsFile;
+
+use crate::env::portfolio::{Reward, RewardTracker, LOOKBACK};
+use crate::error::{Error, Result};
+use crate::market::trading::{Account, TradingRules};
+use crate::market::Market;
+use crate::run::files::write_atomic;
+use chrono::NaiveDate;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// What a policy knows when it decides, at the close of the day before [`Decision::date`].
+#[derive(Debug, Clone, Copy)]
+pub struct Decision<'a> {
+    /// The day whose return the chosen weights will earn.
+    pub date: NaiveDate,
+    /// The stocks, in the order of the weights.
+    pub tickers: &'a [String],
+    /// The game's observation: the [`LOOKBACK`] days of returns before `date`, row-major
+    /// (`LOOKBACK x tickers.len()`), oldest first.
+    pub observation: &'a [f64],
+    /// The weights held now: yesterday's, drifted by yesterday's returns (all 0 at the start).
+    pub holdings: &'a [f64],
+    /// Whether each stock has had a price by now (a stock that has not is not yet listed).
+    pub available: &'a [bool],
+}
+
+/// Anything that turns what it knows at a close into target weights.
+pub trait AllocationPolicy {
+    /// A short name for tables and plots.
+    fn name(&self) -> &str;
+
+    /// The stocks it allocates over; `None`: all stocks of the data.
+    fn universe(&self) -> Option<&[String]> {
+        None
+    }
+
+    /// The target weights, one per ticker of the decision, each in `[-1, 1]` (the game's
+    /// rules clip and scale them).
+    fn weights(&mut self, decision: &Decision<'_>) -> Result<Vec<f64>>;
+}
+
+/// How a backtest trades and scores; the default is the book game's (no costs, rolling
+/// Sharpe).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BacktestSettings {
+    /// Costs, slippage and exposure limit.
+    pub trading: TradingRules,
+    /// The game reward reported for each day.
+    pub reward: Reward,
+}
+
+/// One scored day.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DailyRecord {
+    /// The day.
+    pub date: NaiveDate,
+    /// The portfolio's return that day, net of costs.
+    pub portfolio_return: f64,
+    /// The portfolio's value after the day, starting from 1.
+    pub equity: f64,
+    /// The value traded at the close before the day, as a fraction of the portfolio's value.
+    pub turnover: f64,
+    /// The game's reward for the day.
+    pub reward: f64,
+}
+
+/// The outcome of a backtest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BacktestResult {
+    /// The policy's name.
+    pub name: String,
+    /// The stocks it allocated over.
+    pub tickers: Vec<String>,
+    /// The first day of the first observation's lookback.
+    pub lookback_start: NaiveDate,
+    /// Every scored day.
+    pub days: Vec<DailyRecord>,
+    /// The metrics of the scored days.
+    pub metrics: Metrics,
+}
+
+impl BacktestResult {
+    /// The daily record as CSV: `date,portfolio_return,equity,turnover,reward`, numbers at
+    /// full precision (they read back as the same `f64`).
+    pub fn daily_csv(&self) -> String {
+        let mut out = String::from("date,portfolio_return,equity,turnover,reward\n");
+        for d in &self.days {
+            writeln!(
+                out,
+                "{},{},{},{},{}",
+                d.date, d.portfolio_return, d.equity, d.turnover, d.reward
+            )
+            .expect("writing to a String cannot fail");
+        }
+        out
+    }
+
+    /// Writes [`daily_csv`](Self::daily_csv) to `path`, atomically.
+    pub fn write_daily_csv(&self, path: &Path) -> Result<()> {
+        write_atomic(path, self.daily_csv().as_bytes())
+    }
+}
+
+/// Plays `policy` over `data` (restricted to the policy's universe, as if only those stocks
+/// had been loaded), calling `progress(done, total)` after each scored day.
+///
+/// Fails if the policy's universe has a ticker the data lacks, the market has fewer than
+/// `LOOKBACK + 1` days, the settings are invalid, or the policy fails or answers with the
+/// wrong number of weights or a weight that is not a number.
+pub fn backtest(
+    data: &Market,
+    policy: &mut dyn AllocationPolicy,
+    settings: &BacktestSettings,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<BacktestResult> {
+    settings.trading.validate()?;
+    let selected;
+    let market = match policy.universe() {
+        None => data,
+        Some(tickers) => {
+            let columns = data.columns_of(tickers).map_err(|t| {
+                Error::Argument(format!(
+                    "policy {}: the data has no stock {t}",
+                    policy.name()
+                ))
+            })?;
+            selected = data.select(&columns);
+            &selected
+        }
+    };
+    let (days, n) = (market.n_days(), market.n_stocks());
+    if days <= LOOKBACK {
+        return Err(Error::Argument(format!(
+            "the chosen dates hold {days} trading days; a backtest needs at least {}: {LOOKBACK} of lookback and one to score",
+            LOOKBACK + 1
+        )));
+    }
+    let dates = market.dates();
+    let mut account = Account::new(n);
+    let mut tracker = RewardTracker::new(settings.reward);
+    let mut available = vec![false; n];
+    let mut equity = 1.0;
+    let mut records = Vec::with_capacity(days - LOOKBACK);
+    for (t, &date) in dates.iter().enumerate().skip(LOOKBACK) {
+        for (col, a) in available.iter_mut().enumerate() {
+            *a = market.has_price(t - 1, col);
+        }
+        let decision = Decision {
+            date,
+            tickers: market.tickers(),
+            observation: market.rows(t - LOOKBACK..t),
+            holdings: account.holdings(),
+            available: &available,
+        };
+        let weights = policy.weights(&decision)?;
+        check_weights(policy.name(), &decision, &weights)?;
+        let target = settings.trading.target(&weights);
+        let trade = account.trade(&target, market.row(t), &settings.trading);
+        equity *= 1.0 + trade.net_return;
+        records.push(DailyRecord {
+            date,
+            portfolio_return: trade.net_return,
+            equity,
+            turnover: trade.turnover,
+            reward: tracker.push(trade.net_return),
+        });
+        progress(t + 1 - LOOKBACK, days - LOOKBACK);
+    }
+    let column = |f: fn(&DailyRecord) -> f64| records.iter().map(f).collect::<Vec<f64>>();
+    let metrics = Metrics::compute(
+        &column(|d| d.portfolio_return),
+        &column(|d| d.turnover),
+        &column(|d| d.reward),
+    );
+    Ok(BacktestResult {
+        name: policy.name().to_string(),
+        tickers: market.tickers().to_vec(),
+        lookback_start: dates[0],
+        days: records,
+        metrics,
+    })
+}
+
+/// A policy's answer must have one number per stock.
+fn check_weights(name: &str, decision: &Decision<'_>, weights: &[f64]) -> Result<()> {
+    if weights.len() != decision.tickers.len() {
+        return Err(Error::Argument(format!(
+            "policy {name} gave {} weights for {} stocks on {}",
+            weights.len(),
+            decision.tickers.len(),
+            decision.date
+        )));
+    }
+    if let Some(i) = weights.iter().position(|w| w.is_nan()) {
+        return Err(Error::Argument(format!(
+            "policy {name} gave weight NaN to {} on {}",
+            decision.tickers[i], decision.date
+        )));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+
+    /// 103 days of two stocks: returns 0 during the lookback, then A +10%, -10%, +10% and
+    /// B 0%, +20%, -50%.
+    fn market() -> Market {
+        let start = NaiveDate::from_ymd_opt(2020, 1, 1).unwrap();
+        let dates = (0..103).map(|d| start + chrono::Days::new(d)).collect();
+        let mut returns = vec![0.0; 100 * 2];
+        returns.extend([0.1, 0.0, -0.1, 0.2, 0.1, -0.5]);
+        Market::from_returns(vec!["A".into(), "B".into()], dates, returns).unwrap()
+    }
+
+    #[test]
+    fn equal_weight_with_costs_by_hand() {
+        let settings = BacktestSettings {
+            trading: TradingRules {
+                cost_bps: 100.0,
+                ..TradingRules::default()
+            },
+            ..BacktestSettings::default()
+        };
+        let result = backtest(&market(), &mut EqualWeight, &settings, |_, _| {}).unwrap();
+        let d = &result.days;
+        assert_eq!(d.len(), 3);
+        assert_eq!(d[0].date.to_string(), "2020-04-10");
+        // Day 1: buy [0.5, 0.5] from cash: turnover 1, cost 0.01; gross 0.05; net 0.04.
+        assert_abs_diff_eq!(d[0].turnover, 1.0, epsilon = 1e-15);
+        assert_abs_diff_eq!(d[0].portfolio_return, 0.04, epsilon = 1e-15);
+        // Held after day 1: [0.55, 0.5] / 1.04. Rebalance: |0.5 - 0.55/1.04| + |0.5 - 0.5/1.04|
+        // = (0.55 - 0.52)/1.04 + (0.52 - 0.5)/1.04 = 0.05/1.04.
+        let turnover2 = 0.05 / 1.04;
+        assert_abs_diff_eq!(d[1].turnover, turnover2, epsilon = 1e-15);
+        // Day 2: gross 0.5*(-0.1) + 0.5*0.2 = 0.05; net 0.05 - 0.01 * turnover2.
+        let net2 = 0.05 - 0.01 * turnover2;
+        assert_abs_diff_eq!(d[1].portfolio_return, net2, epsilon = 1e-15);
+        assert_abs_diff_eq!(d[1].equity, 1.04 * (1.0 + net2), epsilon = 1e-15);
+        // Fewer than 20 returns: the book reward is 0.
+        assert!(d.iter().all(|r| r.reward == 0.0));
+        assert_eq!(result.metrics.days, 3);
+        assert_eq!(result.lookback_start.to_string(), "2020-01-01");
+    }
+
+    #[test]
+    fn buy_and_hold_trades_once_and_cash_never() {
+        let settings = BacktestSettings::default();
+        let held = backtest(&market(), &mut BuyAndHold::default(), &settings, |_, _| {}).unwrap();
+        let turnover: Vec<f64> = held.days.iter().map(|d| d.turnover).collect();
+        assert_abs_diff_eq!(turnover[0], 1.0, epsilon = 1e-15);
+        assert!(
+            turnover[1..].iter().all(|t| t.abs() < 1e-15),
+            "{turnover:?}"
+        );
+        // Its value is the mean of the two stocks' values: A 1.1*0.9*1.1 = 1.089,
+        // B 1*1.2*0.5 = 0.6, so the equity ends at (1.089 + 0.6) / 2 = 0.8445.
+        assert_abs_diff_eq!(held.days[2].equity, 0.8445, epsilon = 1e-14);
+        let cash = backtest(&market(), &mut Cash, &settings, |_, _| {}).unwrap();
+        assert!(cash
+            .days
+            .iter()
+            .all(|d| d.equity == 1.0 && d.turnover == 0.0));
+    }
+
+    #[test]
+    fn the_daily_csv_keeps_full_precision() {
+        let result = backtest(
+            &market(),
+            &mut EqualWeight,
+            &BacktestSettings::default(),
+            |_, _| {},
+        )
+        .unwrap();
+        let csv = result.daily_csv();
+        let mut lines = csv.lines();
+        assert_eq!(
+            lines.next(),
+            Some("date,portfolio_return,equity,turnover,reward")
+        );
+        for (line, day) in lines.zip(&result.days) {
+            let fields: Vec<&str> = line.split(',').collect();
+            assert_eq!(fields[0], day.date.to_string());
+            assert_eq!(fields[1].parse::<f64>().unwrap(), day.portfolio_return);
+            assert_eq!(fields[2].parse::<f64>().unwrap(), day.equity);
+        }
+    }
+
+    #[test]
+    fn progress_counts_every_scored_day() {
+        let mut calls = Vec::new();
+        backtest(
+            &market(),
+            &mut Cash,
+            &BacktestSettings::default(),
+            |done, total| calls.push((done, total)),
+        )
+        .unwrap();
+        assert_eq!(calls, [(1, 3), (2, 3), (3, 3)]);
+    }
+
+    /// A policy that answers with the wrong number of weights.
+    struct Broken;
+
+    impl AllocationPolicy for Broken {
+        fn name(&self) -> &str {
+            "broken"
+        }
+        fn weights(&mut self, _: &Decision<'_>) -> Result<Vec<f64>> {
+            Ok(vec![0.0])
+        }
+    }
+
+    #[test]
+    fn bad_answers_and_short_ranges_are_errors() {
+        let settings = BacktestSettings::default();
+        let e = backtest(&market(), &mut Broken, &settings, |_, _| {}).unwrap_err();
+        assert!(e
+            .to_string()
+            .contains("policy broken gave 1 weights for 2 stocks"));
+        let short = market().select(&[0]);
+        let dates = short.dates()[..100].to_vec();
+        let tiny = Market::from_returns(vec!["A".into()], dates, vec![0.0; 100]).unwrap();
+        let e = backtest(&tiny, &mut Cash, &settings, |_, _| {}).unwrap_err();
+        assert!(e.to_string().contains("hold 100 trading days"), "{e}");
+    }
+}

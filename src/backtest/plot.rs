@@ -1,0 +1,159 @@
+//! The picture of a backtest: equity curves (top) and drawdowns (bottom) of several policies.
+
+use super::metrics::drawdowns;
+use super::BacktestResult;
+use crate::error::{Error, Result};
+use crate::report::register_font;
+use crate::run::files::write_atomic_with;
+use chrono::{Datelike, NaiveDate};
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Line colours, one per policy in order (matplotlib's first four).
+const COLOURS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(100, 100, 100),
+];
+
+/// Draws the equity curve and the drawdown of each result as a PNG at `path`, one colour per
+/// result (thin lines: plotters draws thick ones with spikes at sharp turns).
+pub fn equity_and_drawdowns(results: &[BacktestResult], title: &str, path: &Path) -> Result<()> {
+    register_font();
+    let points = |r: &BacktestResult| -> Vec<(f64, f64, f64)> {
+        let equity: Vec<f64> = r.days.iter().map(|d| d.equity).collect();
+        r.days
+            .iter()
+            .zip(drawdowns(&equity))
+            .map(|(d, dd)| (day_number(d.date), d.equity, -100.0 * dd))
+            .collect()
+    };
+    let series: Vec<Vec<(f64, f64, f64)>> = results.iter().map(points).collect();
+    let all = || series.iter().flatten();
+    let x0 = all().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let x1 = all()
+        .map(|p| p.0)
+        .fold(f64::NEG_INFINITY, f64::max)
+        .max(x0 + 1.0);
+    let low = all().map(|p| p.1).fold(1.0, f64::min);
+    let high = all().map(|p| p.1).fold(1.0, f64::max);
+    let margin = ((high - low) * 0.05).max(0.01);
+    let deepest = all().map(|p| p.2).fold(0.0, f64::min).min(-1.0);
+    let mut failure = None;
+    write_atomic_with(path, |tmp| {
+        let result = (|| -> std::result::Result<(), Box<dyn std::error::Error>> {
+            let root = BitMapBackend::new(tmp, (1000, 700)).into_drawing_area();
+            root.fill(&WHITE)?;
+            let root = root.titled(title, ("sans-serif", 22))?;
+            let (top, bottom) = root.split_vertically(430);
+            let mut equity = ChartBuilder::on(&top)
+                .margin(12)
+                .x_label_area_size(30)
+                .y_label_area_size(60)
+                .build_cartesian_2d(x0..x1, (low - margin)..(high + margin))?;
+            equity
+                .configure_mesh()
+                .x_label_formatter(&|x| year_month(*x))
+                .y_desc("equity (start = 1)")
+                .light_line_style(WHITE.mix(0.0))
+                .draw()?;
+            for (i, (r, s)) in results.iter().zip(&series).enumerate() {
+                let colour = COLOURS[i % COLOURS.len()];
+                equity
+                    .draw_series(LineSeries::new(
+                        s.iter().map(|p| (p.0, p.1)),
+                        colour.stroke_width(1),
+                    ))?
+                    .label(&r.name)
+                    .legend(move |(x, y)| {
+                        PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3))
+                    });
+            }
+            equity
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()?;
+            let mut dd = ChartBuilder::on(&bottom)
+                .margin(12)
+                .x_label_area_size(30)
+                .y_label_area_size(60)
+                .build_cartesian_2d(x0..x1, (deepest * 1.05)..(-deepest * 0.02))?;
+            dd.configure_mesh()
+                .x_label_formatter(&|x| year_month(*x))
+                .y_desc("drawdown (%)")
+                .light_line_style(WHITE.mix(0.0))
+                .draw()?;
+            for (i, s) in series.iter().enumerate() {
+                let colour = COLOURS[i % COLOURS.len()];
+                dd.draw_series(LineSeries::new(
+                    s.iter().map(|p| (p.0, p.2)),
+                    colour.stroke_width(1),
+                ))?;
+            }
+            root.present()?;
+            Ok(())
+        })();
+        result.map_err(|e| {
+            failure = Some(e.to_string());
+            std::io::Error::other("drawing failed")
+        })
+    })
+    .map_err(|e| match failure.take() {
+        Some(message) => Error::Drawing {
+            path: path.to_path_buf(),
+            message,
+        },
+        None => e,
+    })
+}
+
+/// The date as a number of days, for the x axis.
+fn day_number(date: NaiveDate) -> f64 {
+    f64::from(date.num_days_from_ce())
+}
+
+/// An x-axis label: the date of day number `x` as `YYYY-MM`.
+fn year_month(x: f64) -> String {
+    NaiveDate::from_num_days_from_ce_opt(x.round() as i32)
+        .map(|d| format!("{:04}-{:02}", d.year(), d.month()))
+        .unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{backtest, BacktestSettings, Baseline};
+    use super::*;
+    use crate::market::Market;
+
+    #[test]
+    fn draws_a_png_of_the_baselines() {
+        let start = NaiveDate::from_ymd_opt(2020, 1, 1).unwrap();
+        let dates = (0..160).map(|d| start + chrono::Days::new(d)).collect();
+        let returns = (0..320)
+            .map(|i| ((i * 7919) % 13) as f64 * 0.002 - 0.012)
+            .collect();
+        let market = Market::from_returns(vec!["A".into(), "B".into()], dates, returns).unwrap();
+        let results: Vec<BacktestResult> = Baseline::ALL
+            .iter()
+            .map(|b| {
+                backtest(
+                    &market,
+                    b.policy().as_mut(),
+                    &BacktestSettings::default(),
+                    |_, _| {},
+                )
+                .unwrap()
+            })
+            .collect();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("equity.png");
+        equity_and_drawdowns(&results, "test", &path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        assert_eq!(year_month(day_number(start)), "2020-01");
+    }
+}

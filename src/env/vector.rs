@@ -1,0 +1,162 @@
+//! Several copies of an environment stepped together.
+
+use super::{Env, Step};
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// What one step of all environments returns. Vectors hold one entry per environment, in
+/// order; observations are concatenated row after row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VecStep {
+    /// The observation each environment will act on next: the first observation of a new
+    /// episode where the last one ended.
+    pub observations: Vec<f64>,
+    /// Rewards.
+    pub rewards: Vec<f64>,
+    /// Which episodes terminated.
+    pub terminated: Vec<bool>,
+    /// Which episodes were truncated.
+    pub truncated: Vec<bool>,
+    /// The true final observation of each episode that ended in this step (so a learner can
+    /// bootstrap from it on truncation), `None` elsewhere.
+    pub final_observations: Vec<Option<Vec<f64>>>,
+}
+
+/// `N` environments, each with its own seeded generator, reset automatically when their
+/// episodes end. Stepping is sequential and so deterministic, whatever the thread count.
+#[derive(Debug, Clone)]
+pub struct VecEnv<E> {
+    envs: Vec<E>,
+    observation_size: usize,
+}
+
+impl<E: Env> VecEnv<E> {
+    /// Wraps `envs` (at least one).
+    pub fn new(envs: Vec<E>) -> Self {
+        assert!(
+            !envs.is_empty(),
+            "a vectorised environment needs an environment"
+        );
+        let observation_size = envs[0].observation_space().dim();
+        Self {
+            envs,
+            observation_size,
+        }
+    }
+
+    /// Number of environments.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Always false: there is at least one environment.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Length of one observation.
+    pub fn observation_size(&self) -> usize {
+        self.observation_size
+    }
+
+    /// The first environment (for its spaces and id).
+    pub fn first(&self) -> &E {
+        &self.envs[0]
+    }
+
+    /// Resets every environment and returns their first observations. Environment `i` is
+    /// seeded with the `i`-th number drawn from a generator seeded by `seed`, so runs with
+    /// nearby seeds do not share episodes.
+    pub fn reset(&mut self, seed: u64) -> Vec<f64> {
+        let mut seeds = ChaCha8Rng::seed_from_u64(seed);
+        let mut observations = Vec::with_capacity(self.len() * self.observation_size);
+        for env in &mut self.envs {
+            observations.extend(env.reset(Some(seeds.next_u64())));
+        }
+        observations
+    }
+
+    /// Steps environment `i` with the `i`-th action (actions concatenated row after row);
+    /// an environment whose episode ends is reset (unseeded, continuing its generator).
+    pub fn step(&mut self, actions: &[f64]) -> VecStep {
+        let n = self.len();
+        let action_size = actions.len() / n;
+        let mut out = VecStep {
+            observations: Vec::with_capacity(n * self.observation_size),
+            rewards: Vec::with_capacity(n),
+            terminated: Vec::with_capacity(n),
+            truncated: Vec::with_capacity(n),
+            final_observations: Vec::with_capacity(n),
+        };
+        for (env, action) in self.envs.iter_mut().zip(actions.chunks(action_size)) {
+            let Step {
+                observation,
+                reward,
+                terminated,
+                truncated,
+            } = env.step(action);
+            out.rewards.push(reward);
+            out.terminated.push(terminated);
+            out.truncated.push(truncated);
+            if terminated || truncated {
+                out.observations.extend(env.reset(None));
+                out.final_observations.push(Some(observation));
+            } else {
+                out.observations.extend(observation);
+                out.final_observations.push(None);
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::{Pendulum, PendulumSettings, TimeLimit};
+
+    fn pendulums(n: usize, limit: usize) -> VecEnv<TimeLimit<Pendulum>> {
+        VecEnv::new(
+            (0..n)
+                .map(|_| TimeLimit::new(Pendulum::new(PendulumSettings::default()), limit))
+                .collect(),
+        )
+    }
+
+    #[test]
+    fn each_environment_gets_its_own_seed_and_reset_is_reproducible() {
+        let mut a = pendulums(3, 10);
+        let obs = a.reset(5);
+        assert_eq!(obs.len(), 9);
+        assert_ne!(obs[0..3], obs[3..6]);
+        assert_eq!(pendulums(3, 10).reset(5), obs);
+        assert_ne!(pendulums(3, 10).reset(6), obs);
+    }
+
+    #[test]
+    fn ended_episodes_reset_and_keep_their_final_observation() {
+        let mut v = pendulums(2, 3);
+        v.reset(1);
+        let mut single = TimeLimit::new(Pendulum::new(PendulumSettings::default()), 3);
+        let mut seeds = ChaCha8Rng::seed_from_u64(1);
+        single.reset(Some(seeds.next_u64()));
+        for t in 1..=3 {
+            let step = v.step(&[0.5, -0.5]);
+            let reference = single.step(&[0.5]);
+            assert_eq!(step.rewards[0], reference.reward);
+            assert_eq!(step.truncated, vec![t == 3, t == 3]);
+            if t == 3 {
+                assert_eq!(
+                    step.final_observations[0].as_ref(),
+                    Some(&reference.observation)
+                );
+                // The next observation is the first of a new episode.
+                assert_ne!(step.observations[0..3], reference.observation[..]);
+                assert_eq!(step.observations[0..3], single.reset(None)[..]);
+            } else {
+                assert_eq!(step.final_observations, vec![None, None]);
+                assert_eq!(step.observations[0..3], reference.observation[..]);
+            }
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! Loading a folder of price files into a [`Market`], skipping the files that cannot be used.
+
+use super::file::{read_price_file, ticker_of, PriceSeries};
+use super::Market;
+use crate::error::{Error, Result};
+use chrono::NaiveDate;
+use std::path::{Path, PathBuf};
+
+/// The first day the reference game uses: 2005-01-01.
+pub const BOOK_START: NaiveDate = match NaiveDate::from_ymd_opt(2005, 1, 1) {
+    Some(d) => d,
+    None => panic!("2005-01-01 is a date"),
+};
+
+/// The days of a market to use, both ends inclusive; `None` is unbounded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DateRange {
+    /// The first day.
+    pub from: Option<NaiveDate>,
+    /// The last day.
+    pub to: Option<NaiveDate>,
+}
+
+impl Default for DateRange {
+    /// The book's range: from 2005-01-01 to the end of the data.
+    fn default() -> Self {
+        Self {
+            from: Some(BOOK_START),
+            to: None,
+        }
+    }
+}
+
+/// How to load a folder of price files.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadOptions {
+    /// The days to keep; each stock is cut to them before the stocks are joined.
+    pub range: DateRange,
+    /// The column to take prices from; `None`: `Adj Close` if present, else `Close`.
+    pub price_column: Option<String>,
+    /// Fail unless at least this many files are usable.
+    pub min_stocks: usize,
+    /// A stock with fewer prices than this inside the range is skipped as unusable.
+    pub min_days: usize,
+}
+
+impl Default for LoadOptions {
+    /// The book's range, the default price column, at least one stock, and at least the
+    /// 102 days that one window of the game needs (100 days of lookback, the scored day and
+    /// the next observation's last day).
+    fn default() -> Self {
+        Self {
+            range: DateRange::default(),
+            price_column: None,
+            min_stocks: 1,
+            min_days: crate::env::portfolio::LOOKBACK + 2,
+        }
+    }
+}
+
+/// A file that was left out, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Skipped {
+    /// The file.
+    pub path: PathBuf,
+    /// What is wrong with it, with the line where known.
+    pub reason: String,
+}
+
+impl std::fmt::Display for Skipped {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.path.display(), self.reason)
+    }
+}
+
+/// A loaded folder: the market of its usable files and the files left out.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    /// The aligned returns of the usable files, tickers sorted.
+    pub market: Market,
+    /// The files that were skipped, in file-name order.
+    pub skipped: Vec<Skipped>,
+}
+
+/// Loads every `*.csv` and `*.txt` file of `dir` (other files and hidden files are ignored) as
+/// the prices of the stock its name says (see [`ticker_of`]), cuts each to `options.range`,
+/// and joins them into a [`Market`].
+///
+/// A file that cannot be read, is not UTF-8, is empty or malformed, repeats the ticker of an
+/// earlier file (in name order), or has fewer than `options.min_days` prices in the range is
+/// skipped: it is logged as a warning and listed in [`Loaded::skipped`]. The call fails only
+/// if the folder cannot be listed or fewer than `options.min_stocks` files remain.
+pub fn load_folder(dir: &Path, options: &LoadOptions) -> Result<Loaded> {
+    let listing = std::fs::read_dir(dir)
+        .map_err(|e| Error::bad_file(dir, format!("cannot list the data folder: {e}")))?;
+    let mut files: Vec<(PathBuf, String)> = listing
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|path| path.is_file())
+        .filter_map(|path| ticker_of(&path).map(|t| (path, t)))
+        .collect();
+    files.sort();
+    let mut usable: Vec<(PathBuf, PriceSeries)> = Vec::with_capacity(files.len());
+    let mut skipped = Vec::new();
+    let (from, to) = (options.range.from, options.range.to);
+    for (path, ticker) in files {
+        let outcome = read_price_file(&path, &ticker, options.price_column.as_deref())
+            .map_err(|problem| problem.0)
+            .and_then(|series| {
+                if let Some((earlier, _)) = usable.iter().find(|(_, s)| s.ticker == ticker) {
+                    return Err(format!(
+                        "holds the ticker {ticker} again (already read from {})",
+                        earlier.display()
+                    ));
+                }
+                let cut = series.between(from, to);
+                if cut.dates.len() < options.min_days {
+                    return Err(format!(
+                        "has only {} price{} {}; at least {} are needed",
+                        cut.dates.len(),
+                        if cut.dates.len() == 1 { "" } else { "s" },
+                        describe(options.range),
+                        options.min_days
+                    ));
+                }
+                Ok(cut)
+            });
+        match outcome {
+            Ok(series) => usable.push((path, series)),
+            Err(reason) => {
+                tracing::warn!("skipping {}: {reason}", path.display());
+                skipped.push(Skipped { path, reason });
+            }
+        }
+    }
+    if usable.len() < options.min_stocks.max(1) {
+        let mut message = format!(
+            "holds {} usable price file{} (*.csv or *.txt with Date and Close columns), but {} {} needed",
+            usable.len(),
+            if usable.len() == 1 { "" } else { "s" },
+            options.min_stocks.max(1),
+            if options.min_stocks > 1 { "are" } else { "is" },
+        );
+        if !skipped.is_empty() {
+            let reasons: Vec<String> = skipped.iter().map(Skipped::to_string).collect();
+            message.push_str(&format!("; skipped: {}", reasons.join("; ")));
+        }
+        return Err(Error::bad_file(dir, message));
+    }
+    let series: Vec<PriceSeries> = usable.into_iter().map(|(_, s)| s).collect();
+    Ok(Loaded {
+        market: Market::from_series(&series)?,
+        skipped,
+    })
+}
+
+/// `from 2005-01-01 to 2010-12-31`, `from 2005-01-01`, `up to ...` or `in the file`.
+fn describe(range: DateRange) -> String {
+    match (range.from, range.to) {
+        (Some(f), Some(t)) => format!("from {f} to {t}"),
+        (Some(f), None) => format!("from {f} on"),
+        (None, Some(t)) => format!("up to {t}"),
+        (None, None) => "in the file".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_book_range_starts_in_2005() {
+        assert_eq!(DateRange::default().from.unwrap().to_string(), "2005-01-01");
+        assert_eq!(DateRange::default().to, None);
+    }
+
+    #[test]
+    fn a_missing_folder_is_a_bad_file() {
+        let e = load_folder(Path::new("/no/such/folder"), &LoadOptions::default()).unwrap_err();
+        assert!(e.is_bad_input());
+        assert!(e.to_string().contains("cannot list the data folder"), "{e}");
+    }
+
+    #[test]
+    fn too_few_usable_files_fail_with_every_reason() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("a.csv"), "").unwrap();
+        std::fs::write(dir.path().join("b.csv"), "Date,Close\n2005-01-03,1\n").unwrap();
+        let options = LoadOptions {
+            min_days: 1,
+            min_stocks: 2,
+            ..LoadOptions::default()
+        };
+        let e = load_folder(dir.path(), &options).unwrap_err().to_string();
+        assert!(e.contains("holds 1 usable price file"), "{e}");
+        assert!(e.contains("but 2 are needed"), "{e}");
+        assert!(e.contains("a.csv: is empty"), "{e}");
+    }
+
+    #[test]
+    fn repeated_tickers_and_short_series_are_skipped() {
+        let dir = tempfile::tempdir().unwrap();
+        let long = "Date,Close\n2005-01-03,1\n2005-01-04,2\n";
+        std::fs::write(dir.path().join("AAPL.csv"), long).unwrap();
+        std::fs::write(dir.path().join("aapl.us.txt"), long).unwrap();
+        std::fs::write(
+            dir.path().join("B.csv"),
+            "Date,Close\n2004-01-03,1\n2005-01-04,2\n",
+        )
+        .unwrap();
+        let options = LoadOptions {
+            min_days: 2,
+            ..LoadOptions::default()
+        };
+        let loaded = load_folder(dir.path(), &options).unwrap();
+        assert_eq!(loaded.market.tickers(), ["AAPL"]);
+        let reasons: Vec<String> = loaded.skipped.iter().map(|s| s.reason.clone()).collect();
+        assert_eq!(
+            reasons[0],
+            "has only 1 price from 2005-01-01 on; at least 2 are needed"
+        );
+        assert!(
+            reasons[1].starts_with("holds the ticker AAPL again"),
+            "{reasons:?}"
+        );
+    }
+}

@@ -1,0 +1,234 @@
+//! How a portfolio trades on a market: the rules (allocation bounds, exposure limit, costs)
+//! and the account that applies them day by day.
+//!
+//! A portfolio is described by its *weights*: the value held in each stock as a fraction of
+//! the portfolio's value (negative for a short position); what is not invested is cash, which
+//! earns nothing. At the close of day `t-1` the portfolio trades from the weights it holds to
+//! its target weights `w`, and over day `t` it earns `sum_i w_i r_i`, where `r_i` are day `t`'s
+//! returns.
+//!
+//! Trading costs are charged on the *turnover*, `sum_i |w_i - h_i|`, where `h` are the weights
+//! held just before the trade. Those are not yesterday's targets: over a day a position grows
+//! with its stock, so the held weights drift to `h_i = w_i (1 + r_i) / (1 + R)`, where `R` is
+//! the portfolio's return that day (net of costs). A portfolio starts in cash (`h = 0`), so its
+//! first turnover is its gross exposure `sum_i |w_i|`. Counting the drift makes the
+//! comparison of baselines fair: buy-and-hold trades once and then never pays again, while an
+//! equal-weight portfolio rebalanced daily pays for undoing each day's drift.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// A basis point: one hundredth of a percent.
+pub const BASIS_POINT: f64 = 1e-4;
+
+/// The rules of trading. The default is the book's: no costs and no exposure limit.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TradingRules {
+    /// Transaction cost, in basis points of the value traded (of the turnover).
+    pub cost_bps: f64,
+    /// Slippage, in basis points of the value traded; it adds to the cost.
+    pub slippage_bps: f64,
+    /// If set, target weights are scaled down so that their gross exposure `sum |w|` is at
+    /// most this.
+    pub max_gross_exposure: Option<f64>,
+}
+
+impl TradingRules {
+    /// Checks that the costs are finite and not negative and that the limit is finite and
+    /// positive.
+    pub fn validate(&self) -> Result<()> {
+        for (name, bps) in [("cost", self.cost_bps), ("slippage", self.slippage_bps)] {
+            if !(bps.is_finite() && bps >= 0.0) {
+                return Err(Error::Argument(format!(
+                    "{name} of {bps} basis points: expected a finite number of at least 0"
+                )));
+            }
+        }
+        if let Some(limit) = self.max_gross_exposure {
+            if !(limit.is_finite() && limit > 0.0) {
+                return Err(Error::Argument(format!(
+                    "gross-exposure limit {limit}: expected a finite number above 0"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The fraction of the value traded that is lost to costs and slippage.
+    pub fn cost_rate(&self) -> f64 {
+        (self.cost_bps + self.slippage_bps) * BASIS_POINT
+    }
+
+    /// The weights a raw allocation asks for: each clipped into `[-1, 1]`, then, if their gross
+    /// exposure exceeds the limit, all scaled by the same factor down to it.
+    pub fn target(&self, allocation: &[f64]) -> Vec<f64> {
+        let mut weights: Vec<f64> = allocation.iter().map(|a| a.clamp(-1.0, 1.0)).collect();
+        if let Some(limit) = self.max_gross_exposure {
+            let gross: f64 = weights.iter().map(|w| w.abs()).sum();
+            if gross > limit {
+                let scale = limit / gross;
+                weights.iter_mut().for_each(|w| *w *= scale);
+            }
+        }
+        weights
+    }
+}
+
+/// What one day of trading did, all as fractions of the portfolio's value before the day.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trade {
+    /// `sum_i w_i r_i`: the return before costs.
+    pub gross_return: f64,
+    /// `sum_i |w_i - h_i|`: the value traded.
+    pub turnover: f64,
+    /// `turnover * cost rate`: what the trade cost.
+    pub cost: f64,
+    /// `gross_return - cost`: the return the portfolio earned.
+    pub net_return: f64,
+}
+
+/// The weights a portfolio holds between trades, starting in cash.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Account {
+    holdings: Vec<f64>,
+}
+
+impl Account {
+    /// An all-cash account over `n` stocks.
+    pub fn new(n: usize) -> Self {
+        Self {
+            holdings: vec![0.0; n],
+        }
+    }
+
+    /// The weights held now, drifted by the last day's returns.
+    pub fn holdings(&self) -> &[f64] {
+        &self.holdings
+    }
+
+    /// Trades to `target` at a close, then lives through the next day, whose returns are
+    /// `returns`. Afterwards [`holdings`](Self::holdings) are the drifted weights. If the
+    /// portfolio's value is gone (`1 + net return <= 0`), weights relative to it mean nothing
+    /// and the targets are kept as they were.
+    ///
+    /// # Panics
+    /// If `target` or `returns` do not have one entry per stock.
+    pub fn trade(&mut self, target: &[f64], returns: &[f64], rules: &TradingRules) -> Trade {
+        let n = self.holdings.len();
+        assert!(
+            target.len() == n && returns.len() == n,
+            "an account of {n} stocks was given {} weights and {} returns",
+            target.len(),
+            returns.len()
+        );
+        let turnover: f64 = target
+            .iter()
+            .zip(&self.holdings)
+            .map(|(w, h)| (w - h).abs())
+            .sum();
+        let gross_return: f64 = target.iter().zip(returns).map(|(w, r)| w * r).sum();
+        let cost = turnover * rules.cost_rate();
+        let net_return = gross_return - cost;
+        let growth = 1.0 + net_return;
+        for ((h, w), r) in self.holdings.iter_mut().zip(target).zip(returns) {
+            *h = if growth > 0.0 {
+                w * (1.0 + r) / growth
+            } else {
+                *w
+            };
+        }
+        Trade {
+            gross_return,
+            turnover,
+            cost,
+            net_return,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+
+    #[test]
+    fn targets_are_clipped_then_scaled_to_the_exposure_limit() {
+        let book = TradingRules::default();
+        assert_eq!(book.target(&[1.5, -2.0, 0.25]), vec![1.0, -1.0, 0.25]);
+        let limited = TradingRules {
+            max_gross_exposure: Some(1.0),
+            ..TradingRules::default()
+        };
+        // Clipped to [1, -1, 0.25]: gross 2.25 > 1, so everything is scaled by 1/2.25.
+        let w = limited.target(&[1.5, -2.0, 0.25]);
+        assert_abs_diff_eq!(w[0], 1.0 / 2.25, epsilon = 1e-15);
+        assert_abs_diff_eq!(w[1], -1.0 / 2.25, epsilon = 1e-15);
+        assert_abs_diff_eq!(w[2], 0.25 / 2.25, epsilon = 1e-15);
+        // Under the limit nothing changes.
+        assert_eq!(limited.target(&[0.5, -0.25]), vec![0.5, -0.25]);
+    }
+
+    #[test]
+    fn costs_are_charged_on_turnover_against_drifted_holdings() {
+        let rules = TradingRules {
+            cost_bps: 10.0,
+            slippage_bps: 5.0,
+            max_gross_exposure: None,
+        };
+        assert_abs_diff_eq!(rules.cost_rate(), 0.0015, epsilon = 1e-18);
+        let mut account = Account::new(2);
+        // Day 1: from cash to [0.5, 0.5]; turnover 1, cost 0.0015.
+        // Gross return 0.5*0.1 + 0.5*(-0.1) = 0; net -0.0015.
+        let day1 = account.trade(&[0.5, 0.5], &[0.1, -0.1], &rules);
+        assert_abs_diff_eq!(day1.turnover, 1.0, epsilon = 1e-15);
+        assert_abs_diff_eq!(day1.gross_return, 0.0, epsilon = 1e-15);
+        assert_abs_diff_eq!(day1.cost, 0.0015, epsilon = 1e-15);
+        assert_abs_diff_eq!(day1.net_return, -0.0015, epsilon = 1e-15);
+        // Drift: 0.5*1.1/0.9985 = 0.550826..., 0.5*0.9/0.9985 = 0.450676...
+        let h = account.holdings().to_vec();
+        assert_abs_diff_eq!(h[0], 0.55 / 0.9985, epsilon = 1e-15);
+        assert_abs_diff_eq!(h[1], 0.45 / 0.9985, epsilon = 1e-15);
+        // Day 2: back to [0.5, 0.5]: turnover |0.5 - h0| + |0.5 - h1|
+        // = 0.0508262 + 0.0493240 = 0.1001502 (not 0, as yesterday's targets would say).
+        let day2 = account.trade(&[0.5, 0.5], &[0.0, 0.0], &rules);
+        let expected = (0.55 / 0.9985 - 0.5) + (0.5 - 0.45 / 0.9985);
+        assert_abs_diff_eq!(day2.turnover, expected, epsilon = 1e-15);
+        assert_abs_diff_eq!(day2.net_return, -0.0015 * expected, epsilon = 1e-15);
+    }
+
+    #[test]
+    fn holding_still_costs_nothing_after_the_first_trade() {
+        let rules = TradingRules {
+            cost_bps: 100.0,
+            ..TradingRules::default()
+        };
+        let mut account = Account::new(2);
+        account.trade(&[0.5, 0.5], &[0.2, 0.0], &rules);
+        let held = account.holdings().to_vec();
+        let day2 = account.trade(&held, &[0.0, 0.1], &rules);
+        assert_eq!(day2.turnover, 0.0);
+        assert_eq!(day2.cost, 0.0);
+    }
+
+    #[test]
+    fn bad_rules_are_refused() {
+        let bad = |rules: TradingRules| rules.validate().unwrap_err().to_string();
+        let base = TradingRules::default();
+        assert!(bad(TradingRules {
+            cost_bps: -1.0,
+            ..base
+        })
+        .contains("cost of -1"));
+        assert!(bad(TradingRules {
+            slippage_bps: f64::NAN,
+            ..base
+        })
+        .contains("slippage"));
+        let limit = TradingRules {
+            max_gross_exposure: Some(0.0),
+            ..base
+        };
+        assert!(bad(limit).contains("gross-exposure limit 0"));
+        assert!(base.validate().is_ok());
+    }
+}

@@ -1,0 +1,306 @@
+//! Gradient-descent optimisers: Adam, as the reference framework (Keras) computes it, and
+//! RMSprop, as PyTorch (and so Stable-Baselines3's A2C) computes it.
+//!
+//! Written here rather than taken from `candle_nn` for two reasons: Keras puts Adam's epsilon
+//! outside the bias correction (`theta -= alpha * m / (sqrt(v) + eps)` with
+//! `alpha = lr * sqrt(1 - beta2^t) / (1 - beta1^t)`), where candle and PyTorch divide by
+//! `sqrt(v_hat) + eps`, and the `book` preset must match the reference; and a batch-of-one
+//! training step is dominated by per-operation overhead, so updating each variable in one pass
+//! over plain memory is several times faster than a dozen tensor operations per variable.
+//!
+//! The optimiser can also apply gradients that were computed on *another* copy of the model
+//! (A3C's workers), given in the order of its variables, scaled by a factor (gradient-norm
+//! clipping).
+
+use candle_core::{backprop::GradStore, DType, Result, Tensor, Var, WithDType};
+use serde::{Deserialize, Serialize};
+
+/// Which update rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OptimizerKind {
+    /// Adam with Keras's epsilon placement.
+    Adam,
+    /// RMSprop as PyTorch computes it (no momentum, no centring).
+    Rmsprop,
+}
+
+/// An optimiser's hyperparameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OptimizerSettings {
+    /// The update rule.
+    pub kind: OptimizerKind,
+    /// Learning rate.
+    pub lr: f64,
+    /// Adam: decay of the first-moment estimate.
+    pub beta1: f64,
+    /// Adam: decay of the second-moment estimate. RMSprop: decay of the squared-gradient
+    /// average (PyTorch's `alpha`).
+    pub beta2: f64,
+    /// Added to the root of the second moment in the denominator.
+    pub eps: f64,
+}
+
+/// An optimiser over a fixed list of variables.
+#[derive(Debug)]
+pub struct Optimizer {
+    vars: Vec<Var>,
+    first_moments: Vec<Vec<f64>>,
+    second_moments: Vec<Vec<f64>>,
+    settings: OptimizerSettings,
+    steps: u64,
+}
+
+impl Optimizer {
+    /// An optimiser for `vars` with zero moment estimates.
+    pub fn new(vars: Vec<Var>, settings: OptimizerSettings) -> Self {
+        let zeros = || vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
+        Self {
+            first_moments: zeros(),
+            second_moments: zeros(),
+            vars,
+            settings,
+            steps: 0,
+        }
+    }
+
+    /// The hyperparameters.
+    pub fn settings(&self) -> OptimizerSettings {
+        self.settings
+    }
+
+    /// Changes the learning rate (for schedules).
+    pub fn set_learning_rate(&mut self, lr: f64) {
+        self.settings.lr = lr;
+    }
+
+    /// Number of updates applied so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The variables, in the order [`Optimizer::apply`] expects gradients.
+    pub fn vars(&self) -> &[Var] {
+        &self.vars
+    }
+
+    /// The gradients of this optimiser's variables in `grads`, in variable order.
+    pub fn gradients(&self, grads: &GradStore) -> Vec<Option<Tensor>> {
+        self.vars
+            .iter()
+            .map(|v| grads.get(v.as_tensor()).cloned())
+            .collect()
+    }
+
+    /// Applies one update from the gradients in `grads`.
+    pub fn step(&mut self, grads: &GradStore) -> Result<()> {
+        let gradients = self.gradients(grads);
+        self.apply(&gradients, 1.0)
+    }
+
+    /// Applies one update from `gradients` (one per variable, in order), each multiplied by
+    /// `scale`. A variable without a gradient (it did not take part in the loss) is left
+    /// unchanged, and so are its moments.
+    pub fn apply(&mut self, gradients: &[Option<Tensor>], scale: f64) -> Result<()> {
+        self.steps += 1;
+        let OptimizerSettings {
+            kind,
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } = self.settings;
+        let t = self.steps as i32;
+        let rule = match kind {
+            OptimizerKind::Adam => Rule::Adam {
+                alpha: lr * (1.0 - beta2.powi(t)).sqrt() / (1.0 - beta1.powi(t)),
+                beta1,
+                beta2,
+                eps,
+            },
+            OptimizerKind::Rmsprop => Rule::Rmsprop {
+                lr,
+                alpha: beta2,
+                eps,
+            },
+        };
+        let moments = self.first_moments.iter_mut().zip(&mut self.second_moments);
+        for ((var, grad), (m, v)) in self.vars.iter().zip(gradients).zip(moments) {
+            let Some(grad) = grad else {
+                continue;
+            };
+            let new_value = match var.dtype() {
+                DType::F32 => rule.apply::<f32>(var, grad, scale, m, v)?,
+                DType::F64 => rule.apply::<f64>(var, grad, scale, m, v)?,
+                other => {
+                    return Err(candle_core::Error::UnsupportedDTypeForOp(
+                        other,
+                        "optimizer",
+                    ));
+                }
+            };
+            var.set(&new_value)?;
+        }
+        Ok(())
+    }
+}
+
+/// The Euclidean norm of all `gradients` together (for gradient-norm clipping).
+pub fn global_norm(gradients: &[Option<Tensor>]) -> Result<f64> {
+    let mut total = 0.0;
+    for g in gradients.iter().flatten() {
+        total += g
+            .to_dtype(DType::F64)?
+            .sqr()?
+            .sum_all()?
+            .to_scalar::<f64>()?;
+    }
+    Ok(total.sqrt())
+}
+
+/// The constants of one update.
+enum Rule {
+    Adam {
+        alpha: f64,
+        beta1: f64,
+        beta2: f64,
+        eps: f64,
+    },
+    Rmsprop {
+        lr: f64,
+        alpha: f64,
+        eps: f64,
+    },
+}
+
+impl Rule {
+    fn apply<T: WithDType>(
+        &self,
+        var: &Var,
+        grad: &Tensor,
+        scale: f64,
+        m: &mut [f64],
+        v: &mut [f64],
+    ) -> Result<Tensor> {
+        let mut theta: Vec<T> = var.flatten_all()?.to_vec1()?;
+        let grad: Vec<T> = grad.flatten_all()?.to_vec1()?;
+        for (((theta, g), m), v) in theta.iter_mut().zip(&grad).zip(m).zip(v) {
+            let g = g.to_f64() * scale;
+            let step = match *self {
+                Rule::Adam {
+                    alpha,
+                    beta1,
+                    beta2,
+                    eps,
+                } => {
+                    *m += (g - *m) * (1.0 - beta1);
+                    *v += (g * g - *v) * (1.0 - beta2);
+                    alpha * *m / (v.sqrt() + eps)
+                }
+                Rule::Rmsprop { lr, alpha, eps } => {
+                    *v = alpha * *v + (1.0 - alpha) * g * g;
+                    lr * g / (v.sqrt() + eps)
+                }
+            };
+            *theta = T::from_f64(theta.to_f64() - step);
+        }
+        Tensor::from_vec(theta, var.shape(), var.device())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+    use candle_core::Device;
+
+    fn settings() -> OptimizerSettings {
+        OptimizerSettings {
+            kind: OptimizerKind::Adam,
+            lr: 0.1,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-7,
+        }
+    }
+
+    #[test]
+    fn two_steps_match_the_keras_formula_computed_by_hand() {
+        let x = Var::new(&[1.0f64, -2.0], &Device::Cpu).unwrap();
+        let mut adam = Optimizer::new(vec![x.clone()], settings());
+        // loss = sum(x^2) -> grad = 2x.
+        let mut expected = [1.0f64, -2.0];
+        let (mut m, mut v) = ([0.0f64; 2], [0.0f64; 2]);
+        for t in 1..=2 {
+            let loss = x.as_tensor().sqr().unwrap().sum_all().unwrap();
+            adam.step(&loss.backward().unwrap()).unwrap();
+            let alpha = 0.1 * (1.0 - 0.999f64.powi(t)).sqrt() / (1.0 - 0.9f64.powi(t));
+            for i in 0..2 {
+                let g = 2.0 * expected[i];
+                m[i] = 0.9 * m[i] + 0.1 * g;
+                v[i] = 0.999 * v[i] + 0.001 * g * g;
+                expected[i] -= alpha * m[i] / (v[i].sqrt() + 1e-7);
+            }
+        }
+        let got: Vec<f64> = x.to_vec1().unwrap();
+        assert_abs_diff_eq!(got[0], expected[0], epsilon = 1e-14);
+        assert_abs_diff_eq!(got[1], expected[1], epsilon = 1e-14);
+        assert_eq!(adam.steps(), 2);
+    }
+
+    #[test]
+    fn first_step_moves_each_coordinate_by_about_the_learning_rate() {
+        // With zero moments, step one is lr * g / (|g| + eps / sqrt(1 - beta2)).
+        let x = Var::new(&[3.0f32, -5.0], &Device::Cpu).unwrap();
+        let mut adam = Optimizer::new(vec![x.clone()], settings());
+        let loss = x.as_tensor().sqr().unwrap().sum_all().unwrap();
+        adam.step(&loss.backward().unwrap()).unwrap();
+        let got: Vec<f32> = x.to_vec1().unwrap();
+        assert_abs_diff_eq!(got[0], 2.9, epsilon = 1e-5);
+        assert_abs_diff_eq!(got[1], -4.9, epsilon = 1e-5);
+    }
+
+    #[test]
+    fn rmsprop_matches_the_pytorch_formula_and_scale_multiplies_the_gradient() {
+        let x = Var::new(&[2.0f64], &Device::Cpu).unwrap();
+        let rms = OptimizerSettings {
+            kind: OptimizerKind::Rmsprop,
+            lr: 0.01,
+            beta1: 0.0,
+            beta2: 0.99,
+            eps: 1e-5,
+        };
+        let mut opt = Optimizer::new(vec![x.clone()], rms);
+        let (mut expected, mut sq) = (2.0f64, 0.0f64);
+        for _ in 0..3 {
+            let loss = x.as_tensor().sqr().unwrap().sum_all().unwrap();
+            let grads = opt.gradients(&loss.backward().unwrap());
+            opt.apply(&grads, 0.5).unwrap();
+            let g = 0.5 * 2.0 * expected;
+            sq = 0.99 * sq + 0.01 * g * g;
+            expected -= 0.01 * g / (sq.sqrt() + 1e-5);
+        }
+        assert_abs_diff_eq!(x.to_vec1::<f64>().unwrap()[0], expected, epsilon = 1e-14);
+    }
+
+    #[test]
+    fn global_norm_spans_every_gradient() {
+        let a = Tensor::new(&[3.0f64], &Device::Cpu).unwrap();
+        let b = Tensor::new(&[[4.0f32, 12.0]], &Device::Cpu).unwrap();
+        assert_abs_diff_eq!(
+            global_norm(&[Some(a), None, Some(b)]).unwrap(),
+            13.0,
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn a_variable_outside_the_loss_is_left_alone() {
+        let used = Var::new(&[1.0f64], &Device::Cpu).unwrap();
+        let unused = Var::new(&[7.0f64], &Device::Cpu).unwrap();
+        let mut adam = Optimizer::new(vec![used.clone(), unused.clone()], settings());
+        let loss = used.as_tensor().sqr().unwrap().sum_all().unwrap();
+        adam.step(&loss.backward().unwrap()).unwrap();
+        assert_eq!(unused.to_vec1::<f64>().unwrap(), vec![7.0]);
+    }
+}
