@@ -26,6 +26,7 @@
 
 pub mod algo;
 pub mod backtest;
+pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod env;

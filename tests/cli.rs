@@ -382,3 +382,107 @@ fn corrupt_truncated_or_mismatched_checkpoints_are_refused_clearly() {
     });
     assert_bad_input(&nan, "non-finite");
 }
+
+/// Trains in a fresh folder with `RAYON_NUM_THREADS=threads` and returns the folder.
+fn train_with_threads(root: &Path, name: &str, threads: &str, args: &[&str]) -> PathBuf {
+    let dir = root.join(name);
+    let out = Command::new(env!("CARGO_BIN_EXE_a2c"))
+        .env("RAYON_NUM_THREADS", threads)
+        .args(["train", "pendulum"])
+        .args(args)
+        .args(["--out", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    dir
+}
+
+#[test]
+fn book_and_a2c_runs_are_bit_identical_whatever_the_thread_count() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cases: [(&str, &[&str]); 2] = [
+        ("book", &["--preset", "book", "--episodes", "2"]),
+        (
+            "a2c",
+            &[
+                "--preset",
+                "a2c",
+                "--max-steps",
+                "3000",
+                "--set",
+                "eval_every_steps=1000",
+            ],
+        ),
+    ];
+    for (name, args) in cases {
+        let one = train_with_threads(tmp.path(), &format!("{name}-1"), "1", args);
+        let two = train_with_threads(tmp.path(), &format!("{name}-2"), "2", args);
+        assert_eq!(
+            scores_without_wall_time(&one),
+            scores_without_wall_time(&two),
+            "{name}"
+        );
+        let weights = |d: &Path| std::fs::read(d.join("checkpoint.safetensors")).unwrap();
+        assert_eq!(weights(&one), weights(&two), "{name}");
+        if name == "a2c" {
+            let evals = |d: &Path| {
+                let text = std::fs::read_to_string(d.join("evals.csv")).unwrap();
+                text.lines()
+                    .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(evals(&one).len(), 4);
+            assert_eq!(evals(&one), evals(&two));
+        }
+    }
+}
+
+#[test]
+fn observation_statistics_are_saved_with_the_model_and_used_by_eval() {
+    let tmp = tempfile::tempdir().unwrap();
+    let args = [
+        "--preset",
+        "a2c",
+        "--max-steps",
+        "2000",
+        "--set",
+        "normalize_observations=true",
+    ];
+    let dir = train_with_threads(tmp.path(), "norm", "1", &args);
+    let weights = std::fs::read(dir.join("checkpoint.safetensors")).unwrap();
+    let header_len = u64::from_le_bytes(weights[..8].try_into().unwrap()) as usize;
+    let header = String::from_utf8_lossy(&weights[8..8 + header_len]).into_owned();
+    assert!(header.contains("observation_normalizer.mean"), "{header}");
+    let out = a2c(&["eval", dir.to_str().unwrap(), "--episodes", "2", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    // Without its statistics the checkpoint is refused.
+    std::fs::write(dir.join("checkpoint.json"), {
+        let mut meta: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("checkpoint.json")).unwrap()).unwrap();
+        meta["config"]["normalize_observations"] = false.into();
+        serde_json::to_vec(&meta).unwrap()
+    })
+    .unwrap();
+    assert_bad_input(
+        &a2c(&["eval", dir.to_str().unwrap()]),
+        "unexpected tensor `observation_normalizer",
+    );
+}
+
+#[test]
+fn a3c_trains_with_two_workers_and_stops_at_the_step_limit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = train_with_threads(
+        tmp.path(),
+        "a3c",
+        "1",
+        &["--preset", "a3c", "--max-steps", "4000"],
+    );
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("checkpoint.json")).unwrap()).unwrap();
+    let steps = meta["progress"]["steps"].as_u64().unwrap();
+    // Each update adds n_envs * n_steps = 64 steps; a worker may finish the update it started.
+    assert!((4000..4000 + 2 * 128).contains(&steps), "{steps}");
+    let out = a2c(&["eval", dir.to_str().unwrap(), "--episodes", "2", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+}

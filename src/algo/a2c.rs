@@ -444,6 +444,61 @@ mod tests {
         }
     }
 
+    /// Collects two steps of one Pendulum whose time limit is 2 and recomputes them by hand.
+    fn truncated_rollout(time_limit_is_terminal: bool) -> (Rollout, Vec<f64>, f64) {
+        use crate::env::{Pendulum, PendulumSettings, TimeLimit};
+        use rand::{RngCore, SeedableRng};
+        let config = Config::preset("a2c").unwrap();
+        let make = || TimeLimit::new(Pendulum::new(PendulumSettings::default()), 2);
+        let settings = A2cSettings {
+            n_steps: 2,
+            normalize_rewards: false,
+            time_limit_is_terminal,
+            ..A2cSettings::from_config(&config)
+        };
+        let mut model = crate::run::new_model(&make(), &config).unwrap();
+        let rng = ChaCha8Rng::seed_from_u64(1);
+        let mut collector = RolloutCollector::new(VecEnv::new(vec![make()]), 9, rng, settings);
+        let (rollout, finished) = collector.collect(&mut model).unwrap();
+        assert_eq!(finished.len(), 1);
+        // Replay the same two steps on a twin environment.
+        let mut twin = make();
+        twin.reset(Some(ChaCha8Rng::seed_from_u64(9).next_u64()));
+        let mut raw_rewards = vec![];
+        let mut last = None;
+        for t in 0..2 {
+            let action = rollout.actions[t].clamp(-2.0, 2.0);
+            let step = twin.step(&[action]);
+            raw_rewards.push(step.reward);
+            last = Some(step.observation);
+        }
+        let final_value = model
+            .critic
+            .forward(&model.prepare(&last.unwrap()).unwrap())
+            .unwrap();
+        let final_value = to_vec(&final_value).unwrap()[0];
+        assert!((finished[0].score - raw_rewards.iter().sum::<f64>()).abs() < 1e-12);
+        (rollout, raw_rewards, final_value)
+    }
+
+    #[test]
+    fn truncation_bootstraps_from_the_true_final_observation() {
+        let (rollout, raw, final_value) = truncated_rollout(false);
+        assert_eq!(rollout.episode_ends, vec![false, true]);
+        assert_eq!(rollout.rewards[0], raw[0]);
+        assert_abs_diff_eq!(
+            rollout.rewards[1],
+            raw[1] + 0.9 * final_value,
+            epsilon = 1e-9
+        );
+    }
+
+    #[test]
+    fn the_book_quirk_never_bootstraps_at_the_time_limit() {
+        let (rollout, raw, _) = truncated_rollout(true);
+        assert_eq!(rollout.rewards, raw);
+    }
+
     #[test]
     fn gae_with_lambda_one_is_the_discounted_n_step_return() {
         // One environment, three steps, no episode end: returns are discounted sums

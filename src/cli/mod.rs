@@ -139,6 +139,19 @@ pub enum Command {
     },
     /// Backtest an allocation policy against the baselines (equal weight, buy and hold, cash).
     Backtest(backtest::BacktestArgs),
+    /// Measure the hot operations and the training throughput of each learner (release build
+    /// recommended); prints a table, or with --json a list of {"name", "median_us", ...}.
+    #[command(after_help = "Examples:\n  \
+        cargo run --release -- bench\n  \
+        a2c bench --json > bench.json")]
+    Bench {
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Short runs (seconds instead of a minute); figures are noisier.
+        #[arg(long)]
+        quick: bool,
+    },
 }
 
 /// Runs a parsed command line.
@@ -229,7 +242,14 @@ pub fn run(cli: Cli) -> Result<()> {
                 let ckpt = checkpoint::load(&path)?;
                 let run::EnvSpec::Pendulum { settings, .. } = ckpt.metadata.env;
                 let progress = &ckpt.metadata.progress;
-                let label = format!("{} after {} episodes", path.display(), progress.episodes);
+                let name = ckpt.path.parent().and_then(|d| d.file_name()).map_or_else(
+                    || path.display().to_string(),
+                    |n| n.to_string_lossy().into(),
+                );
+                let label = format!(
+                    "{name}: {:?}, {} training steps",
+                    ckpt.metadata.config.algorithm, progress.steps
+                );
                 (ckpt.model, Pendulum::new(settings), label)
             };
             let settings = RenderSettings {
@@ -250,6 +270,20 @@ pub fn run(cli: Cli) -> Result<()> {
             actions,
         } => replay_pendulum(&init_state, g, v0, &actions),
         Command::Backtest(args) => backtest::run(args),
+        Command::Bench { json, quick } => {
+            let rows = crate::bench::run_all(quick, |name| {
+                if !json {
+                    eprintln!("measuring {name} ...");
+                }
+            })?;
+            if json {
+                let text = serde_json::to_string_pretty(&rows).expect("rows serialise");
+                println!("{text}");
+            } else {
+                print!("{}", crate::bench::table(&rows));
+            }
+            Ok(())
+        }
     }
 }
 

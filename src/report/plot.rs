@@ -72,17 +72,22 @@ pub fn learning_curve(
                 .draw()?;
             let light = RGBColor(120, 160, 220);
             chart
-                .draw_series(LineSeries::new(
-                    records.iter().map(|r| (r.steps as f64, r.score)),
-                    light.stroke_width(1),
-                ))?
+                .draw_series(
+                    records
+                        .iter()
+                        .map(|r| Circle::new((r.steps as f64, r.score), 1, light.filled())),
+                )?
                 .label("episode score")
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], light));
+                .legend(move |(x, y)| Circle::new((x + 10, y), 2, light.filled()));
+            // Parallel environments end episodes at the same step: keep the last record of
+            // each step, so the line does not run up and down on the spot.
+            let rolling = records
+                .iter()
+                .enumerate()
+                .filter(|(i, r)| records.get(i + 1).is_none_or(|next| next.steps != r.steps))
+                .map(|(_, r)| (r.steps as f64, r.rolling_mean));
             chart
-                .draw_series(LineSeries::new(
-                    records.iter().map(|r| (r.steps as f64, r.rolling_mean)),
-                    BLUE.stroke_width(3),
-                ))?
+                .draw_series(LineSeries::new(rolling, BLUE.stroke_width(3)))?
                 .label("rolling mean")
                 .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(3)));
             if !eval_points.is_empty() {
