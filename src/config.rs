@@ -82,6 +82,9 @@ mod defaults {
     pub fn observation_clip() -> f64 {
         10.0
     }
+    pub fn checkpoint_every_steps() -> u64 {
+        50_000
+    }
     pub fn eval_episodes() -> usize {
         10
     }
@@ -200,6 +203,9 @@ pub struct Config {
     /// The run stops when an evaluation's mean return reaches this; `inf`: never.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_eval_return: Option<f64>,
+    /// Environment steps between checkpoints (with the resume file); 0: only at the end.
+    #[serde(default = "defaults::checkpoint_every_steps")]
+    pub checkpoint_every_steps: u64,
     /// A3C worker threads.
     #[serde(default = "defaults::one")]
     pub workers: usize,

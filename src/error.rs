@@ -39,6 +39,31 @@ pub enum Error {
     /// A tensor operation failed.
     #[error("tensor operation failed: {0}")]
     Tensor(#[from] candle_core::Error),
+    /// Training met a NaN or an infinite number and stopped before applying it.
+    #[error(
+        "training stopped at step {step}: the {quantity} is not finite; {}",
+        match (last_checkpoint_step, run_dir) {
+            (Some(s), Some(dir)) => format!(
+                "the last good checkpoint (step {s}) in {} is intact (`a2c resume {}` continues from it)",
+                dir.display(), dir.display()
+            ),
+            (Some(s), None) => format!("the last good checkpoint (step {s}) is intact"),
+            (None, _) => "no checkpoint had been written yet".to_string(),
+        }
+    )]
+    NonFinite {
+        /// Environment steps when it happened.
+        step: u64,
+        /// What was not finite, e.g. "gradient of actor.mean.weight".
+        quantity: String,
+        /// The step of the last checkpoint written, if any.
+        last_checkpoint_step: Option<u64>,
+        /// The run folder, where known.
+        run_dir: Option<PathBuf>,
+    },
+    /// The run was stopped by Ctrl-C after writing its checkpoint.
+    #[error("interrupted; the run can be resumed")]
+    Interrupted,
     /// Drawing a plot or an animation failed.
     #[error("drawing {}: {message}", path.display())]
     Drawing {

@@ -35,6 +35,7 @@ pub mod market;
 pub mod nn;
 pub mod policy;
 pub mod report;
+pub mod rng;
 pub mod run;
 
 pub use error::{Error, Result};

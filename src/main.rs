@@ -17,8 +17,18 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = a2c::cli::Cli::parse();
+    // The first Ctrl-C lets training finish its update and write a checkpoint; a second one
+    // ends the process at once.
+    let _ = ctrlc::set_handler(|| {
+        if a2c::run::stop_requested() {
+            std::process::exit(130);
+        }
+        eprintln!("\nstopping after the current update (Ctrl-C again to quit at once) ...");
+        a2c::run::request_stop();
+    });
     match a2c::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(a2c::Error::Interrupted) => ExitCode::from(130),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(if e.is_bad_input() { 2 } else { 1 })

@@ -20,15 +20,17 @@
 //! The gradient computation is separate from its application, so A3C's workers can compute
 //! gradients on their own copy of the model and apply them to shared parameters.
 
-use crate::algo::book::Losses;
+use crate::algo::book::{check_finite, Losses};
 use crate::config::{Config, LrSchedule};
 use crate::env::{Env, VecEnv};
-use crate::nn::{global_norm, Optimizer, RewardScaler};
+use crate::nn::{global_norm, NonFinite, Optimizer, OptimizerState, RewardScaler};
 use crate::policy::{actor_loss, critic_loss, LogDensity, MlpActorCritic};
+use crate::rng::RngState;
 use candle_core::{DType, Result, Tensor};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
 
 /// The settings of the A2C learner, taken from a [`Config`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -138,6 +140,23 @@ pub struct FinishedEpisode {
     pub collector_steps: u64,
 }
 
+/// What a [`RolloutCollector`] needs to continue after a restart.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CollectorState {
+    /// Each environment's snapshot.
+    pub envs: Vec<serde_json::Value>,
+    /// The observations the environments are in.
+    pub observations: Vec<f64>,
+    /// The running score of each environment's current episode.
+    pub scores: Vec<f64>,
+    /// The reward scaler's statistics.
+    pub reward_scaler: Option<RewardScaler>,
+    /// The action-noise generator.
+    pub rng: RngState,
+    /// Steps collected so far.
+    pub steps: u64,
+}
+
 /// Runs the policy in a vectorised environment and records rollouts.
 #[derive(Debug)]
 pub struct RolloutCollector<E> {
@@ -171,6 +190,37 @@ impl<E: Env> RolloutCollector<E> {
     /// Steps collected so far, over all environments.
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+
+    /// Everything needed to continue collecting exactly where this collector is, or `None`
+    /// if an environment cannot be saved.
+    pub fn state(&self) -> Option<CollectorState> {
+        Some(CollectorState {
+            envs: self.envs.snapshot()?,
+            observations: self.observations.clone(),
+            scores: self.scores.clone(),
+            reward_scaler: self.reward_scaler.clone(),
+            rng: RngState::of(&self.rng),
+            steps: self.steps,
+        })
+    }
+
+    /// Continues from a saved `state` (for the same number of environments).
+    pub fn restore(&mut self, state: CollectorState) -> std::result::Result<(), String> {
+        let n = self.envs.len();
+        if state.scores.len() != n
+            || state.observations.len() != n * self.envs.observation_size()
+            || state.reward_scaler.is_some() != self.reward_scaler.is_some()
+        {
+            return Err("the saved collector does not match the config".into());
+        }
+        self.envs.restore(&state.envs)?;
+        self.rng = state.rng.restore()?;
+        self.observations = state.observations;
+        self.scores = state.scores;
+        self.reward_scaler = state.reward_scaler;
+        self.steps = state.steps;
+        Ok(())
     }
 
     /// Collects `settings.n_steps` steps of every environment with `model`, updating the
@@ -208,6 +258,9 @@ impl<E: Env> RolloutCollector<E> {
                 .zip(&variance)
                 .map(|(m, v)| m + v.sqrt() * self.rng.sample::<f64, _>(StandardNormal))
                 .collect();
+            if let Some(bad) = raw.iter().find(|a| !a.is_finite()) {
+                return Err(NonFinite::error(format!("action ({bad})")));
+            }
             let clipped: Vec<f64> = raw.iter().map(|a| a.clamp(-bound, bound)).collect();
             let step = self.envs.step(&clipped);
 
@@ -317,6 +370,8 @@ pub fn compute_gradients(
         settings.log_density,
     )?;
     let value_loss = critic_loss(&model.critic.forward(&input)?, &returns)?;
+    check_finite(&policy_loss, "actor loss")?;
+    check_finite(&value_loss, "critic loss")?;
     let total = (&policy_loss + value_loss.affine(settings.value_loss_coef, 0.0)?)?;
     let grads = total.backward()?;
     let pick = |vars: Vec<candle_core::Var>| -> Vec<Option<Tensor>> {
@@ -351,18 +406,32 @@ impl NetworkOptimizers {
     /// Optimisers for `model`'s actor and critic as `config` says.
     pub fn new(model: &MlpActorCritic, config: &Config) -> Self {
         Self {
-            actor: Optimizer::new(
-                model.actor_vars(),
+            actor: Optimizer::named(
+                model.actor_named_vars(),
                 config.optimizer_settings(config.actor_lr),
             ),
-            critic: Optimizer::new(
-                model.critic_vars(),
+            critic: Optimizer::named(
+                model.critic_named_vars(),
                 config.optimizer_settings(config.critic_lr),
             ),
             base_rates: (config.actor_lr, config.critic_lr),
             schedule: config.lr_schedule,
             max_grad_norm: config.max_grad_norm,
         }
+    }
+
+    /// The optimisers' states, actor first (for resuming).
+    pub fn states(&self) -> Vec<OptimizerState> {
+        vec![self.actor.state(), self.critic.state()]
+    }
+
+    /// Restores states saved by [`NetworkOptimizers::states`].
+    pub fn restore(&mut self, states: Vec<OptimizerState>) -> std::result::Result<(), String> {
+        let [actor, critic]: [OptimizerState; 2] = states
+            .try_into()
+            .map_err(|_| "expected the states of two optimisers".to_string())?;
+        self.actor.restore(actor)?;
+        self.critic.restore(critic)
     }
 
     /// Sets the learning rates for a run that is `progress` (0 to 1) of the way through.

@@ -19,7 +19,7 @@ use crate::env::{Env, VecEnv};
 use crate::error::{Error, Result};
 use crate::policy::MlpActorCritic;
 use crate::run::loops::Evaluator;
-use crate::run::{derived_seed, Event, RngPurpose, Scoreboard, TrainingOutcome};
+use crate::run::{derived_seed, stop_requested, Event, RngPurpose, Scoreboard, TrainingOutcome};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::sync::mpsc;
@@ -58,7 +58,8 @@ pub fn train_a3c<E: Env + Send>(
     observer: &mut dyn FnMut(Event<'_>) -> Result<()>,
 ) -> Result<(MlpActorCritic, TrainingOutcome)> {
     let mut board = Scoreboard::new(config);
-    let mut evaluator = Evaluator::new(make_env(), config);
+    let mut evaluator = Evaluator::new(make_env(), config, 0);
+    let mut interrupted = false;
     let shared = Mutex::new(Shared {
         optimizers: NetworkOptimizers::new(&model, config),
         model,
@@ -97,7 +98,10 @@ pub fn train_a3c<E: Env + Send>(
             if let Err(e) = result {
                 failure.get_or_insert(e);
             }
-            if failure.is_some() || board.should_stop(steps) {
+            if stop_requested() {
+                interrupted = true;
+            }
+            if failure.is_some() || interrupted || board.should_stop(steps) {
                 lock(&shared).stop = true;
             }
         }
@@ -109,6 +113,7 @@ pub fn train_a3c<E: Env + Send>(
     let outcome = TrainingOutcome {
         scoreboard: board,
         steps: shared.steps,
+        interrupted,
     };
     Ok((shared.model, outcome))
 }

@@ -12,7 +12,7 @@
 //! `V(s)` and `V(s')` come from one forward pass of the critic over the stacked states.
 
 use crate::config::Config;
-use crate::nn::Optimizer;
+use crate::nn::{NonFinite, Optimizer, OptimizerState};
 use crate::policy::{actor_loss, critic_loss, LogDensity, MlpActorCritic};
 use candle_core::{DType, Result, Tensor};
 use rand::Rng;
@@ -20,7 +20,7 @@ use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
 
 /// One stored step of experience.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Transition {
     /// The observation the action was taken in.
     pub observation: Vec<f64>,
@@ -66,6 +66,11 @@ impl ReplayBuffer {
     /// True when nothing is stored.
     pub fn is_empty(&self) -> bool {
         self.items.is_empty()
+    }
+
+    /// The stored transitions, oldest first.
+    pub fn transitions(&self) -> impl Iterator<Item = &Transition> {
+        self.items.iter()
     }
 
     /// The transition at `index`, oldest first.
@@ -150,18 +155,35 @@ impl BookLearner {
     /// A learner for `model` with the optimiser and replay settings of `config`.
     pub fn new(model: MlpActorCritic, config: &Config) -> Self {
         Self {
-            actor_optimizer: Optimizer::new(
-                model.actor_vars(),
+            actor_optimizer: Optimizer::named(
+                model.actor_named_vars(),
                 config.optimizer_settings(config.actor_lr),
             ),
-            critic_optimizer: Optimizer::new(
-                model.critic_vars(),
+            critic_optimizer: Optimizer::named(
+                model.critic_named_vars(),
                 config.optimizer_settings(config.critic_lr),
             ),
             replay: ReplayBuffer::new(config.replay_capacity),
             settings: BookSettings::from_config(config),
             model,
         }
+    }
+
+    /// The optimisers' states, actor first (for resuming).
+    pub fn optimizer_states(&self) -> Vec<OptimizerState> {
+        vec![self.actor_optimizer.state(), self.critic_optimizer.state()]
+    }
+
+    /// Restores the optimisers' states saved by [`BookLearner::optimizer_states`].
+    pub fn restore_optimizers(
+        &mut self,
+        states: Vec<OptimizerState>,
+    ) -> std::result::Result<(), String> {
+        let [actor, critic]: [OptimizerState; 2] = states
+            .try_into()
+            .map_err(|_| "expected the states of two optimisers".to_string())?;
+        self.actor_optimizer.restore(actor)?;
+        self.critic_optimizer.restore(critic)
     }
 
     /// Stores `transition`, then trains once on a batch drawn from the deque.
@@ -198,6 +220,7 @@ impl BookLearner {
         let (targets, advantages) =
             one_step_targets(&rewards, &dones, &v[..n], &v[n..], self.settings.gamma);
         let critic_loss = critic_loss(&values, &targets)?;
+        check_finite(&critic_loss, "critic loss")?;
         self.critic_optimizer.step(&critic_loss.backward()?)?;
 
         let observations = states.narrow(0, 0, n)?;
@@ -214,6 +237,7 @@ impl BookLearner {
             self.settings.entropy_coef,
             self.settings.log_density,
         )?;
+        check_finite(&actor_loss, "actor loss")?;
         self.actor_optimizer.step(&actor_loss.backward()?)?;
 
         let scalar = |t: &Tensor| t.to_dtype(DType::F64)?.to_scalar::<f64>();
@@ -221,6 +245,16 @@ impl BookLearner {
             actor: scalar(&actor_loss)?,
             critic: scalar(&critic_loss)?,
         })
+    }
+}
+
+/// A [`NonFinite`] error if the scalar `loss` is NaN or infinite.
+pub(crate) fn check_finite(loss: &Tensor, what: &str) -> Result<()> {
+    let value = loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(NonFinite::error(format!("{what} ({value})")))
     }
 }
 

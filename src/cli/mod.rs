@@ -137,6 +137,20 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         actions: PathBuf,
     },
+    /// Continue a run from its last checkpoint (after Ctrl-C, a crash, or to train longer).
+    #[command(after_help = "Examples:\n  \
+        a2c resume runs/pendulum-a2c-seed0\n  \
+        a2c resume runs/pendulum-book-seed0 --episodes 4000")]
+    Resume {
+        /// The run folder (it holds resume.safetensors).
+        run_dir: PathBuf,
+        /// A new limit of environment steps, counted from the start of the run.
+        #[arg(long, value_name = "N", conflicts_with = "episodes")]
+        max_steps: Option<u64>,
+        /// A new limit of episodes, counted from the start of the run.
+        #[arg(long, value_name = "N")]
+        episodes: Option<usize>,
+    },
     /// Backtest an allocation policy against the baselines (equal weight, buy and hold, cash).
     Backtest(backtest::BacktestArgs),
     /// Measure the hot operations and the training throughput of each learner (release build
@@ -269,6 +283,11 @@ pub fn run(cli: Cli) -> Result<()> {
             v0,
             actions,
         } => replay_pendulum(&init_state, g, v0, &actions),
+        Command::Resume {
+            run_dir,
+            max_steps,
+            episodes,
+        } => resume(&run_dir, max_steps, episodes),
         Command::Backtest(args) => backtest::run(args),
         Command::Bench { json, quick } => {
             let rows = crate::bench::run_all(quick, |name| {
@@ -290,47 +309,110 @@ pub fn run(cli: Cli) -> Result<()> {
 fn train_pendulum(config: &Config, preset: &str, out: Option<&Path>) -> Result<()> {
     let base = format!("pendulum-{preset}-seed{}", config.seed);
     let dir = files::create_run_folder(out, &base)?;
-    // The bar counts steps when the run is bounded by steps, episodes otherwise.
-    let by_steps = config.max_steps > 0;
-    let (length, unit) = if by_steps {
-        (config.max_steps, "steps")
-    } else {
-        (config.max_episodes as u64, "episodes")
-    };
-    let bar = ProgressBar::new(length);
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "{{bar:30}} {{pos}}/{{len}} {unit}  {{msg}}  [{{elapsed_precise}}, eta {{eta}}]"
-        ))
-        .expect("the template is valid"),
-    );
-    let window = config.solve_window;
-    let mut last_eval = String::new();
+    let mut progress = Progress::new(config);
     let result = run::train_pendulum(
         config,
         &dir,
-        |event| match event {
+        |event| progress.show(event),
+        |model| println!("{}", model.summary()),
+    );
+    progress.bar.finish_and_clear();
+    report(&result?)
+}
+
+fn resume(dir: &Path, max_steps: Option<u64>, episodes: Option<usize>) -> Result<()> {
+    // Both closures reach the bar: the first creates it once the saved config is known.
+    let progress: std::cell::RefCell<Option<Progress>> = std::cell::RefCell::new(None);
+    let result = run::resume_pendulum(
+        dir,
+        |config| {
+            let mut config = config;
+            if let Some(steps) = max_steps {
+                config = config.apply_override(&format!("max_steps={steps}"))?;
+            }
+            if let Some(episodes) = episodes {
+                config = config.apply_override(&format!("max_episodes={episodes}"))?;
+            }
+            *progress.borrow_mut() = Some(Progress::new(&config));
+            Ok(config)
+        },
+        |event| {
+            if let Some(p) = progress.borrow_mut().as_mut() {
+                p.show(event);
+            }
+        },
+    );
+    if let Some(p) = progress.borrow().as_ref() {
+        p.bar.finish_and_clear();
+    }
+    report(&result?)
+}
+
+/// The progress bar of a training run: steps when the run is bounded by steps, episodes
+/// otherwise.
+struct Progress {
+    bar: ProgressBar,
+    by_steps: bool,
+    window: usize,
+    last_eval: String,
+}
+
+impl Progress {
+    fn new(config: &Config) -> Self {
+        let by_steps = config.max_steps > 0;
+        let (length, unit) = if by_steps {
+            (config.max_steps, "steps")
+        } else {
+            (config.max_episodes as u64, "episodes")
+        };
+        let bar = ProgressBar::new(length);
+        bar.set_style(
+            ProgressStyle::with_template(&format!(
+                "{{bar:30}} {{pos}}/{{len}} {unit}  {{msg}}  [{{elapsed_precise}}, eta {{eta}}]"
+            ))
+            .expect("the template is valid"),
+        );
+        Self {
+            bar,
+            by_steps,
+            window: config.solve_window,
+            last_eval: String::new(),
+        }
+    }
+
+    fn show(&mut self, event: run::Event<'_>) {
+        match event {
             run::Event::Episode(record) => {
-                bar.set_position(if by_steps {
+                self.bar.set_position(if self.by_steps {
                     record.steps
                 } else {
                     record.episode as u64
                 });
-                bar.set_message(format!(
-                    "episode {}  score {:8.2}  mean{window} {:8.2}{last_eval}",
-                    record.episode, record.score, record.rolling_mean
+                self.bar.set_message(format!(
+                    "episode {}  score {:8.2}  mean{} {:8.2}{}",
+                    record.episode, record.score, self.window, record.rolling_mean, self.last_eval
                 ));
             }
             run::Event::Evaluation(record) => {
-                last_eval = format!("  eval {:8.2}", record.mean_return);
+                self.last_eval = format!("  eval {:8.2}", record.mean_return);
             }
-        },
-        |model| println!("{}", model.summary()),
-    )?;
-    bar.finish_and_clear();
+        }
+    }
+}
+
+/// Prints how a run ended and where it wrote.
+fn report(result: &run::RunFiles) -> Result<()> {
     let outcome = &result.outcome;
     let board = &outcome.scoreboard;
-    println!("{}", board.stop_reason(outcome.steps));
+    if outcome.interrupted {
+        println!(
+            "interrupted after {} steps; checkpoint written; `a2c resume {}` continues",
+            outcome.steps,
+            result.dir.display()
+        );
+    } else {
+        println!("{}", board.stop_reason(outcome.steps));
+    }
     if let Some(last) = board.records.last() {
         println!(
             "last episode {}: score {:.2}, rolling mean {:.2}",
@@ -344,12 +426,15 @@ fn train_pendulum(config: &Config, preset: &str, out: Option<&Path>) -> Result<(
         );
     }
     println!(
-        "{} steps in {:.1} s; wrote {}/{{config.toml, scores.csv, {}checkpoint.safetensors, checkpoint.json, learning_curve.png}}",
+        "{} steps in {:.1} s; wrote {}/{{config.toml, scores.csv, {}checkpoint.safetensors, checkpoint.json, resume.safetensors, learning_curve.png}}",
         outcome.steps,
         board.elapsed(),
         result.dir.display(),
         if board.evals.is_empty() { "" } else { "evals.csv, " },
     );
+    if outcome.interrupted {
+        return Err(Error::Interrupted);
+    }
     Ok(())
 }
 

@@ -91,6 +91,19 @@ pub trait Env {
     fn reset(&mut self, seed: Option<u64>) -> Vec<f64>;
     /// Applies `action` and advances the environment by one step.
     fn step(&mut self, action: &[f64]) -> Step;
+
+    /// The environment's complete state (including its random generator), so that a resumed
+    /// training run continues exactly; `None` if it cannot be saved (the default), which
+    /// makes runs on it non-resumable.
+    fn snapshot(&self) -> Option<serde_json::Value> {
+        None
+    }
+
+    /// Puts the environment back in a state returned by [`Env::snapshot`].
+    fn restore(&mut self, snapshot: &serde_json::Value) -> Result<(), String> {
+        let _ = snapshot;
+        Err(format!("{} cannot restore a saved state", self.id()))
+    }
 }
 
 /// Truncates episodes of the wrapped environment after `max_episode_steps` steps.
@@ -155,6 +168,20 @@ impl<E: Env> Env for TimeLimit<E> {
             step.truncated = true;
         }
         step
+    }
+
+    fn snapshot(&self) -> Option<serde_json::Value> {
+        let inner = self.inner.snapshot()?;
+        Some(serde_json::json!({ "elapsed": self.elapsed, "inner": inner }))
+    }
+
+    fn restore(&mut self, snapshot: &serde_json::Value) -> Result<(), String> {
+        let elapsed = snapshot["elapsed"]
+            .as_u64()
+            .ok_or("time-limit state lacks `elapsed`")?;
+        self.inner.restore(&snapshot["inner"])?;
+        self.elapsed = elapsed as usize;
+        Ok(())
     }
 }
 

@@ -7,6 +7,7 @@
 //! `a2c replay pendulum`.
 
 use super::{BoxSpace, Env, Step};
+use crate::rng::RngState;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -166,6 +167,35 @@ impl Env for Pendulum {
             truncated: false,
         }
     }
+
+    fn snapshot(&self) -> Option<serde_json::Value> {
+        let state = PendulumState {
+            theta: self.theta,
+            theta_dot: self.theta_dot,
+            last_torque: self.last_torque,
+            rng: RngState::of(&self.rng),
+        };
+        serde_json::to_value(state).ok()
+    }
+
+    fn restore(&mut self, snapshot: &serde_json::Value) -> Result<(), String> {
+        let state: PendulumState = serde_json::from_value(snapshot.clone())
+            .map_err(|e| format!("not a Pendulum state: {e}"))?;
+        self.rng = state.rng.restore()?;
+        self.theta = state.theta;
+        self.theta_dot = state.theta_dot;
+        self.last_torque = state.last_torque;
+        Ok(())
+    }
+}
+
+/// What [`Env::snapshot`] saves of a [`Pendulum`].
+#[derive(Debug, Serialize, Deserialize)]
+struct PendulumState {
+    theta: f64,
+    theta_dot: f64,
+    last_torque: f64,
+    rng: RngState,
 }
 
 #[cfg(test)]
@@ -277,6 +307,21 @@ mod tests {
         let first = a.reset(Some(3));
         let next = a.reset(None);
         assert_ne!(first, next);
+    }
+
+    #[test]
+    fn a_restored_snapshot_continues_identically() {
+        let mut env = TimeLimit::new(Pendulum::new(PendulumSettings::default()), 5);
+        env.reset(Some(4));
+        env.step(&[1.0]);
+        let saved = env.snapshot().unwrap();
+        let mut twin = TimeLimit::new(Pendulum::new(PendulumSettings::default()), 5);
+        twin.restore(&saved).unwrap();
+        for a in [0.5, -1.0, 2.0, 0.0] {
+            assert_eq!(env.step(&[a]), twin.step(&[a]));
+        }
+        assert_eq!(env.reset(None), twin.reset(None));
+        assert!(twin.restore(&serde_json::json!({"elapsed": 1})).is_err());
     }
 
     #[test]

@@ -76,6 +76,26 @@ impl<E: Env> VecEnv<E> {
         observations
     }
 
+    /// The snapshots of every environment, or `None` if one of them cannot be saved.
+    pub fn snapshot(&self) -> Option<Vec<serde_json::Value>> {
+        self.envs.iter().map(Env::snapshot).collect()
+    }
+
+    /// Restores every environment from `snapshots` (one per environment, in order).
+    pub fn restore(&mut self, snapshots: &[serde_json::Value]) -> Result<(), String> {
+        if snapshots.len() != self.envs.len() {
+            return Err(format!(
+                "{} environment states for {} environments",
+                snapshots.len(),
+                self.envs.len()
+            ));
+        }
+        for (env, s) in self.envs.iter_mut().zip(snapshots) {
+            env.restore(s)?;
+        }
+        Ok(())
+    }
+
     /// Steps environment `i` with the `i`-th action (actions concatenated row after row);
     /// an environment whose episode ends is reset (unseeded, continuing its generator).
     pub fn step(&mut self, actions: &[f64]) -> VecStep {

@@ -8,7 +8,9 @@ pub mod normalize;
 pub mod optim;
 
 pub use normalize::{RewardScaler, RunningMeanStd};
-pub use optim::{global_norm, Optimizer, OptimizerKind, OptimizerSettings};
+pub use optim::{
+    global_norm, NonFinite, Optimizer, OptimizerKind, OptimizerSettings, OptimizerState,
+};
 
 use candle_core::{
     backend::BackendStorage, CpuStorage, CustomOp1, DType, Device, Layout, Result, Shape, Tensor,

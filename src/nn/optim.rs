@@ -41,10 +41,56 @@ pub struct OptimizerSettings {
     pub eps: f64,
 }
 
+/// A gradient or a parameter that became NaN or infinite; the update that met it was not
+/// applied. Carried inside [`candle_core::Error::WrappedContext`], so that callers can tell it
+/// from other failures and name the step.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("non-finite {quantity}")]
+pub struct NonFinite {
+    /// What became non-finite, e.g. "gradient of actor.hidden.0.weight" or "critic loss".
+    pub quantity: String,
+}
+
+impl NonFinite {
+    /// The error for `quantity`.
+    pub fn error(quantity: impl Into<String>) -> candle_core::Error {
+        candle_core::Error::WrappedContext {
+            wrapped: Box::new(NonFinite {
+                quantity: quantity.into(),
+            }),
+            context: String::new(),
+        }
+    }
+
+    /// The [`NonFinite`] inside `error`, if that is what it is.
+    pub fn find(error: &candle_core::Error) -> Option<&NonFinite> {
+        match error {
+            candle_core::Error::WrappedContext { wrapped, .. } => wrapped.downcast_ref(),
+            candle_core::Error::WithBacktrace { inner, .. } => NonFinite::find(inner),
+            _ => None,
+        }
+    }
+}
+
+/// The state of an optimiser that a resumed run needs: step count, learning rate and the
+/// moment estimates of every variable, in order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OptimizerState {
+    /// Updates applied so far.
+    pub steps: u64,
+    /// The current learning rate.
+    pub lr: f64,
+    /// First-moment estimates (Adam), one vector per variable.
+    pub first_moments: Vec<Vec<f64>>,
+    /// Second-moment estimates, one vector per variable.
+    pub second_moments: Vec<Vec<f64>>,
+}
+
 /// An optimiser over a fixed list of variables.
 #[derive(Debug)]
 pub struct Optimizer {
     vars: Vec<Var>,
+    names: Vec<String>,
     first_moments: Vec<Vec<f64>>,
     second_moments: Vec<Vec<f64>>,
     settings: OptimizerSettings,
@@ -58,10 +104,51 @@ impl Optimizer {
         Self {
             first_moments: zeros(),
             second_moments: zeros(),
+            names: (0..vars.len()).map(|i| format!("variable {i}")).collect(),
             vars,
             settings,
             steps: 0,
         }
+    }
+
+    /// An optimiser for named variables (the names appear in error messages).
+    pub fn named(vars: Vec<(String, Var)>, settings: OptimizerSettings) -> Self {
+        let (names, vars): (Vec<String>, Vec<Var>) = vars.into_iter().unzip();
+        Self::new(vars, settings).with_names(names)
+    }
+
+    /// Names the variables (in order) for error messages.
+    pub fn with_names(mut self, names: Vec<String>) -> Self {
+        if names.len() == self.vars.len() {
+            self.names = names;
+        }
+        self
+    }
+
+    /// The state a resumed run needs.
+    pub fn state(&self) -> OptimizerState {
+        OptimizerState {
+            steps: self.steps,
+            lr: self.settings.lr,
+            first_moments: self.first_moments.clone(),
+            second_moments: self.second_moments.clone(),
+        }
+    }
+
+    /// Restores a state saved by [`Optimizer::state`] for the same variables.
+    pub fn restore(&mut self, state: OptimizerState) -> std::result::Result<(), String> {
+        let sizes: Vec<usize> = self.vars.iter().map(|v| v.elem_count()).collect();
+        let fits = |moments: &[Vec<f64>]| {
+            moments.len() == sizes.len() && moments.iter().zip(&sizes).all(|(m, n)| m.len() == *n)
+        };
+        if !fits(&state.first_moments) || !fits(&state.second_moments) {
+            return Err("optimizer state does not match the network's variables".into());
+        }
+        self.steps = state.steps;
+        self.settings.lr = state.lr;
+        self.first_moments = state.first_moments;
+        self.second_moments = state.second_moments;
+        Ok(())
     }
 
     /// The hyperparameters.
@@ -100,9 +187,10 @@ impl Optimizer {
 
     /// Applies one update from `gradients` (one per variable, in order), each multiplied by
     /// `scale`. A variable without a gradient (it did not take part in the loss) is left
-    /// unchanged, and so are its moments.
+    /// unchanged, and so are its moments. If a gradient or a new value is not finite, nothing
+    /// is changed and the error is a [`NonFinite`].
     pub fn apply(&mut self, gradients: &[Option<Tensor>], scale: f64) -> Result<()> {
-        self.steps += 1;
+        let t = (self.steps + 1) as i32;
         let OptimizerSettings {
             kind,
             lr,
@@ -110,7 +198,6 @@ impl Optimizer {
             beta2,
             eps,
         } = self.settings;
-        let t = self.steps as i32;
         let rule = match kind {
             OptimizerKind::Adam => Rule::Adam {
                 alpha: lr * (1.0 - beta2.powi(t)).sqrt() / (1.0 - beta1.powi(t)),
@@ -124,14 +211,20 @@ impl Optimizer {
                 eps,
             },
         };
-        let moments = self.first_moments.iter_mut().zip(&mut self.second_moments);
-        for ((var, grad), (m, v)) in self.vars.iter().zip(gradients).zip(moments) {
+        // Compute every new value first and commit only if all are finite.
+        let mut updates = Vec::with_capacity(self.vars.len());
+        for (k, (var, grad)) in self.vars.iter().zip(gradients).enumerate() {
             let Some(grad) = grad else {
                 continue;
             };
+            let (mut m, mut v) = (
+                self.first_moments[k].clone(),
+                self.second_moments[k].clone(),
+            );
+            let name = &self.names[k];
             let new_value = match var.dtype() {
-                DType::F32 => rule.apply::<f32>(var, grad, scale, m, v)?,
-                DType::F64 => rule.apply::<f64>(var, grad, scale, m, v)?,
+                DType::F32 => rule.apply::<f32>(var, grad, scale, &mut m, &mut v, name)?,
+                DType::F64 => rule.apply::<f64>(var, grad, scale, &mut m, &mut v, name)?,
                 other => {
                     return Err(candle_core::Error::UnsupportedDTypeForOp(
                         other,
@@ -139,8 +232,14 @@ impl Optimizer {
                     ));
                 }
             };
-            var.set(&new_value)?;
+            updates.push((k, new_value, m, v));
         }
+        for (k, new_value, m, v) in updates {
+            self.vars[k].set(&new_value)?;
+            self.first_moments[k] = m;
+            self.second_moments[k] = v;
+        }
+        self.steps += 1;
         Ok(())
     }
 }
@@ -181,11 +280,15 @@ impl Rule {
         scale: f64,
         m: &mut [f64],
         v: &mut [f64],
+        name: &str,
     ) -> Result<Tensor> {
         let mut theta: Vec<T> = var.flatten_all()?.to_vec1()?;
         let grad: Vec<T> = grad.flatten_all()?.to_vec1()?;
         for (((theta, g), m), v) in theta.iter_mut().zip(&grad).zip(m).zip(v) {
             let g = g.to_f64() * scale;
+            if !g.is_finite() {
+                return Err(NonFinite::error(format!("gradient of {name}")));
+            }
             let step = match *self {
                 Rule::Adam {
                     alpha,
@@ -202,7 +305,11 @@ impl Rule {
                     lr * g / (v.sqrt() + eps)
                 }
             };
-            *theta = T::from_f64(theta.to_f64() - step);
+            let new = theta.to_f64() - step;
+            if !new.is_finite() {
+                return Err(NonFinite::error(format!("value of {name}")));
+            }
+            *theta = T::from_f64(new);
         }
         Tensor::from_vec(theta, var.shape(), var.device())
     }
@@ -281,6 +388,44 @@ mod tests {
             expected -= 0.01 * g / (sq.sqrt() + 1e-5);
         }
         assert_abs_diff_eq!(x.to_vec1::<f64>().unwrap()[0], expected, epsilon = 1e-14);
+    }
+
+    #[test]
+    fn a_non_finite_gradient_changes_nothing_and_is_named() {
+        let a = Var::new(&[1.0f64], &Device::Cpu).unwrap();
+        let b = Var::new(&[2.0f64], &Device::Cpu).unwrap();
+        let mut opt = Optimizer::new(vec![a.clone(), b.clone()], settings())
+            .with_names(vec!["a".into(), "b".into()]);
+        let grads = [
+            Some(Tensor::new(&[1.0f64], &Device::Cpu).unwrap()),
+            Some(Tensor::new(&[f64::NAN], &Device::Cpu).unwrap()),
+        ];
+        let err = opt.apply(&grads, 1.0).unwrap_err();
+        assert_eq!(NonFinite::find(&err).unwrap().quantity, "gradient of b");
+        assert_eq!(a.to_vec1::<f64>().unwrap(), vec![1.0]);
+        assert_eq!(opt.steps(), 0);
+        assert_eq!(opt.state().first_moments, vec![vec![0.0], vec![0.0]]);
+    }
+
+    #[test]
+    fn state_round_trips_and_a_restored_optimizer_continues_identically() {
+        let run = |x: &Var, opt: &mut Optimizer| {
+            let loss = x.as_tensor().sqr().unwrap().sum_all().unwrap();
+            opt.step(&loss.backward().unwrap()).unwrap();
+        };
+        let x = Var::new(&[1.0f64, -2.0], &Device::Cpu).unwrap();
+        let mut opt = Optimizer::new(vec![x.clone()], settings());
+        run(&x, &mut opt);
+        let saved = opt.state();
+        let y = Var::new(x.to_vec1::<f64>().unwrap().as_slice(), &Device::Cpu).unwrap();
+        let mut restored = Optimizer::new(vec![y.clone()], settings());
+        restored.restore(saved).unwrap();
+        run(&x, &mut opt);
+        run(&y, &mut restored);
+        assert_eq!(x.to_vec1::<f64>().unwrap(), y.to_vec1::<f64>().unwrap());
+        let mut wrong =
+            Optimizer::new(vec![Var::new(&[0.0f64], &Device::Cpu).unwrap()], settings());
+        assert!(wrong.restore(opt.state()).is_err());
     }
 
     #[test]

@@ -292,8 +292,7 @@ impl MlpActorCritic {
 
     /// The actor's variables (for its optimiser).
     pub fn actor_vars(&self) -> Vec<Var> {
-        self.actor
-            .named_vars()
+        self.actor_named_vars()
             .into_iter()
             .map(|(_, v)| v)
             .collect()
@@ -301,10 +300,20 @@ impl MlpActorCritic {
 
     /// The critic's variables (for its optimiser).
     pub fn critic_vars(&self) -> Vec<Var> {
-        named_vars_of(&self.critic.layers())
+        self.critic_named_vars()
             .into_iter()
             .map(|(_, v)| v)
             .collect()
+    }
+
+    /// The actor's variables with their names.
+    pub fn actor_named_vars(&self) -> Vec<(String, Var)> {
+        self.actor.named_vars()
+    }
+
+    /// The critic's variables with their names.
+    pub fn critic_named_vars(&self) -> Vec<(String, Var)> {
+        named_vars_of(&self.critic.layers())
     }
 
     /// Every variable with its checkpoint name, e.g. `actor.hidden.0.weight`.

@@ -10,6 +10,7 @@ pub mod checkpoint;
 pub mod eval;
 pub mod files;
 pub mod loops;
+pub mod resume;
 
 pub use checkpoint::{Checkpoint, EnvSpec, Metadata, Progress};
 pub use eval::{evaluate, EvalSummary};
@@ -17,7 +18,7 @@ pub use loops::{train_a2c, train_book};
 
 use crate::config::{Algorithm, Config};
 use crate::env::Env;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::nn::RunningMeanStd;
 use crate::policy::{MlpActorCritic, MlpShape};
 use candle_core::{DType, Device};
@@ -25,6 +26,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Header of `scores.csv`.
@@ -35,7 +37,7 @@ pub const EVALS_HEADER: &str = "steps,mean_return,std_return,wall_seconds";
 pub const SCORES_FLUSH_EPISODES: usize = 50;
 
 /// What the run records after each episode.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeRecord {
     /// The episode's number, from 1.
     pub episode: usize,
@@ -60,7 +62,7 @@ impl EpisodeRecord {
 }
 
 /// A deterministic evaluation made during training.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EvalRecord {
     /// Environment steps of training before it.
     pub steps: u64,
@@ -103,6 +105,8 @@ pub struct Scoreboard {
     max_episodes: usize,
     max_steps: u64,
     start: Instant,
+    /// Seconds run before this process took over (a resumed run).
+    earlier_seconds: f64,
     /// One record per episode.
     pub records: Vec<EpisodeRecord>,
     /// One record per evaluation.
@@ -124,6 +128,7 @@ impl Scoreboard {
             max_episodes: config.max_episodes,
             max_steps: config.max_steps,
             start: Instant::now(),
+            earlier_seconds: 0.0,
             records: Vec::new(),
             evals: Vec::new(),
             solved_at_episode: None,
@@ -131,9 +136,33 @@ impl Scoreboard {
         }
     }
 
-    /// Seconds since the start of the run.
+    /// Seconds since the start of the run (over all its processes, for a resumed run).
     pub fn elapsed(&self) -> f64 {
-        self.start.elapsed().as_secs_f64()
+        self.earlier_seconds + self.start.elapsed().as_secs_f64()
+    }
+
+    /// What a resumed run needs of the scoreboard.
+    pub fn state(&self) -> BoardState {
+        BoardState {
+            window: self.window.iter().copied().collect(),
+            records: self.records.clone(),
+            evals: self.evals.clone(),
+            solved_at_episode: self.solved_at_episode,
+            target_reached_at_step: self.target_reached_at_step,
+            elapsed_seconds: self.elapsed(),
+        }
+    }
+
+    /// A scoreboard with the rules of `config` that continues from `state`.
+    pub fn restored(config: &Config, state: BoardState) -> Self {
+        let mut board = Self::new(config);
+        board.window = state.window.into_iter().collect();
+        board.records = state.records;
+        board.evals = state.evals;
+        board.solved_at_episode = state.solved_at_episode;
+        board.target_reached_at_step = state.target_reached_at_step;
+        board.earlier_seconds = state.elapsed_seconds;
+        board
     }
 
     /// Records an episode that scored `score` and ended after `steps` steps of the run.
@@ -207,6 +236,23 @@ impl Scoreboard {
     }
 }
 
+/// The part of a [`Scoreboard`] a resumed run needs.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BoardState {
+    /// The scores in the rolling window.
+    pub window: Vec<f64>,
+    /// Every episode so far.
+    pub records: Vec<EpisodeRecord>,
+    /// Every evaluation so far.
+    pub evals: Vec<EvalRecord>,
+    /// See [`Scoreboard::solved_at_episode`].
+    pub solved_at_episode: Option<usize>,
+    /// See [`Scoreboard::target_reached_at_step`].
+    pub target_reached_at_step: Option<u64>,
+    /// Seconds run so far.
+    pub elapsed_seconds: f64,
+}
+
 /// The outcome of a training loop.
 #[derive(Debug, Clone)]
 pub struct TrainingOutcome {
@@ -214,6 +260,8 @@ pub struct TrainingOutcome {
     pub scoreboard: Scoreboard,
     /// Environment steps taken.
     pub steps: u64,
+    /// The run stopped because a stop was requested (Ctrl-C), not by a rule of its config.
+    pub interrupted: bool,
 }
 
 /// The random generator of one named purpose in a run: every stream comes from the run's seed,
@@ -306,29 +354,98 @@ pub struct RunFiles {
     pub outcome: TrainingOutcome,
 }
 
+/// The checkpoint metadata of a Pendulum run of `config` after `steps` steps.
+fn pendulum_metadata(config: &Config, board: &Scoreboard, steps: u64) -> Metadata {
+    let spec = EnvSpec::pendulum_from(config);
+    let env = spec.make();
+    Metadata {
+        format: checkpoint::FORMAT.into(),
+        format_version: checkpoint::FORMAT_VERSION,
+        a2c_version: env!("CARGO_PKG_VERSION").into(),
+        env_id: env.id().into(),
+        env: spec,
+        observation_size: env.observation_space().dim(),
+        action_size: env.action_space().dim(),
+        action_bound: env.action_space().high[0],
+        weights_file: checkpoint::WEIGHTS_FILE.into(),
+        config: config.clone(),
+        progress: Progress {
+            episodes: board.records.len(),
+            steps,
+            solved_at_episode: board.solved_at_episode,
+            last_rolling_mean: board.records.last().map(|r| r.rolling_mean),
+        },
+    }
+}
+
+/// Where a Pendulum run starts from: scratch, or a resume file.
+enum Start {
+    Fresh(MlpActorCritic),
+    Resumed(MlpActorCritic, Box<resume::ResumeState>),
+}
+
 /// Trains on Pendulum with the learner `config.algorithm` names and writes the run folder
 /// `dir`: config, scores (rewritten every [`SCORES_FLUSH_EPISODES`] episodes), evaluations,
-/// final checkpoint and learning curve. `on_event` sees every record (for progress display),
-/// `on_start` the initial model (for its summary).
+/// checkpoints (every `checkpoint_every_steps` steps and at the end, with the resume file) and
+/// the learning curve. `on_event` sees every record (for progress display), `on_start` the
+/// initial model (for its summary).
 pub fn train_pendulum(
     config: &Config,
     dir: &Path,
-    mut on_event: impl FnMut(Event<'_>),
+    on_event: impl FnMut(Event<'_>),
     on_start: impl FnOnce(&MlpActorCritic),
 ) -> Result<RunFiles> {
-    let spec = EnvSpec::pendulum_from(config);
-    let env = spec.make();
-    let model = new_model(&env, config)?;
+    let model = new_model(&EnvSpec::pendulum_from(config).make(), config)?;
     on_start(&model);
     let header = "# The full config of this run; `a2c train pendulum --config` reads it back.\n";
     files::write_atomic(
         &dir.join("config.toml"),
         format!("{header}{}", config.to_toml()).as_bytes(),
     )?;
+    run_pendulum(config, dir, Start::Fresh(model), on_event)
+}
+
+/// Continues the Pendulum run in `dir` from its resume file, with `config` (the saved config,
+/// possibly with a new step or episode limit).
+pub fn resume_pendulum(
+    dir: &Path,
+    edit_config: impl FnOnce(Config) -> Result<Config>,
+    on_event: impl FnMut(Event<'_>),
+) -> Result<RunFiles> {
+    let path = dir.join(resume::RESUME_FILE);
+    let (tensors, mut state) = resume::load(&path)?;
+    let config = edit_config(state.config.clone())?;
+    if config.algorithm == Algorithm::A3c {
+        return Err(Error::Argument(format!(
+            "{}: A3C runs cannot be resumed (their workers are not reproducible); start a new run",
+            dir.display()
+        )));
+    }
+    state.config = config.clone();
+    let mut model = new_model(&EnvSpec::pendulum_from(&config).make(), &config)?;
+    resume::restore_weights(&mut model, tensors, &path)?;
+    model.observation_normalizer = state.observation_normalizer.clone();
+    run_pendulum(
+        &config,
+        dir,
+        Start::Resumed(model, Box::new(state)),
+        on_event,
+    )
+}
+
+fn run_pendulum(
+    config: &Config,
+    dir: &Path,
+    start: Start,
+    mut on_event: impl FnMut(Event<'_>),
+) -> Result<RunFiles> {
+    let spec = EnvSpec::pendulum_from(config);
     let scores_path = dir.join("scores.csv");
     let evals_path = dir.join("evals.csv");
-    let mut episodes: Vec<EpisodeRecord> = Vec::new();
-    let mut evals: Vec<EvalRecord> = Vec::new();
+    let (mut episodes, mut evals) = match &start {
+        Start::Fresh(_) => (Vec::new(), Vec::new()),
+        Start::Resumed(_, state) => (state.board.records.clone(), state.board.evals.clone()),
+    };
     let mut observer = |event: Event<'_>| -> Result<()> {
         on_event(event);
         match event {
@@ -345,34 +462,64 @@ pub fn train_pendulum(
         }
         Ok(())
     };
+    let mut saver = |snapshot: &loops::Snapshot<'_>| -> Result<()> {
+        // The resume file first: it is the point a restart continues from; the files a person
+        // reads follow it.
+        if let Some(state) = &snapshot.resume {
+            resume::save(&dir.join(resume::RESUME_FILE), snapshot.model, state)?;
+        }
+        let metadata = pendulum_metadata(config, snapshot.board, snapshot.steps);
+        checkpoint::save(dir, snapshot.model, &metadata)?;
+        files::write_atomic(&scores_path, scores_csv(&snapshot.board.records).as_bytes())
+    };
     let make_env = || spec.make();
-    let (model, outcome) = match config.algorithm {
-        Algorithm::Book => loops::train_book(make_env, model, config, &mut observer)?,
-        Algorithm::A2c => loops::train_a2c(make_env, model, config, &mut observer)?,
-        Algorithm::A3c => crate::algo::a3c::train_a3c(make_env, model, config, &mut observer)?,
-    };
-    let board = &outcome.scoreboard;
-    files::write_atomic(&scores_path, scores_csv(&board.records).as_bytes())?;
-
-    let metadata = Metadata {
-        format: checkpoint::FORMAT.into(),
-        format_version: checkpoint::FORMAT_VERSION,
-        a2c_version: env!("CARGO_PKG_VERSION").into(),
-        env_id: env.id().into(),
-        env: spec,
-        observation_size: env.observation_space().dim(),
-        action_size: env.action_space().dim(),
-        action_bound: env.action_space().high[0],
-        weights_file: checkpoint::WEIGHTS_FILE.into(),
-        config: config.clone(),
-        progress: Progress {
-            episodes: board.records.len(),
-            steps: outcome.steps,
-            solved_at_episode: board.solved_at_episode,
-            last_rolling_mean: board.records.last().map(|r| r.rolling_mean),
+    let name_folder = |e: Error| match e {
+        Error::NonFinite {
+            step,
+            quantity,
+            last_checkpoint_step,
+            ..
+        } => Error::NonFinite {
+            step,
+            quantity,
+            last_checkpoint_step,
+            run_dir: Some(dir.to_path_buf()),
         },
+        other => other,
     };
-    checkpoint::save(dir, &model, &metadata)?;
+    let trained = match (config.algorithm, start) {
+        (Algorithm::Book, Start::Fresh(model)) => {
+            loops::BookRun::new(make_env, model, config).run(&mut observer, &mut saver)
+        }
+        (Algorithm::A2c, Start::Fresh(model)) => {
+            loops::A2cRun::new(make_env, model, config).run(&mut observer, &mut saver)
+        }
+        (Algorithm::A3c, Start::Fresh(model)) => {
+            crate::algo::a3c::train_a3c(make_env, model, config, &mut observer).and_then(
+                |(model, outcome)| {
+                    saver(&loops::Snapshot {
+                        model: &model,
+                        board: &outcome.scoreboard,
+                        steps: outcome.steps,
+                        resume: None,
+                    })?;
+                    Ok((model, outcome))
+                },
+            )
+        }
+        (Algorithm::Book, Start::Resumed(model, state)) => {
+            loops::BookRun::resumed(make_env, model, config, *state)
+                .map_err(|e| Error::bad_file(&dir.join(resume::RESUME_FILE), e))?
+                .run(&mut observer, &mut saver)
+        }
+        (_, Start::Resumed(model, state)) => {
+            loops::A2cRun::resumed(make_env, model, config, *state)
+                .map_err(|e| Error::bad_file(&dir.join(resume::RESUME_FILE), e))?
+                .run(&mut observer, &mut saver)
+        }
+    };
+    let (_, outcome) = trained.map_err(name_folder)?;
+    let board = &outcome.scoreboard;
     let title = format!("Pendulum, {:?}, seed {}", config.algorithm, config.seed);
     crate::report::plot::learning_curve(
         &board.records,
@@ -387,4 +534,17 @@ pub fn train_pendulum(
         dir: dir.to_path_buf(),
         outcome,
     })
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Asks every running training loop to stop after its current update, write a checkpoint and
+/// return (the command line calls this on Ctrl-C).
+pub fn request_stop() {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// Whether [`request_stop`] was called.
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::SeqCst)
 }

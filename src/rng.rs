@@ -1,0 +1,65 @@
+//! Saving and restoring the run's random generators, so that a resumed run draws exactly the
+//! numbers the uninterrupted run would have drawn.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// The complete state of a [`ChaCha8Rng`]: its seed, stream and position in the stream.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RngState {
+    /// The 32-byte seed.
+    pub seed: [u8; 32],
+    /// The stream number.
+    pub stream: u64,
+    /// The position in the stream, in 32-bit words (a decimal string: JSON numbers cannot
+    /// hold all 128 bits).
+    pub word_pos: String,
+}
+
+impl RngState {
+    /// The state of `rng`.
+    pub fn of(rng: &ChaCha8Rng) -> Self {
+        Self {
+            seed: rng.get_seed(),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos().to_string(),
+        }
+    }
+
+    /// A generator in this state.
+    pub fn restore(&self) -> Result<ChaCha8Rng, String> {
+        let word_pos: u128 = self
+            .word_pos
+            .parse()
+            .map_err(|_| format!("generator position `{}` is not a number", self.word_pos))?;
+        let mut rng = ChaCha8Rng::from_seed(self.seed);
+        rng.set_stream(self.stream);
+        rng.set_word_pos(word_pos);
+        Ok(rng)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    #[test]
+    fn a_restored_generator_continues_the_same_sequence() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        rng.set_stream(3);
+        for _ in 0..13 {
+            rng.random::<u32>();
+        }
+        let state = RngState::of(&rng);
+        let json = serde_json::to_string(&state).unwrap();
+        let mut restored = serde_json::from_str::<RngState>(&json)
+            .unwrap()
+            .restore()
+            .unwrap();
+        let a: Vec<f64> = (0..5).map(|_| rng.random()).collect();
+        let b: Vec<f64> = (0..5).map(|_| restored.random()).collect();
+        assert_eq!(a, b);
+    }
+}

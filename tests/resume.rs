@@ -1,0 +1,263 @@
+//! Crash safety: a training process killed at a random moment (SIGKILL) or stopped with Ctrl-C
+//! (SIGINT) leaves a run folder whose every file is readable and complete, and `a2c resume`
+//! then finishes the run with exactly the scores and weights of an uninterrupted run. Also the
+//! numerical guard: a NaN stops training with a message naming the step and the quantity, and
+//! the last checkpoint stays intact.
+
+use a2c::config::Config;
+use a2c::env::{BoxSpace, Env, Pendulum, PendulumSettings, Step, TimeLimit};
+use a2c::run::{self, checkpoint, loops};
+use rand::{Rng, SeedableRng};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn a2c(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_a2c"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn train_args<'a>(dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec!["train", "pendulum"];
+    args.extend_from_slice(extra);
+    args.extend(["--out", dir.to_str().unwrap()]);
+    args
+}
+
+fn scores_without_wall_time(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("scores.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect()
+}
+
+/// Every file of the run folder is readable and complete.
+fn assert_folder_complete(dir: &Path) {
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    Config::preset("book")
+        .unwrap()
+        .merge_toml(&config, "config.toml")
+        .unwrap();
+    let scores = std::fs::read_to_string(dir.join("scores.csv")).unwrap();
+    let mut lines = scores.lines();
+    assert_eq!(lines.next(), Some(run::SCORES_HEADER));
+    for line in lines {
+        let fields: Vec<&str> = line.split(',').collect();
+        assert_eq!(fields.len(), 5, "incomplete line {line:?}");
+        assert!(fields.iter().all(|f| f.parse::<f64>().is_ok()), "{line:?}");
+    }
+    checkpoint::load(dir).unwrap();
+    run::resume::load(&dir.join(run::resume::RESUME_FILE)).unwrap();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.starts_with('.'), "temporary file {name} left behind");
+    }
+}
+
+/// Starts a run, waits until its first checkpoint exists plus a random delay, sends
+/// `signal`, and waits for the process to end.
+fn interrupt(dir: &Path, extra: &[&str], signal: &str, seed: u64) -> std::process::ExitStatus {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_a2c"))
+        .args(train_args(dir, extra))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !dir.join(run::resume::RESUME_FILE).exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no checkpoint appeared"
+        );
+        if child.try_wait().unwrap().is_some() {
+            panic!("the run ended before it could be interrupted");
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let delay = rand_chacha::ChaCha8Rng::seed_from_u64(seed).random_range(0..300);
+    std::thread::sleep(Duration::from_millis(delay));
+    let pid = child.id().to_string();
+    let sent = Command::new("kill").args([signal, &pid]).status().unwrap();
+    assert!(sent.success());
+    child.wait().unwrap()
+}
+
+fn check_resume_matches(name: &str, extra: &[&str], signal: &str) {
+    let tmp = tempfile::tempdir().unwrap();
+    let full = tmp.path().join(format!("{name}-full"));
+    let out = a2c(&train_args(&full, extra));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let cut = tmp.path().join(format!("{name}-cut"));
+    let status = interrupt(&cut, extra, signal, name.len() as u64);
+    if signal == "-INT" {
+        // A clean stop: checkpoint written, exit status 130.
+        assert_eq!(status.code(), Some(130), "{name}");
+    } else if status.success() {
+        // The run finished before the signal arrived; nothing to resume.
+        return;
+    }
+    assert_folder_complete(&cut);
+    let out = a2c(&["resume", cut.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_folder_complete(&cut);
+    assert_eq!(
+        scores_without_wall_time(&full),
+        scores_without_wall_time(&cut),
+        "{name}"
+    );
+    let weights = |d: &PathBuf| std::fs::read(d.join("checkpoint.safetensors")).unwrap();
+    assert_eq!(weights(&full), weights(&cut), "{name}");
+}
+
+#[test]
+fn a2c_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
+    let extra = [
+        "--preset",
+        "a2c",
+        "--max-steps",
+        "60000",
+        "--set",
+        "checkpoint_every_steps=4000",
+    ];
+    check_resume_matches("a2c-kill", &extra, "-KILL");
+}
+
+#[test]
+fn book_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
+    let extra = [
+        "--preset",
+        "book",
+        "--episodes",
+        "60",
+        "--set",
+        "checkpoint_every_steps=1000",
+    ];
+    check_resume_matches("book-kill", &extra, "-KILL");
+}
+
+#[test]
+fn ctrl_c_stops_cleanly_with_a_checkpoint_and_resume_finishes_the_run() {
+    let extra = [
+        "--preset",
+        "a2c",
+        "--max-steps",
+        "60000",
+        "--set",
+        "checkpoint_every_steps=4000",
+    ];
+    check_resume_matches("a2c-int", &extra, "-INT");
+}
+
+#[test]
+fn resume_refuses_a_folder_without_a_resume_file_and_a3c_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = a2c(&["resume", tmp.path().to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("resume.safetensors"));
+    let dir = tmp.path().join("a3c");
+    let args = train_args(&dir, &["--preset", "a3c", "--max-steps", "2000"]);
+    assert!(a2c(&args).status.success());
+    // A3C writes weights but no resume point.
+    assert!(!dir.join(run::resume::RESUME_FILE).exists());
+}
+
+/// Pendulum whose reward becomes NaN at a given step of the run.
+struct PoisonedPendulum {
+    inner: TimeLimit<Pendulum>,
+    steps: usize,
+    poison_at: usize,
+}
+
+impl Env for PoisonedPendulum {
+    fn id(&self) -> &str {
+        "PoisonedPendulum"
+    }
+    fn observation_space(&self) -> BoxSpace {
+        self.inner.observation_space()
+    }
+    fn action_space(&self) -> BoxSpace {
+        self.inner.action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Vec<f64> {
+        self.inner.reset(seed)
+    }
+    fn step(&mut self, action: &[f64]) -> Step {
+        self.steps += 1;
+        let mut step = self.inner.step(action);
+        if self.steps >= self.poison_at {
+            step.reward = f64::NAN;
+        }
+        step
+    }
+    fn snapshot(&self) -> Option<serde_json::Value> {
+        self.inner.snapshot()
+    }
+}
+
+#[test]
+fn a_nan_stops_training_naming_the_step_and_keeps_the_last_checkpoint() {
+    let config = Config::preset("book")
+        .unwrap()
+        .apply_override("checkpoint_every_steps=400")
+        .unwrap();
+    let make_env = || PoisonedPendulum {
+        inner: TimeLimit::new(Pendulum::new(PendulumSettings::default()), 200),
+        steps: 0,
+        poison_at: 1_000,
+    };
+    let model = run::new_model(&make_env(), &config).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let mut saved_steps = vec![];
+    let mut saver = |s: &loops::Snapshot<'_>| -> a2c::Result<()> {
+        saved_steps.push(s.steps);
+        run::resume::save(
+            &tmp.path().join("resume.safetensors"),
+            s.model,
+            s.resume.as_ref().unwrap(),
+        )
+    };
+    let result = loops::BookRun::new(make_env, model, &config).run(&mut |_| Ok(()), &mut saver);
+    let err = result.expect_err("training must stop");
+    let text = err.to_string();
+    match err {
+        a2c::Error::NonFinite {
+            step,
+            quantity,
+            last_checkpoint_step,
+            ..
+        } => {
+            // The poisoned transition is used once the replay draws it: at step 1000 or later.
+            assert!(step >= 1000, "{text}");
+            assert!(quantity.contains("critic loss"), "{text}");
+            let last = last_checkpoint_step.unwrap();
+            assert_eq!(saved_steps.last(), Some(&last));
+            assert!(
+                last < step && last % 400 == 0 && step - last <= 600,
+                "{text}"
+            );
+            assert!(
+                text.contains(&format!("step {step}")) && text.contains(&format!("step {last}"))
+            );
+        }
+        other => panic!("expected a non-finite error, got {other}"),
+    }
+    // The checkpoint written before the NaN is intact and holds finite weights.
+    let (weights, state) = run::resume::load(&tmp.path().join("resume.safetensors")).unwrap();
+    assert_eq!(Some(&state.steps), saved_steps.last());
+    for (name, t) in weights {
+        let values: Vec<f32> = t.flatten_all().unwrap().to_vec1().unwrap();
+        assert!(values.iter().all(|v| v.is_finite()), "{name}");
+    }
+}
