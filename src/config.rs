@@ -12,6 +12,10 @@ use crate::policy::{LogDensity, Spread};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// The largest gravity accepted: beyond it the dynamics overflow (`3 g / 2` times the time step
+/// stops being a meaningful speed change long before `f64` runs out).
+pub const MAX_GRAVITY: f64 = 1e6;
+
 /// The presets shipped with the project: name, TOML text.
 pub const PRESETS: &[(&str, &str)] = &[
     ("book", include_str!("../presets/book.toml")),
@@ -248,17 +252,34 @@ impl Config {
 
     /// Replaces the values set in the TOML file at `path`.
     pub fn merge_file(&self, path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
-            std::io::ErrorKind::InvalidData => Error::bad_file(path, "is not UTF-8 text"),
-            _ => Error::bad_file(path, format!("cannot be read: {e}")),
-        })?;
-        self.merge_toml(&text, &path.display().to_string())
+        self.merge_toml(&read_text(path)?, &path.display().to_string())
+    }
+
+    /// The config of a run: `preset` (if given), else the preset named by the file's
+    /// `algorithm` key (so that a run's own `config.toml` reads back exactly, keys it leaves
+    /// out included), else `book`; then the values of `file`. Returns the preset's name too.
+    pub fn load(preset: Option<&str>, file: Option<&Path>) -> Result<(String, Self)> {
+        let text = file.map(read_text).transpose()?;
+        let named_in_file = text
+            .as_deref()
+            .and_then(|t| t.parse::<toml::Table>().ok())
+            .and_then(|t| t.get("algorithm")?.as_str().map(String::from))
+            .filter(|a| PRESETS.iter().any(|(name, _)| name == a));
+        let name = preset
+            .map(String::from)
+            .or(named_in_file)
+            .unwrap_or_else(|| "book".into());
+        let mut config = Config::preset(&name)?;
+        if let (Some(text), Some(path)) = (text, file) {
+            config = config.merge_toml(&text, &path.display().to_string())?;
+        }
+        Ok((name, config))
     }
 
     /// Applies one `key=value` override; the value is read as TOML (`0.95`, `true`, `"v0"`),
     /// and a bare word is taken as a string (`log_density=exact`).
     pub fn apply_override(&self, assignment: &str) -> Result<Self> {
-        let origin = format!("--set {assignment}");
+        let origin = one_line(&format!("--set {assignment}"));
         let Some((key, raw)) = assignment.split_once('=') else {
             return Err(Error::Config {
                 origin,
@@ -279,14 +300,14 @@ impl Config {
         if !known.contains_key(key) {
             return Err(Error::Config {
                 origin: origin.to_string(),
-                message: unknown_key_message(key, &known),
+                message: one_line(&unknown_key_message(key, &known)),
             });
         }
         let mut table = self.to_table();
         table.insert(key.to_string(), value.clone());
         let config = Config::deserialize(toml::Value::Table(table)).map_err(|e| Error::Config {
             origin: origin.to_string(),
-            message: format!("`{key}` = {value}: {}", e.message()),
+            message: one_line(&format!("`{key}` = {value}: {}", e.message())),
         })?;
         config.validate(origin)?;
         Ok(config)
@@ -307,7 +328,7 @@ impl Config {
         let fail = |key: &str, value: String, expected: &str| {
             Err(Error::Config {
                 origin: origin.to_string(),
-                message: format!("`{key}` = {value}: expected {expected}"),
+                message: one_line(&format!("`{key}` = {value}: expected {expected}")),
             })
         };
         let positive = [
@@ -364,20 +385,29 @@ impl Config {
                 "a non-empty list of whole numbers >= 1, e.g. [64, 64]",
             );
         }
-        for (key, v) in [
-            ("max_episodes", self.max_episodes),
-            ("max_episode_steps", self.max_episode_steps),
-            ("n_envs", self.n_envs),
-            ("n_steps", self.n_steps),
-            ("eval_episodes", self.eval_episodes),
-            ("workers", self.workers),
-            ("replay_capacity", self.replay_capacity),
-            ("batch_size", self.batch_size),
-            ("solve_window", self.solve_window),
+        // Upper bounds keep a typo from asking for more memory than any machine has.
+        for (key, v, max) in [
+            ("max_episodes", self.max_episodes, 1_000_000_000_000),
+            ("max_episode_steps", self.max_episode_steps, 1_000_000_000_000),
+            ("n_envs", self.n_envs, 10_000),
+            ("n_steps", self.n_steps, 100_000),
+            ("eval_episodes", self.eval_episodes, 100_000),
+            ("workers", self.workers, 256),
+            ("replay_capacity", self.replay_capacity, 100_000_000),
+            ("batch_size", self.batch_size, 1_000_000),
+            ("solve_window", self.solve_window, 1_000_000),
         ] {
-            if v == 0 {
-                return fail(key, v.to_string(), "a whole number >= 1");
+            if !(1..=max).contains(&v) {
+                return fail(key, v.to_string(), &format!("a whole number from 1 to {max}"));
             }
+        }
+        if self.n_envs * self.n_steps > 10_000_000 {
+            let v = format!("{} x {}", self.n_envs, self.n_steps);
+            return fail("n_envs x n_steps", v, "at most 10000000 transitions per rollout");
+        }
+        if self.hidden_layers.len() > 16 || self.hidden_layers.iter().any(|&u| u > 65_536) {
+            let v = format!("{:?}", self.hidden_layers);
+            return fail("hidden_layers", v, "at most 16 layers of at most 65536 units");
         }
         if self.batch_size > self.replay_capacity {
             let expected = format!("at most replay_capacity ({})", self.replay_capacity);
@@ -395,9 +425,9 @@ impl Config {
                 );
             }
         }
-        if !(self.pendulum_g.is_finite() && self.pendulum_g >= 0.0) {
+        if !(0.0..=MAX_GRAVITY).contains(&self.pendulum_g) {
             let v = self.pendulum_g.to_string();
-            return fail("pendulum_g", v, "a finite number >= 0");
+            return fail("pendulum_g", v, &format!("a number from 0 to {MAX_GRAVITY}"));
         }
         Ok(())
     }
@@ -431,17 +461,39 @@ fn known_keys() -> toml::Table {
     all.to_table()
 }
 
+/// The UTF-8 text of the file at `path`.
+fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|e| match e.kind() {
+        std::io::ErrorKind::InvalidData => Error::bad_file(path, "is not UTF-8 text"),
+        _ => Error::bad_file(path, format!("cannot be read: {e}")),
+    })
+}
+
 fn parse_table(text: &str, origin: &str) -> Result<toml::Table> {
     text.parse::<toml::Table>().map_err(|e| {
         let place = e
             .span()
-            .map(|span| format!(", line {}", text[..span.start].lines().count().max(1)))
+            .map(|span| format!(", line {}", text[..span.start].matches('\n').count() + 1))
             .unwrap_or_default();
         Error::Config {
             origin: format!("{origin}{place}"),
-            message: format!("not valid TOML: {}", e.message()),
+            message: one_line(&format!("not valid TOML: {}", e.message())),
         }
     })
+}
+
+/// `text` with its line breaks and other control characters escaped, so that a message
+/// echoing a user's value stays on one line.
+fn one_line(text: &str) -> String {
+    text.chars()
+        .flat_map(|c| {
+            if c.is_control() {
+                c.escape_default().collect::<Vec<_>>()
+            } else {
+                vec![c]
+            }
+        })
+        .collect()
 }
 
 /// The 1-based line on which `key` is assigned in `text`, if it can be found.
@@ -553,7 +605,7 @@ mod tests {
         let e = message(book().apply_override("actor_lr=-1e-3").unwrap_err());
         assert!(e.contains("`actor_lr`") && e.contains("> 0"), "{e}");
         let e = message(book().apply_override("replay_capacity=0").unwrap_err());
-        assert!(e.contains(">= 1"), "{e}");
+        assert!(e.contains("from 1 to"), "{e}");
         let e = message(book().apply_override("batch_size=5000").unwrap_err());
         assert!(e.contains("replay_capacity"), "{e}");
         let e = message(book().apply_override("seed=-3").unwrap_err());
@@ -567,6 +619,20 @@ mod tests {
         );
         let e = message(book().merge_toml("\n\ngamma = 0\n", "z.toml").unwrap_err());
         assert!(e.starts_with("z.toml, line 3:"), "{e}");
+    }
+
+    #[test]
+    fn a_run_config_reads_back_exactly_on_the_preset_it_names() {
+        let a2c = Config::preset("a2c").unwrap();
+        assert_eq!(a2c.solve_threshold, None);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        std::fs::write(&path, a2c.to_toml()).unwrap();
+        let (name, read) = Config::load(None, Some(&path)).unwrap();
+        assert_eq!((name.as_str(), &read), ("a2c", &a2c));
+        // An explicit preset still wins, and no file means the book.
+        assert_eq!(Config::load(Some("book"), Some(&path)).unwrap().0, "book");
+        assert_eq!(Config::load(None, None).unwrap().1, Config::preset("book").unwrap());
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The `a2c` command line. See `a2c --help`.
 
 use clap::Parser;
+use std::io::IsTerminal;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -15,8 +16,19 @@ fn main() -> ExitCode {
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .init();
-    let cli = a2c::cli::Cli::parse();
+    let cli = match a2c::cli::Cli::try_parse() {
+        Ok(cli) => cli,
+        // --help and --version print in full; a parse error prints its first line only (the
+        // usage and the hint that follow it repeat what --help says).
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            let text = e.render().to_string();
+            eprintln!("{}", text.lines().next().unwrap_or("error: bad arguments"));
+            return ExitCode::from(2);
+        }
+    };
     // The first Ctrl-C lets training finish its update and write a checkpoint; a second one
     // ends the process at once.
     let _ = ctrlc::set_handler(|| {

@@ -228,7 +228,7 @@ fn each_corrupt_file_is_skipped_with_its_problem() {
         ("LATIN1.csv", "line 2: is not UTF-8 text"),
         (
             "ZERO.csv",
-            "line 2: Close `0` is not a finite positive price",
+            "line 2: Close `0` is not a price from 1e-9 to 1e12",
         ),
     ];
     assert_eq!(reasons.len(), expect.len(), "{reasons:?}");

@@ -45,7 +45,8 @@ impl ReplayBuffer {
     /// An empty buffer holding at most `capacity` transitions.
     pub fn new(capacity: usize) -> Self {
         Self {
-            items: VecDeque::with_capacity(capacity),
+            // Grows as it fills: a large capacity costs nothing until it is used.
+            items: VecDeque::with_capacity(capacity.min(4096)),
             capacity,
         }
     }

@@ -40,27 +40,30 @@ pub enum Command {
         a2c train pendulum --preset book --seed 3 --episodes 500 --out runs/book3\n  \
         a2c train pendulum --preset a2c --max-steps 200000 --target -200\n  \
         a2c train pendulum --set gamma=0.95 --set log_density=exact")]
+    #[command(allow_negative_numbers = true)]
     Train {
         /// The environment to train on.
         env: EnvName,
-        /// The preset to start from.
-        #[arg(long, default_value = "book")]
-        preset: String,
-        /// A TOML file whose keys replace the preset's (it may set only some keys).
+        /// The preset to start from: book, a2c or a3c. Default: the preset named by the config
+        /// file's `algorithm` key, else book.
+        #[arg(long)]
+        preset: Option<String>,
+        /// A TOML file whose keys replace the preset's (it may set only some keys; a run's own
+        /// config.toml reads back exactly).
         #[arg(long, value_name = "FILE")]
         config: Option<PathBuf>,
         /// Replace one setting, e.g. `--set gamma=0.95` (repeatable; applied last).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
         /// Seed of the run (same as `--set seed=N`).
-        #[arg(long)]
+        #[arg(long, value_parser = toml_integer())]
         seed: Option<u64>,
         /// Episodes to run at most (same as `--set max_episodes=N`).
         #[arg(long)]
         episodes: Option<usize>,
         /// Environment steps (over all environments) to run at most (same as
         /// `--set max_steps=N`).
-        #[arg(long, value_name = "N")]
+        #[arg(long, value_name = "N", value_parser = toml_integer())]
         max_steps: Option<u64>,
         /// Stop when a deterministic evaluation during training reaches this mean return (same
         /// as `--set target_eval_return=X`; needs `eval_every_steps`, which the a2c and a3c
@@ -75,6 +78,7 @@ pub enum Command {
     #[command(after_help = "Examples:\n  \
         a2c eval runs/pendulum-book-seed0\n  \
         a2c eval runs/pendulum-book-seed0/checkpoint.safetensors --episodes 20 --stochastic --json")]
+    #[command(allow_negative_numbers = true)]
     Eval {
         /// A run folder, or its checkpoint.json or checkpoint.safetensors.
         checkpoint: PathBuf,
@@ -96,6 +100,7 @@ pub enum Command {
     #[command(after_help = "Examples:\n  \
         a2c render runs/pendulum-book-seed0 --out pendulum.gif\n  \
         a2c render --random --out untrained.gif --steps 100")]
+    #[command(allow_negative_numbers = true)]
     Render {
         /// A run folder or checkpoint (omit with --random).
         #[arg(required_unless_present = "random", conflicts_with = "random")]
@@ -106,9 +111,9 @@ pub enum Command {
         /// The GIF to write.
         #[arg(long, default_value = "pendulum.gif")]
         out: PathBuf,
-        /// Steps to simulate; one frame each, at real time (0.05 s).
-        #[arg(long, default_value_t = 200)]
-        steps: usize,
+        /// Steps to simulate (1 to 100000); one frame each, at real time (0.05 s).
+        #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+        steps: u32,
         /// Seed of the initial state.
         #[arg(long, default_value_t = 1000)]
         seed: u64,
@@ -121,6 +126,7 @@ pub enum Command {
     #[command(after_help = "Example:\n  \
         printf '1.5\\n-2\\n0.25\\n' > actions.txt\n  \
         a2c replay pendulum --init-state 3.0,-0.5 --actions actions.txt")]
+    #[command(allow_negative_numbers = true)]
     Replay {
         /// The environment.
         env: EnvName,
@@ -141,23 +147,26 @@ pub enum Command {
     #[command(after_help = "Examples:\n  \
         a2c resume runs/pendulum-a2c-seed0\n  \
         a2c resume runs/pendulum-book-seed0 --episodes 4000")]
+    #[command(allow_negative_numbers = true)]
     Resume {
         /// The run folder (it holds resume.safetensors).
         run_dir: PathBuf,
         /// A new limit of environment steps, counted from the start of the run.
-        #[arg(long, value_name = "N", conflicts_with = "episodes")]
+        #[arg(long, value_name = "N", conflicts_with = "episodes", value_parser = toml_integer())]
         max_steps: Option<u64>,
         /// A new limit of episodes, counted from the start of the run.
         #[arg(long, value_name = "N")]
         episodes: Option<usize>,
     },
     /// Backtest an allocation policy against the baselines (equal weight, buy and hold, cash).
+    #[command(allow_negative_numbers = true)]
     Backtest(backtest::BacktestArgs),
     /// Measure the hot operations and the training throughput of each learner (release build
     /// recommended); prints a table, or with --json a list of {"name", "median_us", ...}.
     #[command(after_help = "Examples:\n  \
         cargo run --release -- bench\n  \
         a2c bench --json > bench.json")]
+    #[command(allow_negative_numbers = true)]
     Bench {
         /// Print JSON instead of a table.
         #[arg(long)]
@@ -166,6 +175,11 @@ pub enum Command {
         #[arg(long)]
         quick: bool,
     },
+}
+
+/// Whole numbers that a TOML config can hold (TOML integers are 64-bit signed).
+fn toml_integer() -> clap::builder::RangedU64ValueParser<u64> {
+    clap::value_parser!(u64).range(..=i64::MAX as u64)
 }
 
 /// Runs a parsed command line.
@@ -182,10 +196,7 @@ pub fn run(cli: Cli) -> Result<()> {
             target,
             out,
         } => {
-            let mut cfg = Config::preset(&preset)?;
-            if let Some(path) = &config {
-                cfg = cfg.merge_file(path)?;
-            }
+            let (preset, mut cfg) = Config::load(preset.as_deref(), config.as_deref())?;
             if let Some(seed) = seed {
                 cfg = cfg.apply_override(&format!("seed={seed}"))?;
             }
@@ -196,6 +207,11 @@ pub fn run(cli: Cli) -> Result<()> {
                 cfg = cfg.apply_override(&format!("max_steps={steps}"))?;
             }
             if let Some(target) = target {
+                if !target.is_finite() {
+                    return Err(Error::Argument(format!(
+                        "--target {target} (target_eval_return): expected a finite mean return, e.g. -200"
+                    )));
+                }
                 cfg = cfg.apply_override(&format!("target_eval_return={target:?}"))?;
             }
             for assignment in &overrides {
@@ -267,7 +283,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 (ckpt.model, Pendulum::new(settings), label)
             };
             let settings = RenderSettings {
-                steps,
+                steps: steps as usize,
                 seed,
                 stochastic,
                 label,
@@ -494,9 +510,10 @@ fn read_actions(path: &Path) -> Result<Vec<f64>> {
 
 fn replay_pendulum(init_state: &str, g: f64, v0: bool, actions: &Path) -> Result<()> {
     let (theta, theta_dot) = parse_state(init_state)?;
-    if !g.is_finite() {
+    if !(0.0..=crate::config::MAX_GRAVITY).contains(&g) {
         return Err(Error::Argument(format!(
-            "--g {g}: expected a finite number"
+            "--g {g}: expected a number from 0 to {}",
+            crate::config::MAX_GRAVITY
         )));
     }
     let actions = read_actions(actions)?;

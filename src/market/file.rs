@@ -108,19 +108,24 @@ pub fn parse_prices(
     let columns: Vec<&str> = header.split(',').map(unquote).collect();
     let find = |name: &str| columns.iter().position(|c| c.eq_ignore_ascii_case(name));
     let Some(date_index) = find("Date") else {
-        return problem(format!("has no `Date` column (header: {header})"));
+        return problem(format!(
+            "has no `Date` column (header: {})",
+            excerpt(header)
+        ));
     };
     let price_index = match price_column {
         Some(name) => find(name).ok_or_else(|| {
             FileProblem(format!(
-                "has no `{name}` column, the chosen price column (header: {header})"
+                "has no `{name}` column, the chosen price column (header: {})",
+                excerpt(header)
             ))
         })?,
         None => match find("Adj Close").or_else(|| find("Close")) {
             Some(i) => i,
             None => {
                 return problem(format!(
-                    "has neither an `Adj Close` nor a `Close` column (header: {header})"
+                    "has neither an `Adj Close` nor a `Close` column (header: {})",
+                    excerpt(header)
                 ))
             }
         },
@@ -136,28 +141,32 @@ pub fn parse_prices(
         let fields: Vec<&str> = line.split(',').map(unquote).collect();
         if fields.len() != columns.len() {
             return problem(format!(
-                "line {number}: expected {} comma-separated fields as in the header, found {} (`{line}`)",
+                "line {number}: expected {} comma-separated fields as in the header, found {} (`{}`)",
                 columns.len(),
-                fields.len()
+                fields.len(),
+                excerpt(line)
             ));
         }
         let date_text = fields[date_index];
         let Some(date) = parse_iso_date(date_text) else {
             return problem(format!(
-                "line {number}: date `{date_text}` is not a valid date in the form YYYY-MM-DD"
+                "line {number}: date `{}` is not a valid date in the form YYYY-MM-DD",
+                excerpt(date_text)
             ));
         };
         let price_text = fields[price_index];
         let price = match price_text.parse::<f64>() {
-            Ok(p) if p.is_finite() && p > 0.0 => p,
+            Ok(p) if (MIN_PRICE..=MAX_PRICE).contains(&p) => p,
             Ok(_) => {
                 return problem(format!(
-                    "line {number}: {price_name} `{price_text}` is not a finite positive price"
+                    "line {number}: {price_name} `{}` is not a price from {MIN_PRICE:e} to {MAX_PRICE:e}",
+                    excerpt(price_text)
                 ))
             }
             Err(_) => {
                 return problem(format!(
-                    "line {number}: {price_name} `{price_text}` is not a number"
+                    "line {number}: {price_name} `{}` is not a number",
+                    excerpt(price_text)
                 ))
             }
         };
@@ -205,6 +214,21 @@ pub fn parse_iso_date(text: &str) -> Option<NaiveDate> {
     }
     let year = i32::try_from(digits(0..4)?).ok()?;
     NaiveDate::from_ymd_opt(year, digits(5..7)?, digits(8..10)?)
+}
+
+/// The smallest price accepted: below it (or above [`MAX_PRICE`]) a price is a data error, and
+/// the ratio of two prices could overflow into an infinite return.
+pub const MIN_PRICE: f64 = 1e-9;
+/// The largest price accepted.
+pub const MAX_PRICE: f64 = 1e12;
+
+/// At most the first 60 characters of `text`, so that a message quoting a line of a user's
+/// file stays short however long the line is.
+fn excerpt(text: &str) -> String {
+    match text.char_indices().nth(60) {
+        Some((cut, _)) => format!("{}...", &text[..cut]),
+        None => text.to_string(),
+    }
 }
 
 #[cfg(test)]
@@ -261,10 +285,10 @@ mod tests {
         assert!(garbage.starts_with("line 3: expected 2"), "{garbage}");
         let nan = problem("Date,Close\n2005-01-03,abc\n");
         assert_eq!(nan, "line 2: Close `abc` is not a number");
-        assert!(problem("Date,Close\n2005-01-03,0\n").contains("not a finite positive price"));
-        assert!(problem("Date,Close\n2005-01-03,-2\n").contains("not a finite positive price"));
-        assert!(problem("Date,Close\n2005-01-03,inf\n").contains("not a finite positive price"));
-        assert!(problem("Date,Close\n2005-01-03,NaN\n").contains("not a finite positive price"));
+        assert!(problem("Date,Close\n2005-01-03,0\n").contains("is not a price from"));
+        assert!(problem("Date,Close\n2005-01-03,-2\n").contains("is not a price from"));
+        assert!(problem("Date,Close\n2005-01-03,inf\n").contains("is not a price from"));
+        assert!(problem("Date,Close\n2005-01-03,NaN\n").contains("is not a price from"));
         let sorted = problem("Date,Close\n2005-01-04,1\n2005-01-03,1\n");
         assert!(sorted.starts_with("line 3: date 2005-01-03 comes after 2005-01-04 on line 2"));
         let dup = problem("Date,Close\n2005-01-03,1\n2005-01-03,2\n");

@@ -113,23 +113,20 @@ pub fn load_folder(dir: &Path, options: &LoadOptions) -> Result<Loaded> {
                     ));
                 }
                 let cut = series.between(from, to);
-                if cut.dates.len() < options.min_days {
+                if cut.dates.len() < options.min_days.max(1) {
                     return Err(format!(
                         "has only {} price{} {}; at least {} are needed",
                         cut.dates.len(),
                         if cut.dates.len() == 1 { "" } else { "s" },
                         describe(options.range),
-                        options.min_days
+                        options.min_days.max(1)
                     ));
                 }
                 Ok(cut)
             });
         match outcome {
             Ok(series) => usable.push((path, series)),
-            Err(reason) => {
-                tracing::warn!("skipping {}: {reason}", path.display());
-                skipped.push(Skipped { path, reason });
-            }
+            Err(reason) => skipped.push(Skipped { path, reason }),
         }
     }
     if usable.len() < options.min_stocks.max(1) {
@@ -145,6 +142,10 @@ pub fn load_folder(dir: &Path, options: &LoadOptions) -> Result<Loaded> {
             message.push_str(&format!("; skipped: {}", reasons.join("; ")));
         }
         return Err(Error::bad_file(dir, message));
+    }
+    // Warned only now: when too few files remain, the error above names them all at once.
+    for s in &skipped {
+        tracing::warn!("skipping {}: {}", s.path.display(), s.reason);
     }
     let series: Vec<PriceSeries> = usable.into_iter().map(|(_, s)| s).collect();
     Ok(Loaded {

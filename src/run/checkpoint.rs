@@ -222,6 +222,13 @@ fn check_metadata(meta: &Metadata, path: &Path) -> Result<()> {
             meta.action_bound, meta.env_id
         ));
     }
+    if meta.env != EnvSpec::pendulum_from(&meta.config) {
+        return bad(format!(
+            "the environment settings {:?} do not match those of the config (`pendulum_g`, \
+             `pendulum_version`, `max_episode_steps`)",
+            meta.env
+        ));
+    }
     if meta.weights_file.contains(['/', '\\']) {
         return bad(format!(
             "weights_file `{}` must be a file name beside the metadata",

@@ -121,7 +121,7 @@ impl Scoreboard {
     /// An empty scoreboard with the stopping rules of `config`; the clock starts now.
     pub fn new(config: &Config) -> Self {
         Self {
-            window: VecDeque::with_capacity(config.solve_window),
+            window: VecDeque::with_capacity(config.solve_window.min(4096)),
             solve_window: config.solve_window,
             solve_threshold: config.solve_threshold,
             target_eval_return: config.target_eval_return,
@@ -397,7 +397,7 @@ pub fn train_pendulum(
 ) -> Result<RunFiles> {
     let model = new_model(&EnvSpec::pendulum_from(config).make(), config)?;
     on_start(&model);
-    let header = "# The full config of this run; `a2c train pendulum --config` reads it back.\n";
+    let header = "# The full config of this run; `a2c train pendulum --config config.toml` reads it back.\n";
     files::write_atomic(
         &dir.join("config.toml"),
         format!("{header}{}", config.to_toml()).as_bytes(),
