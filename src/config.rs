@@ -388,7 +388,11 @@ impl Config {
         // Upper bounds keep a typo from asking for more memory than any machine has.
         for (key, v, max) in [
             ("max_episodes", self.max_episodes, 1_000_000_000_000),
-            ("max_episode_steps", self.max_episode_steps, 1_000_000_000_000),
+            (
+                "max_episode_steps",
+                self.max_episode_steps,
+                1_000_000_000_000,
+            ),
             ("n_envs", self.n_envs, 10_000),
             ("n_steps", self.n_steps, 100_000),
             ("eval_episodes", self.eval_episodes, 100_000),
@@ -398,16 +402,28 @@ impl Config {
             ("solve_window", self.solve_window, 1_000_000),
         ] {
             if !(1..=max).contains(&v) {
-                return fail(key, v.to_string(), &format!("a whole number from 1 to {max}"));
+                return fail(
+                    key,
+                    v.to_string(),
+                    &format!("a whole number from 1 to {max}"),
+                );
             }
         }
         if self.n_envs * self.n_steps > 10_000_000 {
             let v = format!("{} x {}", self.n_envs, self.n_steps);
-            return fail("n_envs x n_steps", v, "at most 10000000 transitions per rollout");
+            return fail(
+                "n_envs x n_steps",
+                v,
+                "at most 10000000 transitions per rollout",
+            );
         }
         if self.hidden_layers.len() > 16 || self.hidden_layers.iter().any(|&u| u > 65_536) {
             let v = format!("{:?}", self.hidden_layers);
-            return fail("hidden_layers", v, "at most 16 layers of at most 65536 units");
+            return fail(
+                "hidden_layers",
+                v,
+                "at most 16 layers of at most 65536 units",
+            );
         }
         if self.batch_size > self.replay_capacity {
             let expected = format!("at most replay_capacity ({})", self.replay_capacity);
@@ -427,7 +443,11 @@ impl Config {
         }
         if !(0.0..=MAX_GRAVITY).contains(&self.pendulum_g) {
             let v = self.pendulum_g.to_string();
-            return fail("pendulum_g", v, &format!("a number from 0 to {MAX_GRAVITY}"));
+            return fail(
+                "pendulum_g",
+                v,
+                &format!("a number from 0 to {MAX_GRAVITY}"),
+            );
         }
         Ok(())
     }
@@ -632,7 +652,10 @@ mod tests {
         assert_eq!((name.as_str(), &read), ("a2c", &a2c));
         // An explicit preset still wins, and no file means the book.
         assert_eq!(Config::load(Some("book"), Some(&path)).unwrap().0, "book");
-        assert_eq!(Config::load(None, None).unwrap().1, Config::preset("book").unwrap());
+        assert_eq!(
+            Config::load(None, None).unwrap().1,
+            Config::preset("book").unwrap()
+        );
     }
 
     #[test]
