@@ -397,7 +397,8 @@ pub fn train_pendulum(
 ) -> Result<RunFiles> {
     let model = new_model(&EnvSpec::pendulum_from(config).make(), config)?;
     on_start(&model);
-    let header = "# The full config of this run; `a2c train pendulum --config config.toml` reads it back.\n";
+    let header =
+        "# The full config of this run; `a2c train pendulum --config config.toml` reads it back.\n";
     files::write_atomic(
         &dir.join("config.toml"),
         format!("{header}{}", config.to_toml()).as_bytes(),
