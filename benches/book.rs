@@ -4,44 +4,16 @@
 //! Run with `cargo bench --bench book`. candle's CPU kernels run single-threaded, as the
 //! `a2c` binary runs them (see `src/main.rs`).
 
-use a2c::algo::{BookLearner, Transition};
 use a2c::config::Config;
 use a2c::env::Env;
-use a2c::run::{new_model, EnvSpec};
+use a2c::run::EnvSpec;
 use criterion::{criterion_group, criterion_main, Criterion};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-fn learner_with_full_replay() -> (BookLearner, Vec<f64>) {
-    let config = Config::preset("book").unwrap();
-    let mut env = EnvSpec::pendulum_from(&config).make();
-    let mut learner = BookLearner::new(new_model(&env, &config).unwrap(), &config);
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut obs = env.reset(Some(0));
-    for _ in 0..config.replay_capacity {
-        let (_, action) = learner.model.sample(&obs, &mut rng).unwrap();
-        let step = env.step(&action);
-        let done = step.done();
-        let next = if done {
-            env.reset(None)
-        } else {
-            step.observation.clone()
-        };
-        learner.replay.push(Transition {
-            observation: obs,
-            action,
-            reward: step.reward * 0.1,
-            next_observation: step.observation,
-            done,
-        });
-        obs = next;
-    }
-    (learner, obs)
-}
-
 fn book(c: &mut Criterion) {
     std::env::set_var("RAYON_NUM_THREADS", "1");
-    let (mut learner, obs) = learner_with_full_replay();
+    let (mut learner, obs) = a2c::bench::filled_book_learner().unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let sample = learner.replay.get(7).clone();
     c.bench_function("book_train_step", |b| {

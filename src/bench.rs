@@ -50,8 +50,9 @@ fn time_calls(batches: usize, calls: usize, mut f: impl FnMut() -> Result<()>) -
     Ok(median(per_call))
 }
 
-/// The book learner's training step and act call on Pendulum, with a full replay deque.
-pub fn book_step_and_act() -> Result<Vec<BenchResult>> {
+/// A book learner on Pendulum whose replay deque is full (of transitions of its untrained
+/// policy), and the observation it would act on next: the state of a long book run.
+pub fn filled_book_learner() -> Result<(BookLearner, Vec<f64>)> {
     let config = Config::preset("book")?;
     let mut env = EnvSpec::pendulum_from(&config).make();
     let mut learner = BookLearner::new(run::new_model(&env, &config)?, &config);
@@ -75,6 +76,13 @@ pub fn book_step_and_act() -> Result<Vec<BenchResult>> {
         });
         observation = next;
     }
+    Ok((learner, observation))
+}
+
+/// The book learner's training step and act call on Pendulum, with a full replay deque.
+pub fn book_step_and_act() -> Result<Vec<BenchResult>> {
+    let (mut learner, observation) = filled_book_learner()?;
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
     let sample = learner.replay.get(7).clone();
     let train = time_calls(20, 200, || {
         learner.observe_and_train(sample.clone(), &mut rng)?;

@@ -33,8 +33,6 @@ use std::time::Instant;
 pub const SCORES_HEADER: &str = "episode,steps,score,rolling_mean,wall_seconds";
 /// Header of `evals.csv`.
 pub const EVALS_HEADER: &str = "steps,mean_return,std_return,wall_seconds";
-/// How often (in episodes) `scores.csv` is rewritten during a run.
-pub const SCORES_FLUSH_EPISODES: usize = 50;
 
 /// What the run records after each episode.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -385,7 +383,7 @@ enum Start {
 }
 
 /// Trains on Pendulum with the learner `config.algorithm` names and writes the run folder
-/// `dir`: config, scores (rewritten every [`SCORES_FLUSH_EPISODES`] episodes), evaluations,
+/// `dir`: config, scores and evaluations,
 /// checkpoints (every `checkpoint_every_steps` steps and at the end, with the resume file) and
 /// the learning curve. `on_event` sees every record (for progress display), `on_start` the
 /// initial model (for its summary).
@@ -443,23 +441,17 @@ fn run_pendulum(
     let spec = EnvSpec::pendulum_from(config);
     let scores_path = dir.join("scores.csv");
     let evals_path = dir.join("evals.csv");
-    let (mut episodes, mut evals) = match &start {
-        Start::Fresh(_) => (Vec::new(), Vec::new()),
-        Start::Resumed(_, state) => (state.board.records.clone(), state.board.evals.clone()),
+    // Evaluations are few: evals.csv is rewritten after each. Episodes are many: scores.csv
+    // is rewritten at each checkpoint, from the scoreboard, which holds the only copy.
+    let mut evals = match &start {
+        Start::Fresh(_) => Vec::new(),
+        Start::Resumed(_, state) => state.board.evals.clone(),
     };
     let mut observer = |event: Event<'_>| -> Result<()> {
         on_event(event);
-        match event {
-            Event::Episode(record) => {
-                episodes.push(record.clone());
-                if record.episode % SCORES_FLUSH_EPISODES == 0 {
-                    files::write_atomic(&scores_path, scores_csv(&episodes).as_bytes())?;
-                }
-            }
-            Event::Evaluation(record) => {
-                evals.push(record.clone());
-                files::write_atomic(&evals_path, evals_csv(&evals).as_bytes())?;
-            }
+        if let Event::Evaluation(record) = event {
+            evals.push(record.clone());
+            files::write_atomic(&evals_path, evals_csv(&evals).as_bytes())?;
         }
         Ok(())
     };
