@@ -4,9 +4,11 @@
 //! Weights are drawn from the run's own seeded generator (candle's CPU generator cannot be
 //! seeded), so the same seed gives the same initial network on every machine.
 
+pub mod lstm;
 pub mod normalize;
 pub mod optim;
 
+pub use lstm::{Lstm, LstmOutput};
 pub use normalize::{RewardScaler, RunningMeanStd};
 pub use optim::{
     global_norm, NonFinite, Optimizer, OptimizerKind, OptimizerSettings, OptimizerState,

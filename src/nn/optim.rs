@@ -211,20 +211,30 @@ impl Optimizer {
                 eps,
             },
         };
-        // Compute every new value first and commit only if all are finite.
-        let mut updates = Vec::with_capacity(self.vars.len());
+        // Every gradient is checked before anything changes, so a non-finite one leaves the
+        // weights and moments as they were. (With finite gradients a new value can only
+        // overflow through an absurd learning rate; that is reported too, after the moments
+        // of the variables before it were updated.)
+        for (k, (var, grad)) in self.vars.iter().zip(gradients).enumerate() {
+            if let Some(grad) = grad {
+                let finite = match var.dtype() {
+                    DType::F32 => all_finite::<f32>(grad, scale)?,
+                    _ => all_finite::<f64>(grad, scale)?,
+                };
+                if !finite {
+                    return Err(NonFinite::error(format!("gradient of {}", self.names[k])));
+                }
+            }
+        }
         for (k, (var, grad)) in self.vars.iter().zip(gradients).enumerate() {
             let Some(grad) = grad else {
                 continue;
             };
-            let (mut m, mut v) = (
-                self.first_moments[k].clone(),
-                self.second_moments[k].clone(),
-            );
+            let (m, v) = (&mut self.first_moments[k], &mut self.second_moments[k]);
             let name = &self.names[k];
             let new_value = match var.dtype() {
-                DType::F32 => rule.apply::<f32>(var, grad, scale, &mut m, &mut v, name)?,
-                DType::F64 => rule.apply::<f64>(var, grad, scale, &mut m, &mut v, name)?,
+                DType::F32 => rule.apply::<f32>(var, grad, scale, m, v, name)?,
+                DType::F64 => rule.apply::<f64>(var, grad, scale, m, v, name)?,
                 other => {
                     return Err(candle_core::Error::UnsupportedDTypeForOp(
                         other,
@@ -232,12 +242,7 @@ impl Optimizer {
                     ));
                 }
             };
-            updates.push((k, new_value, m, v));
-        }
-        for (k, new_value, m, v) in updates {
-            self.vars[k].set(&new_value)?;
-            self.first_moments[k] = m;
-            self.second_moments[k] = v;
+            var.set(&new_value)?;
         }
         self.steps += 1;
         Ok(())
@@ -255,6 +260,12 @@ pub fn global_norm(gradients: &[Option<Tensor>]) -> Result<f64> {
             .to_scalar::<f64>()?;
     }
     Ok(total.sqrt())
+}
+
+/// Whether every entry of `grad`, times `scale`, is finite.
+fn all_finite<T: WithDType>(grad: &Tensor, scale: f64) -> Result<bool> {
+    let values: Vec<T> = grad.flatten_all()?.to_vec1()?;
+    Ok(values.iter().all(|g| (g.to_f64() * scale).is_finite()))
 }
 
 /// The constants of one update.
@@ -286,9 +297,6 @@ impl Rule {
         let grad: Vec<T> = grad.flatten_all()?.to_vec1()?;
         for (((theta, g), m), v) in theta.iter_mut().zip(&grad).zip(m).zip(v) {
             let g = g.to_f64() * scale;
-            if !g.is_finite() {
-                return Err(NonFinite::error(format!("gradient of {name}")));
-            }
             let step = match *self {
                 Rule::Adam {
                     alpha,

@@ -1,0 +1,140 @@
+//! A bounds-checked, single-threaded matrix product over strided views of slices, on top of
+//! the `gemm` crate (the one candle itself uses on the CPU).
+//!
+//! The LSTM kernels multiply sub-matrices of larger buffers: the rows of one time step inside a
+//! `(batch * time, 4 * units)` buffer, or a matrix read transposed. A [`View`] names such a
+//! sub-matrix by its shape and its row and column strides, so a transpose is just swapped
+//! strides and nothing is copied. `gemm::gemm` takes raw pointers; [`matmul`] checks every
+//! view against its slice first, which is what makes the call sound.
+
+use super::op::Element;
+
+/// A read-only `rows x cols` matrix whose element `(r, c)` is `data[r * row_stride + c *
+/// col_stride]`.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct View<'a, T> {
+    data: &'a [T],
+    rows: usize,
+    cols: usize,
+    row_stride: usize,
+    col_stride: usize,
+}
+
+/// A writable `rows x cols` matrix, laid out like a [`View`].
+#[derive(Debug)]
+pub(super) struct ViewMut<'a, T> {
+    data: &'a mut [T],
+    rows: usize,
+    cols: usize,
+    row_stride: usize,
+    col_stride: usize,
+}
+
+/// Whether every element of a `rows x cols` strided matrix lies inside a slice of `len`.
+fn fits(len: usize, rows: usize, cols: usize, row_stride: usize, col_stride: usize) -> bool {
+    rows == 0 || cols == 0 || (rows - 1) * row_stride + (cols - 1) * col_stride < len
+}
+
+impl<'a, T> View<'a, T> {
+    /// The row-major `rows x cols` matrix at the start of `data`, rows `row_stride` apart.
+    pub(super) fn rows(data: &'a [T], rows: usize, cols: usize, row_stride: usize) -> Self {
+        Self::strided(data, rows, cols, row_stride, 1)
+    }
+
+    /// The transpose of the row-major `cols x rows` matrix at the start of `data`, whose rows
+    /// are `row_stride` apart: a `rows x cols` matrix.
+    pub(super) fn transposed(data: &'a [T], rows: usize, cols: usize, row_stride: usize) -> Self {
+        Self::strided(data, rows, cols, 1, row_stride)
+    }
+
+    fn strided(
+        data: &'a [T],
+        rows: usize,
+        cols: usize,
+        row_stride: usize,
+        col_stride: usize,
+    ) -> Self {
+        assert!(
+            fits(data.len(), rows, cols, row_stride, col_stride),
+            "matrix view {rows}x{cols} (strides {row_stride}, {col_stride}) exceeds its {} elements",
+            data.len()
+        );
+        Self {
+            data,
+            rows,
+            cols,
+            row_stride,
+            col_stride,
+        }
+    }
+}
+
+impl<'a, T> ViewMut<'a, T> {
+    /// The row-major `rows x cols` matrix at the start of `data`, rows `row_stride` apart
+    /// (`row_stride >= cols`, so no two elements share memory).
+    pub(super) fn rows(data: &'a mut [T], rows: usize, cols: usize, row_stride: usize) -> Self {
+        assert!(
+            (rows <= 1 || row_stride >= cols) && fits(data.len(), rows, cols, row_stride, 1),
+            "matrix view {rows}x{cols} (row stride {row_stride}) exceeds its {} elements",
+            data.len()
+        );
+        Self {
+            data,
+            rows,
+            cols,
+            row_stride,
+            col_stride: 1,
+        }
+    }
+}
+
+/// `dst = lhs @ rhs`, or `dst += lhs @ rhs` when `accumulate`, on one thread.
+///
+/// Panics if the shapes do not chain; the callers derive every shape from validated
+/// dimensions, so that would be a bug in this module.
+pub(super) fn matmul<T: Element>(
+    dst: ViewMut<'_, T>,
+    lhs: View<'_, T>,
+    rhs: View<'_, T>,
+    accumulate: bool,
+) {
+    assert!(
+        dst.rows == lhs.rows && lhs.cols == rhs.rows && dst.cols == rhs.cols,
+        "matmul shapes {}x{} = {}x{} @ {}x{}",
+        dst.rows,
+        dst.cols,
+        lhs.rows,
+        lhs.cols,
+        rhs.rows,
+        rhs.cols
+    );
+    // `gemm` computes dst := alpha * dst + beta * lhs @ rhs, reading dst only when asked.
+    let (alpha, beta) = (T::one(), T::one());
+    // SAFETY: the three views were checked against their slices when built, so every element
+    // gemm reads or writes is in bounds; `dst` is borrowed mutably, so it overlaps neither
+    // operand, and its elements are distinct (row stride >= columns). `T` is an `Element`, so f32 or
+    // f64, which gemm supports, and it runs on this thread only.
+    unsafe {
+        gemm::gemm(
+            dst.rows,
+            dst.cols,
+            lhs.cols,
+            dst.data.as_mut_ptr(),
+            dst.col_stride as isize,
+            dst.row_stride as isize,
+            accumulate,
+            lhs.data.as_ptr(),
+            lhs.col_stride as isize,
+            lhs.row_stride as isize,
+            rhs.data.as_ptr(),
+            rhs.col_stride as isize,
+            rhs.row_stride as isize,
+            alpha,
+            beta,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
