@@ -409,6 +409,22 @@ impl Config {
                 );
             }
         }
+        if self.algorithm == Algorithm::Book {
+            // The book learner has no running statistics; silently ignoring these would be
+            // worse than saying so.
+            for (key, on) in [
+                ("normalize_observations", self.normalize_observations),
+                ("normalize_rewards", self.normalize_rewards),
+            ] {
+                if on {
+                    return fail(
+                        key,
+                        "true".into(),
+                        "false with algorithm \"book\" (a2c and a3c normalise)",
+                    );
+                }
+            }
+        }
         if self.n_envs * self.n_steps > 10_000_000 {
             let v = format!("{} x {}", self.n_envs, self.n_steps);
             return fail(

@@ -20,13 +20,13 @@
 //! The gradient computation is separate from its application, so A3C's workers can compute
 //! gradients on their own copy of the model and apply them to shared parameters.
 
-use crate::algo::book::{check_finite, Losses};
+use crate::algo::book::{finite_value, Losses};
 use crate::config::{Config, LrSchedule};
 use crate::env::{Env, VecEnv};
 use crate::nn::{global_norm, NonFinite, Optimizer, OptimizerState, RewardScaler};
-use crate::policy::{actor_loss, critic_loss, LogDensity, MlpActorCritic};
+use crate::policy::{actor_loss, critic_loss, values_of, LogDensity, MlpActorCritic};
 use crate::rng::RngState;
-use candle_core::{DType, Result, Tensor};
+use candle_core::{Result, Tensor};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -251,8 +251,8 @@ impl<E: Env> RolloutCollector<E> {
             let observations = model.normalized(&self.observations);
             let input = model.input_tensor(&observations)?;
             let (mean, variance) = model.actor.forward(&input)?;
-            let values = to_vec(&model.critic.forward(&input)?)?;
-            let (mean, variance) = (to_vec(&mean)?, to_vec(&variance)?);
+            let values = values_of(&model.critic.forward(&input)?)?;
+            let (mean, variance) = (values_of(&mean)?, values_of(&variance)?);
             let raw: Vec<f64> = mean
                 .iter()
                 .zip(&variance)
@@ -295,7 +295,8 @@ impl<E: Env> RolloutCollector<E> {
             self.observations = step.observations;
             self.steps += n as u64;
         }
-        rollout.last_values = to_vec(&model.critic.forward(&model.prepare(&self.observations)?)?)?;
+        rollout.last_values =
+            values_of(&model.critic.forward(&model.prepare(&self.observations)?)?)?;
         Ok((rollout, finished))
     }
 
@@ -317,16 +318,12 @@ impl<E: Env> RolloutCollector<E> {
             .iter()
             .flat_map(|&i| step.final_observations[i].clone().unwrap_or_default())
             .collect();
-        let values = to_vec(&model.critic.forward(&model.prepare(&finals)?)?)?;
+        let values = values_of(&model.critic.forward(&model.prepare(&finals)?)?)?;
         for (&i, v) in truncated.iter().zip(values) {
             rewards[i] += self.settings.gamma * v;
         }
         Ok(())
     }
-}
-
-fn to_vec(t: &Tensor) -> Result<Vec<f64>> {
-    t.to_dtype(DType::F64)?.flatten_all()?.to_vec1()
 }
 
 /// Gradients of the combined loss, one entry per variable of the actor and of the critic (in
@@ -370,8 +367,10 @@ pub fn compute_gradients(
         settings.log_density,
     )?;
     let value_loss = critic_loss(&model.critic.forward(&input)?, &returns)?;
-    check_finite(&policy_loss, "actor loss")?;
-    check_finite(&value_loss, "critic loss")?;
+    let losses = Losses {
+        actor: finite_value(&policy_loss, "actor loss")?,
+        critic: finite_value(&value_loss, "critic loss")?,
+    };
     let total = (&policy_loss + value_loss.affine(settings.value_loss_coef, 0.0)?)?;
     let grads = total.backward()?;
     let pick = |vars: Vec<candle_core::Var>| -> Vec<Option<Tensor>> {
@@ -379,16 +378,12 @@ pub fn compute_gradients(
             .map(|v| grads.get(v.as_tensor()).cloned())
             .collect()
     };
-    let scalar = |t: &Tensor| t.to_dtype(DType::F64)?.to_scalar::<f64>();
     Ok((
         Gradients {
             actor: pick(model.actor_vars()),
             critic: pick(model.critic_vars()),
         },
-        Losses {
-            actor: scalar(&policy_loss)?,
-            critic: scalar(&value_loss)?,
-        },
+        losses,
     ))
 }
 
@@ -545,7 +540,7 @@ mod tests {
             .critic
             .forward(&model.prepare(&last.unwrap()).unwrap())
             .unwrap();
-        let final_value = to_vec(&final_value).unwrap()[0];
+        let final_value = values_of(&final_value).unwrap()[0];
         assert!((finished[0].score - raw_rewards.iter().sum::<f64>()).abs() < 1e-12);
         (rollout, raw_rewards, final_value)
     }

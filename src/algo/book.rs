@@ -13,7 +13,7 @@
 
 use crate::config::Config;
 use crate::nn::{NonFinite, Optimizer, OptimizerState};
-use crate::policy::{actor_loss, critic_loss, LogDensity, MlpActorCritic};
+use crate::policy::{actor_loss, critic_loss, values_of, LogDensity, MlpActorCritic};
 use candle_core::{DType, Result, Tensor};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -202,7 +202,6 @@ impl BookLearner {
     /// One Adam step of the actor and of the critic on `batch`.
     pub fn train_on(&mut self, batch: &[Transition]) -> Result<Losses> {
         let model = &self.model;
-        let (dtype, device) = (model.dtype(), model.device());
         let n = batch.len();
         let obs_size = batch[0].observation.len();
 
@@ -212,17 +211,16 @@ impl BookLearner {
         batch
             .iter()
             .for_each(|t| states.extend(&t.next_observation));
-        let states = Tensor::from_vec(states, (2 * n, obs_size), device)?.to_dtype(dtype)?;
+        let states = model.input_tensor(&states)?;
         let values = model.critic.forward(&states)?;
-        let v: Vec<f64> = values.to_dtype(DType::F64)?.flatten_all()?.to_vec1()?;
+        let v = values_of(&values)?;
 
         let rewards: Vec<f64> = batch.iter().map(|t| t.reward).collect();
         let dones: Vec<bool> = batch.iter().map(|t| t.done).collect();
         let (targets, advantages) =
             one_step_targets(&rewards, &dones, &v[..n], &v[n..], self.settings.gamma);
         let critic_loss = critic_loss(&values, &targets)?;
-        check_finite(&critic_loss, "critic loss")?;
-        self.critic_optimizer.step(&critic_loss.backward()?)?;
+        let critic_value = finite_value(&critic_loss, "critic loss")?;
 
         let observations = states.narrow(0, 0, n)?;
         let actions: Vec<f64> = batch
@@ -238,22 +236,24 @@ impl BookLearner {
             self.settings.entropy_coef,
             self.settings.log_density,
         )?;
-        check_finite(&actor_loss, "actor loss")?;
-        self.actor_optimizer.step(&actor_loss.backward()?)?;
-
-        let scalar = |t: &Tensor| t.to_dtype(DType::F64)?.to_scalar::<f64>();
+        let actor_value = finite_value(&actor_loss, "actor loss")?;
+        // The networks share no weights, so one backward pass of the sum gives each exactly
+        // the gradient of its own loss, for half the graph bookkeeping of two passes.
+        let grads = (&critic_loss + &actor_loss)?.backward()?;
+        self.critic_optimizer.step(&grads)?;
+        self.actor_optimizer.step(&grads)?;
         Ok(Losses {
-            actor: scalar(&actor_loss)?,
-            critic: scalar(&critic_loss)?,
+            actor: actor_value,
+            critic: critic_value,
         })
     }
 }
 
-/// A [`NonFinite`] error if the scalar `loss` is NaN or infinite.
-pub(crate) fn check_finite(loss: &Tensor, what: &str) -> Result<()> {
+/// The value of the scalar `loss`, or a [`NonFinite`] error if it is NaN or infinite.
+pub(crate) fn finite_value(loss: &Tensor, what: &str) -> Result<f64> {
     let value = loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
     if value.is_finite() {
-        Ok(())
+        Ok(value)
     } else {
         Err(NonFinite::error(format!("{what} ({value})")))
     }

@@ -211,36 +211,36 @@ impl Optimizer {
                 eps,
             },
         };
-        // Every gradient is checked before anything changes, so a non-finite one leaves the
-        // weights and moments as they were. (With finite gradients a new value can only
-        // overflow through an absurd learning rate; that is reported too, after the moments
-        // of the variables before it were updated.)
-        for (k, (var, grad)) in self.vars.iter().zip(gradients).enumerate() {
-            if let Some(grad) = grad {
-                let finite = match var.dtype() {
-                    DType::F32 => all_finite::<f32>(grad, scale)?,
-                    _ => all_finite::<f64>(grad, scale)?,
-                };
-                if !finite {
-                    return Err(NonFinite::error(format!("gradient of {}", self.names[k])));
-                }
-            }
-        }
+        // Every gradient is read and checked before anything changes, so a non-finite one
+        // leaves the weights and moments as they were. (With finite gradients a new value can
+        // only overflow through an absurd learning rate; that is reported too, after the
+        // moments of the variables before it were updated.)
+        let mut read = Vec::with_capacity(self.vars.len());
         for (k, (var, grad)) in self.vars.iter().zip(gradients).enumerate() {
             let Some(grad) = grad else {
                 continue;
             };
-            let (m, v) = (&mut self.first_moments[k], &mut self.second_moments[k]);
-            let name = &self.names[k];
-            let new_value = match var.dtype() {
-                DType::F32 => rule.apply::<f32>(var, grad, scale, m, v, name)?,
-                DType::F64 => rule.apply::<f64>(var, grad, scale, m, v, name)?,
+            let values = match var.dtype() {
+                DType::F32 => Grad::F32(grad.flatten_all()?.to_vec1()?),
+                DType::F64 => Grad::F64(grad.flatten_all()?.to_vec1()?),
                 other => {
                     return Err(candle_core::Error::UnsupportedDTypeForOp(
                         other,
                         "optimizer",
                     ));
                 }
+            };
+            if !values.all_finite(scale) {
+                return Err(NonFinite::error(format!("gradient of {}", self.names[k])));
+            }
+            read.push((k, values));
+        }
+        for (k, values) in read {
+            let (var, name) = (&self.vars[k], &self.names[k]);
+            let (m, v) = (&mut self.first_moments[k], &mut self.second_moments[k]);
+            let new_value = match values {
+                Grad::F32(g) => rule.apply::<f32>(var, &g, scale, m, v, name)?,
+                Grad::F64(g) => rule.apply::<f64>(var, &g, scale, m, v, name)?,
             };
             var.set(&new_value)?;
         }
@@ -262,10 +262,20 @@ pub fn global_norm(gradients: &[Option<Tensor>]) -> Result<f64> {
     Ok(total.sqrt())
 }
 
-/// Whether every entry of `grad`, times `scale`, is finite.
-fn all_finite<T: WithDType>(grad: &Tensor, scale: f64) -> Result<bool> {
-    let values: Vec<T> = grad.flatten_all()?.to_vec1()?;
-    Ok(values.iter().all(|g| (g.to_f64() * scale).is_finite()))
+/// A gradient read out of its tensor.
+enum Grad {
+    F32(Vec<f32>),
+    F64(Vec<f64>),
+}
+
+impl Grad {
+    /// Whether every entry, times `scale`, is finite.
+    fn all_finite(&self, scale: f64) -> bool {
+        match self {
+            Grad::F32(g) => g.iter().all(|x| (*x as f64 * scale).is_finite()),
+            Grad::F64(g) => g.iter().all(|x| (x * scale).is_finite()),
+        }
+    }
 }
 
 /// The constants of one update.
@@ -287,15 +297,14 @@ impl Rule {
     fn apply<T: WithDType>(
         &self,
         var: &Var,
-        grad: &Tensor,
+        grad: &[T],
         scale: f64,
         m: &mut [f64],
         v: &mut [f64],
         name: &str,
     ) -> Result<Tensor> {
         let mut theta: Vec<T> = var.flatten_all()?.to_vec1()?;
-        let grad: Vec<T> = grad.flatten_all()?.to_vec1()?;
-        for (((theta, g), m), v) in theta.iter_mut().zip(&grad).zip(m).zip(v) {
+        for (((theta, g), m), v) in theta.iter_mut().zip(grad).zip(m).zip(v) {
             let g = g.to_f64() * scale;
             let step = match *self {
                 Rule::Adam {

@@ -14,6 +14,19 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+/// The entries of an f32 or f64 tensor as f64 values, row after row.
+pub fn values_of(t: &Tensor) -> Result<Vec<f64>> {
+    match t.dtype() {
+        DType::F32 => Ok(t
+            .flatten_all()?
+            .to_vec1::<f32>()?
+            .into_iter()
+            .map(f64::from)
+            .collect()),
+        _ => t.to_dtype(DType::F64)?.flatten_all()?.to_vec1(),
+    }
+}
+
 /// Added to the softplus output so the variance never reaches zero.
 pub const MIN_VARIANCE: f64 = 1e-4;
 
@@ -349,8 +362,15 @@ impl MlpActorCritic {
     /// observations.
     pub fn input_tensor(&self, normalized: &[f64]) -> Result<Tensor> {
         let size = self.shape.observation_size;
-        Tensor::from_slice(normalized, (normalized.len() / size, size), self.device())?
-            .to_dtype(self.dtype())
+        let shape = (normalized.len() / size, size);
+        match self.dtype() {
+            // One tensor operation instead of two (a conversion): this is on every hot path.
+            DType::F32 => {
+                let values: Vec<f32> = normalized.iter().map(|&x| x as f32).collect();
+                Tensor::from_vec(values, shape, self.device())
+            }
+            dtype => Tensor::from_slice(normalized, shape, self.device())?.to_dtype(dtype),
+        }
     }
 
     /// A `(rows, observation_size)` input tensor of raw observations given row after row.
@@ -364,10 +384,7 @@ impl MlpActorCritic {
     /// Mean and variance of the policy at one observation.
     pub fn distribution(&self, observation: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
         let (mean, variance) = self.actor.forward(&self.prepare(observation)?)?;
-        let to_vec = |t: Tensor| -> Result<Vec<f64>> {
-            t.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()
-        };
-        Ok((to_vec(mean)?, to_vec(variance)?))
+        Ok((values_of(&mean)?, values_of(&variance)?))
     }
 
     /// A stochastic action for one observation: the raw sample
