@@ -77,9 +77,22 @@ pub fn read_price_file(
     ticker: &str,
     price_column: Option<&str>,
 ) -> Result<PriceSeries, FileProblem> {
+    let size = std::fs::metadata(path)
+        .map_err(|e| FileProblem(format!("cannot be read: {e}")))?
+        .len();
+    if size > MAX_FILE_BYTES {
+        return Err(FileProblem(format!(
+            "is {size} bytes; price files above {MAX_FILE_BYTES} bytes are not read (a century \
+             of daily prices is about 3 MB)"
+        )));
+    }
     let bytes = std::fs::read(path).map_err(|e| FileProblem(format!("cannot be read: {e}")))?;
     parse_prices(&bytes, ticker, price_column)
 }
+
+/// The largest price file read: far above any real daily series, and small enough that reading
+/// one whole file into memory is harmless.
+pub const MAX_FILE_BYTES: u64 = 256 * 1024 * 1024;
 
 /// Parses the bytes of a price file (see [`read_price_file`]).
 pub fn parse_prices(
@@ -245,6 +258,20 @@ mod tests {
 
     fn date(y: i32, m: u32, d: u32) -> NaiveDate {
         NaiveDate::from_ymd_opt(y, m, d).unwrap()
+    }
+
+    #[test]
+    fn a_2_gb_file_is_refused_without_being_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("HUGE.csv");
+        // A sparse file: 2 GB long, no disk used, and never read.
+        let file = std::fs::File::create(&path).unwrap();
+        file.set_len(2 * 1024 * 1024 * 1024).unwrap();
+        let problem = read_price_file(&path, "HUGE", None).unwrap_err().0;
+        assert!(
+            problem.contains("2147483648 bytes") && problem.contains("not read"),
+            "{problem}"
+        );
     }
 
     #[test]
