@@ -20,13 +20,13 @@
 //! The gradient computation is separate from its application, so A3C's workers can compute
 //! gradients on their own copy of the model and apply them to shared parameters.
 
-use crate::algo::book::{finite_value, Losses};
-use crate::config::{Config, LrSchedule};
+use crate::algo::shared::{finite_value, Gradients, Losses, NetworkOptimizers};
+use crate::config::Config;
 use crate::env::{Env, VecEnv};
-use crate::nn::{global_norm, NonFinite, Optimizer, OptimizerState, RewardScaler};
+use crate::nn::{NonFinite, RewardScaler};
 use crate::policy::{actor_loss, critic_loss, values_of, LogDensity, MlpActorCritic};
 use crate::rng::RngState;
-use candle_core::{Result, Tensor};
+use candle_core::Result;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -326,16 +326,6 @@ impl<E: Env> RolloutCollector<E> {
     }
 }
 
-/// Gradients of the combined loss, one entry per variable of the actor and of the critic (in
-/// the order of [`MlpActorCritic::actor_vars`] and [`MlpActorCritic::critic_vars`]).
-#[derive(Debug, Clone)]
-pub struct Gradients {
-    /// The actor's gradients.
-    pub actor: Vec<Option<Tensor>>,
-    /// The critic's gradients.
-    pub critic: Vec<Option<Tensor>>,
-}
-
 /// The gradients of the A2C loss on `rollout` with respect to `model`'s weights, and the two
 /// losses.
 pub fn compute_gradients(
@@ -373,91 +363,7 @@ pub fn compute_gradients(
     };
     let total = (&policy_loss + value_loss.affine(settings.value_loss_coef, 0.0)?)?;
     let grads = total.backward()?;
-    let pick = |vars: Vec<candle_core::Var>| -> Vec<Option<Tensor>> {
-        vars.iter()
-            .map(|v| grads.get(v.as_tensor()).cloned())
-            .collect()
-    };
-    Ok((
-        Gradients {
-            actor: pick(model.actor_vars()),
-            critic: pick(model.critic_vars()),
-        },
-        losses,
-    ))
-}
-
-/// The optimisers of the actor and of the critic, updated together.
-#[derive(Debug)]
-pub struct NetworkOptimizers {
-    actor: Optimizer,
-    critic: Optimizer,
-    base_rates: (f64, f64),
-    schedule: LrSchedule,
-    max_grad_norm: f64,
-}
-
-impl NetworkOptimizers {
-    /// Optimisers for `model`'s actor and critic as `config` says.
-    pub fn new(model: &MlpActorCritic, config: &Config) -> Self {
-        Self {
-            actor: Optimizer::named(
-                model.actor_named_vars(),
-                config.optimizer_settings(config.actor_lr),
-            ),
-            critic: Optimizer::named(
-                model.critic_named_vars(),
-                config.optimizer_settings(config.critic_lr),
-            ),
-            base_rates: (config.actor_lr, config.critic_lr),
-            schedule: config.lr_schedule,
-            max_grad_norm: config.max_grad_norm,
-        }
-    }
-
-    /// The optimisers' states, actor first (for resuming).
-    pub fn states(&self) -> Vec<OptimizerState> {
-        vec![self.actor.state(), self.critic.state()]
-    }
-
-    /// Restores states saved by [`NetworkOptimizers::states`].
-    pub fn restore(&mut self, states: Vec<OptimizerState>) -> std::result::Result<(), String> {
-        let [actor, critic]: [OptimizerState; 2] = states
-            .try_into()
-            .map_err(|_| "expected the states of two optimisers".to_string())?;
-        self.actor.restore(actor)?;
-        self.critic.restore(critic)
-    }
-
-    /// Sets the learning rates for a run that is `progress` (0 to 1) of the way through.
-    pub fn set_progress(&mut self, progress: f64) {
-        let factor = match self.schedule {
-            LrSchedule::Constant => 1.0,
-            LrSchedule::Linear => (1.0 - progress).max(0.0),
-        };
-        self.actor.set_learning_rate(self.base_rates.0 * factor);
-        self.critic.set_learning_rate(self.base_rates.1 * factor);
-    }
-
-    /// Applies `gradients` (clipped to the global norm limit) and returns their norm before
-    /// clipping.
-    pub fn apply(&mut self, gradients: &Gradients) -> Result<f64> {
-        let all: Vec<Option<Tensor>> = gradients
-            .actor
-            .iter()
-            .chain(&gradients.critic)
-            .cloned()
-            .collect();
-        let norm = global_norm(&all)?;
-        let scale = if self.max_grad_norm > 0.0 && norm > self.max_grad_norm {
-            self.max_grad_norm / norm
-        } else {
-            1.0
-        };
-        self.actor.apply(&gradients.actor, scale)?;
-        self.critic.apply(&gradients.critic, scale)?;
-        Ok(norm)
-    }
+    Ok((Gradients::of(model, &grads), losses))
 }
 
 /// The A2C learner: the model and its optimisers.

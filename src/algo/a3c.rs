@@ -13,7 +13,8 @@
 //! depends on thread scheduling, so two runs with the same seed differ (use the `a2c` preset
 //! for bit-identical runs).
 
-use crate::algo::a2c::{compute_gradients, A2cSettings, NetworkOptimizers, RolloutCollector};
+use crate::algo::a2c::{compute_gradients, A2cSettings, RolloutCollector};
+use crate::algo::shared::NetworkOptimizers;
 use crate::config::Config;
 use crate::env::{Env, VecEnv};
 use crate::error::{Error, Result};

@@ -11,10 +11,10 @@
 //!
 //! `V(s)` and `V(s')` come from one forward pass of the critic over the stacked states.
 
+use crate::algo::shared::{finite_value, Losses, NetworkOptimizers};
 use crate::config::Config;
-use crate::nn::{NonFinite, Optimizer, OptimizerState};
 use crate::policy::{actor_loss, critic_loss, values_of, LogDensity, MlpActorCritic};
-use candle_core::{DType, Result, Tensor};
+use candle_core::Result;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
@@ -131,22 +131,13 @@ pub fn one_step_targets(
     (targets, advantages)
 }
 
-/// The losses of one update.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Losses {
-    /// The actor's loss.
-    pub actor: f64,
-    /// The critic's loss.
-    pub critic: f64,
-}
-
 /// The book learner: model, its two optimisers and the replay deque.
 #[derive(Debug)]
 pub struct BookLearner {
     /// The actor-critic being trained.
     pub model: MlpActorCritic,
-    actor_optimizer: Optimizer,
-    critic_optimizer: Optimizer,
+    /// The optimisers of the actor and of the critic.
+    pub optimizers: NetworkOptimizers,
     /// The replay deque.
     pub replay: ReplayBuffer,
     settings: BookSettings,
@@ -156,35 +147,11 @@ impl BookLearner {
     /// A learner for `model` with the optimiser and replay settings of `config`.
     pub fn new(model: MlpActorCritic, config: &Config) -> Self {
         Self {
-            actor_optimizer: Optimizer::named(
-                model.actor_named_vars(),
-                config.optimizer_settings(config.actor_lr),
-            ),
-            critic_optimizer: Optimizer::named(
-                model.critic_named_vars(),
-                config.optimizer_settings(config.critic_lr),
-            ),
+            optimizers: NetworkOptimizers::new(&model, config),
             replay: ReplayBuffer::new(config.replay_capacity),
             settings: BookSettings::from_config(config),
             model,
         }
-    }
-
-    /// The optimisers' states, actor first (for resuming).
-    pub fn optimizer_states(&self) -> Vec<OptimizerState> {
-        vec![self.actor_optimizer.state(), self.critic_optimizer.state()]
-    }
-
-    /// Restores the optimisers' states saved by [`BookLearner::optimizer_states`].
-    pub fn restore_optimizers(
-        &mut self,
-        states: Vec<OptimizerState>,
-    ) -> std::result::Result<(), String> {
-        let [actor, critic]: [OptimizerState; 2] = states
-            .try_into()
-            .map_err(|_| "expected the states of two optimisers".to_string())?;
-        self.actor_optimizer.restore(actor)?;
-        self.critic_optimizer.restore(critic)
     }
 
     /// Stores `transition`, then trains once on a batch drawn from the deque.
@@ -240,22 +207,12 @@ impl BookLearner {
         // The networks share no weights, so one backward pass of the sum gives each exactly
         // the gradient of its own loss, for half the graph bookkeeping of two passes.
         let grads = (&critic_loss + &actor_loss)?.backward()?;
-        self.critic_optimizer.step(&grads)?;
-        self.actor_optimizer.step(&grads)?;
+        let gradients = self.optimizers.gradients(&grads);
+        self.optimizers.apply(&gradients)?;
         Ok(Losses {
             actor: actor_value,
             critic: critic_value,
         })
-    }
-}
-
-/// The value of the scalar `loss`, or a [`NonFinite`] error if it is NaN or infinite.
-pub(crate) fn finite_value(loss: &Tensor, what: &str) -> Result<f64> {
-    let value = loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(NonFinite::error(format!("{what} ({value})")))
     }
 }
 

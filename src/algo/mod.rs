@@ -4,5 +4,7 @@
 pub mod a2c;
 pub mod a3c;
 pub mod book;
+pub mod shared;
 
-pub use book::{BookLearner, BookSettings, Losses, ReplayBuffer, Transition};
+pub use book::{BookLearner, BookSettings, ReplayBuffer, Transition};
+pub use shared::{Gradients, Losses, NetworkOptimizers};

@@ -164,7 +164,7 @@ impl<E: Env> BookRun<E> {
         };
         let mut run = Self::new(&make_env, model, config);
         run.env.restore(&env)?;
-        run.learner.restore_optimizers(state.optimizers)?;
+        run.learner.optimizers.restore(state.optimizers)?;
         for t in replay {
             run.learner.replay.push(t);
         }
@@ -185,7 +185,7 @@ impl<E: Env> BookRun<E> {
             steps: self.steps,
             board: self.board.state(),
             learner_rng: RngState::of(&self.rng),
-            optimizers: self.learner.optimizer_states(),
+            optimizers: self.learner.optimizers.states(),
             observation_normalizer: self.learner.model.observation_normalizer.clone(),
             learner: LearnerState::Book {
                 env: self.env.snapshot()?,
