@@ -1,16 +1,12 @@
 //! The command line end to end: a short training run and everything that reads its folder,
 //! `replay` against hand-computed steps, reproducibility, and bad input of every kind.
 
+mod common;
+
+use common::{a2c, scores_without_wall_time};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
-
-fn a2c(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_a2c"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
@@ -54,14 +50,6 @@ fn trained_run() -> &'static Path {
         (tmp, dir)
     });
     dir
-}
-
-fn scores_without_wall_time(dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("scores.csv"))
-        .unwrap()
-        .lines()
-        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
-        .collect()
 }
 
 #[test]

@@ -4,34 +4,22 @@
 //! numerical guard: a NaN stops training with a message naming the step and the quantity, and
 //! the last checkpoint stays intact.
 
+mod common;
+
 use a2c::config::Config;
 use a2c::env::{BoxSpace, Env, Pendulum, PendulumSettings, Step, TimeLimit};
 use a2c::run::{self, checkpoint, loops};
+use common::{a2c, scores_without_wall_time};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn a2c(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_a2c"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
 
 fn train_args<'a>(dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
     let mut args = vec!["train", "pendulum"];
     args.extend_from_slice(extra);
     args.extend(["--out", dir.to_str().unwrap()]);
     args
-}
-
-fn scores_without_wall_time(dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("scores.csv"))
-        .unwrap()
-        .lines()
-        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
-        .collect()
 }
 
 /// Every file of the run folder is readable and complete.

@@ -46,12 +46,7 @@ impl WeightsFile {
     /// Parses the text of a weights file, without looking at any data.
     fn parse(path: &Path, text: &str) -> Result<WeightsFile> {
         let bad = |message: String| Error::bad_file(path, message);
-        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, line)| (i + 1, line.trim()))
-            .filter(|(_, line)| !line.is_empty());
+        let mut lines = crate::market::file::content_lines(text);
         let (header_line, header) = lines
             .next()
             .ok_or_else(|| bad("is empty; expected a header `date,TICKER1,TICKER2,...`".into()))?;

@@ -109,12 +109,7 @@ pub fn parse_prices(
             return problem(format!("line {line}: is not UTF-8 text (byte {at})"));
         }
     };
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(i, line)| (i + 1, line.trim()))
-        .filter(|(_, line)| !line.is_empty());
+    let mut lines = content_lines(text);
     let Some((_, header)) = lines.next() else {
         return problem("is empty".into());
     };
@@ -227,6 +222,17 @@ pub fn parse_iso_date(text: &str) -> Option<NaiveDate> {
     }
     let year = i32::try_from(digits(0..4)?).ok()?;
     NaiveDate::from_ymd_opt(year, digits(5..7)?, digits(8..10)?)
+}
+
+/// The non-blank lines of a CSV text with their 1-based line numbers, trimmed, after a UTF-8
+/// byte-order mark if there is one.
+pub(crate) fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.strip_prefix('\u{feff}')
+        .unwrap_or(text)
+        .lines()
+        .enumerate()
+        .map(|(i, line)| (i + 1, line.trim()))
+        .filter(|(_, line)| !line.is_empty())
 }
 
 /// The smallest price accepted: below it (or above [`MAX_PRICE`]) a price is a data error, and

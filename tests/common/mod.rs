@@ -1,0 +1,22 @@
+//! Helpers shared by the integration tests that drive the `a2c` binary.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// Runs the `a2c` binary with `args` and waits for it.
+pub fn a2c(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_a2c"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// The lines of the run folder's `scores.csv` without their last field, `wall_seconds` (the
+/// one column that differs between identical runs).
+pub fn scores_without_wall_time(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("scores.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect()
+}
