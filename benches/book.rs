@@ -6,6 +6,7 @@
 
 use a2c::config::Config;
 use a2c::env::Env;
+use a2c::policy::ActorCritic;
 use a2c::run::EnvSpec;
 use criterion::{criterion_group, criterion_main, Criterion};
 use rand::SeedableRng;

@@ -7,13 +7,19 @@
 //! micro-benchmarks with confidence intervals; this module exists for the multi-second
 //! throughput runs and for a single table a user can produce with the release binary.
 
+use crate::algo::shared::{NetworkOptimizers, TrunkUpdates};
 use crate::algo::{BookLearner, Transition};
 use crate::config::Config;
+use crate::env::portfolio::LOOKBACK;
 use crate::env::Env;
 use crate::error::Result;
+use crate::policy::ActorCritic;
+use crate::policy::{actor_loss, critic_loss, LstmActorCritic};
 use crate::run::{self, EnvSpec};
+use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -100,6 +106,74 @@ pub fn book_step_and_act() -> Result<Vec<BenchResult>> {
     Ok(vec![row("book_train_step", train), row("act", act)])
 }
 
+/// A trading agent of the book's shape for `stocks` stocks, a window of returns for it, and a
+/// transition of the game from that window.
+fn lstm_agent(stocks: usize) -> Result<(Config, LstmActorCritic, Transition)> {
+    let config = Config::preset("trade-book")?;
+    let model = run::trade::new_model(&config, stocks)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut window = || -> Vec<f64> {
+        (0..LOOKBACK * stocks)
+            .map(|_| 0.02 * rng.sample::<f64, _>(StandardNormal))
+            .collect()
+    };
+    let transition = Transition {
+        observation: window(),
+        action: vec![0.1; stocks],
+        reward: 0.5,
+        next_observation: window(),
+        done: false,
+    };
+    Ok((config, model, transition))
+}
+
+/// One training step of the trading agent as PyTorch's reference step does it (batch of one
+/// window, `LOOKBACK` days x `stocks` stocks): the forward pass of the trunk and both heads,
+/// one backward pass of actor loss + critic loss, one Adam update of every weight.
+pub fn lstm_train_step(stocks: usize) -> Result<BenchResult> {
+    let (config, model, transition) = lstm_agent(stocks)?;
+    let mut optimizers = NetworkOptimizers::new(&model, &config, TrunkUpdates::ActorOnly);
+    let input = model.prepare(&transition.observation)?;
+    let us = time_calls(10, 20, || {
+        let (mean, variance, value) = model.policy_and_value(&input)?;
+        let actor = actor_loss(
+            &mean,
+            &variance,
+            &transition.action,
+            &[0.3],
+            config.entropy_coef,
+            config.log_density,
+        )?;
+        let critic = critic_loss(&value, &[transition.reward])?;
+        let grads = (&actor + &critic)?.backward()?;
+        optimizers.apply(&optimizers.gradients(&grads))?;
+        Ok(())
+    })?;
+    Ok(BenchResult {
+        name: format!("lstm_train_step_n{stocks}_b1"),
+        median_us: us,
+        steps_per_second: None,
+    })
+}
+
+/// The book learner's whole update of the trading agent on one replayed window (the critic's
+/// targets, the actor's step, then the critic's step on the moved trunk): the cost of one
+/// day of a book training episode, bar the game itself.
+pub fn lstm_book_update(stocks: usize) -> Result<BenchResult> {
+    let (config, model, transition) = lstm_agent(stocks)?;
+    let mut learner = BookLearner::new(model, &config);
+    let batch = [transition];
+    let us = time_calls(10, 20, || {
+        learner.train_on(&batch)?;
+        Ok(())
+    })?;
+    Ok(BenchResult {
+        name: format!("lstm_book_update_n{stocks}"),
+        median_us: us,
+        steps_per_second: None,
+    })
+}
+
 /// Training throughput of `preset` (`a2c` or `a3c`) on Pendulum with the given overrides,
 /// `steps` environment steps per repeat, median of `repeats`.
 pub fn throughput(
@@ -136,22 +210,51 @@ pub fn throughput(
     })
 }
 
-/// Every figure of the table. `quick` shortens the throughput runs (for tests).
-pub fn run_all(quick: bool, mut progress: impl FnMut(&str)) -> Result<Vec<BenchResult>> {
+/// Every figure of the table whose name starts with `only` (all for ""). `quick` shortens the
+/// throughput runs (for tests).
+pub fn run_all(
+    quick: bool,
+    only: &str,
+    mut progress: impl FnMut(&str),
+) -> Result<Vec<BenchResult>> {
     let (steps, repeats) = if quick { (2_000, 1) } else { (100_000, 3) };
-    progress("book_train_step, act");
-    let mut rows = book_step_and_act()?;
+    let mut rows = Vec::new();
+    let mut wanted = |name: &str| {
+        let yes = name.starts_with(only) || only.starts_with(name);
+        if yes {
+            progress(name);
+        }
+        yes
+    };
+    if wanted("lstm") {
+        for stocks in [100, 20] {
+            rows.push(lstm_train_step(stocks)?);
+        }
+        rows.push(lstm_book_update(20)?);
+    }
+    if wanted("book_train_step") || wanted("act") {
+        rows.extend(book_step_and_act()?);
+    }
     for envs in [1, 8, 32, 128] {
         let name = format!("a2c_{envs}_envs");
-        progress(&name);
+        if !wanted(&name) {
+            continue;
+        }
         let set = vec![format!("n_envs={envs}")];
         rows.push(throughput(&name, "a2c", &set, steps, repeats)?);
     }
     for workers in [1, 2] {
         let name = format!("a3c_{workers}_workers");
-        progress(&name);
+        if !wanted(&name) {
+            continue;
+        }
         let set = vec![format!("workers={workers}")];
         rows.push(throughput(&name, "a3c", &set, steps, repeats)?);
+    }
+    if rows.is_empty() {
+        return Err(crate::Error::Argument(format!(
+            "--only {only}: no benchmark starts with it (they are lstm_*, book_train_step, act, a2c_*, a3c_*)"
+        )));
     }
     Ok(rows)
 }

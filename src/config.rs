@@ -5,8 +5,10 @@
 //! set of values (the TOML files in `presets/`, embedded in the binary); a user file or an
 //! override replaces single values on top of it, so a user file may be partial.
 
+use crate::env::portfolio::Reward;
 use crate::env::PendulumVersion;
 use crate::error::{Error, Result};
+use crate::market::file::parse_iso_date;
 use crate::nn::{OptimizerKind, OptimizerSettings};
 use crate::policy::{LogDensity, Spread};
 use serde::{Deserialize, Serialize};
@@ -21,6 +23,8 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("book", include_str!("../presets/book.toml")),
     ("a2c", include_str!("../presets/a2c.toml")),
     ("a3c", include_str!("../presets/a3c.toml")),
+    ("trade-book", include_str!("../presets/trade-book.toml")),
+    ("trade-a2c", include_str!("../presets/trade-a2c.toml")),
 ];
 
 /// The learner that turns experience into updates.
@@ -91,6 +95,18 @@ mod defaults {
     }
     pub fn eval_episodes() -> usize {
         10
+    }
+    pub fn lstm_units() -> Vec<usize> {
+        vec![120, 100]
+    }
+    pub fn actor_hidden_units() -> usize {
+        100
+    }
+    pub fn critic_hidden_units() -> usize {
+        30
+    }
+    pub fn data_from() -> String {
+        "2005-01-01".into()
     }
 }
 
@@ -213,6 +229,42 @@ pub struct Config {
     /// A3C worker threads.
     #[serde(default = "defaults::one")]
     pub workers: usize,
+    /// Trading game: stocks drawn at each reset; none: all stocks of the data, up to 100.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub universe_size: Option<usize>,
+    /// Trading game: the first day of data (ISO date).
+    #[serde(default = "defaults::data_from")]
+    pub data_from: String,
+    /// Trading game: the last day of data (ISO date); none: the end of the data.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub data_to: Option<String>,
+    /// Trading game: costs in basis points of the value traded.
+    #[serde(default)]
+    pub cost_bps: f64,
+    /// Trading game: the largest gross exposure `sum |w|`; none: no limit (the book).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_gross_exposure: Option<f64>,
+    /// Trading game: how a day's portfolio return becomes a reward.
+    #[serde(default)]
+    pub reward: Reward,
+    /// Trading game: start each episode at a random window.
+    #[serde(default)]
+    pub random_start: bool,
+    /// Trading agent: units of the LSTM layers of the shared trunk.
+    #[serde(default = "defaults::lstm_units")]
+    pub lstm_units: Vec<usize>,
+    /// Trading agent: units of the actor's relu layer.
+    #[serde(default = "defaults::actor_hidden_units")]
+    pub actor_hidden_units: usize,
+    /// Trading agent: units of the critic's relu layer.
+    #[serde(default = "defaults::critic_hidden_units")]
+    pub critic_hidden_units: usize,
+    /// Trading agent: the policy's initial variance; none: the book's zero-bias head.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_variance: Option<f64>,
+    /// Trading agent: factor on the returns before the LSTM sees them.
+    #[serde(default = "defaults::one_f64")]
+    pub input_scale: f64,
 }
 
 impl Config {
@@ -255,20 +307,31 @@ impl Config {
         self.merge_toml(&read_text(path)?, &path.display().to_string())
     }
 
-    /// The config of a run: `preset` (if given), else the preset named by the file's
+    /// The config of a Pendulum run: `preset` (if given), else the preset named by the file's
     /// `algorithm` key (so that a run's own `config.toml` reads back exactly, keys it leaves
     /// out included), else `book`; then the values of `file`. Returns the preset's name too.
     pub fn load(preset: Option<&str>, file: Option<&Path>) -> Result<(String, Self)> {
+        Self::load_for("", preset, file)
+    }
+
+    /// The config of a trading run, as [`Config::load`] but from the `trade-` presets
+    /// (`--preset book` is `trade-book`). Returns the short preset name (`book`).
+    pub fn load_trade(preset: Option<&str>, file: Option<&Path>) -> Result<(String, Self)> {
+        let (name, config) = Self::load_for("trade-", preset, file)?;
+        Ok((name.trim_start_matches("trade-").to_string(), config))
+    }
+
+    fn load_for(prefix: &str, preset: Option<&str>, file: Option<&Path>) -> Result<(String, Self)> {
         let text = file.map(read_text).transpose()?;
         let named_in_file = text
             .as_deref()
             .and_then(|t| t.parse::<toml::Table>().ok())
-            .and_then(|t| t.get("algorithm")?.as_str().map(String::from))
+            .and_then(|t| t.get("algorithm")?.as_str().map(|a| format!("{prefix}{a}")))
             .filter(|a| PRESETS.iter().any(|(name, _)| name == a));
         let name = preset
-            .map(String::from)
+            .map(|p| format!("{prefix}{p}"))
             .or(named_in_file)
-            .unwrap_or_else(|| "book".into());
+            .unwrap_or_else(|| format!("{prefix}book"));
         let mut config = Config::preset(&name)?;
         if let (Some(text), Some(path)) = (text, file) {
             config = config.merge_toml(&text, &path.display().to_string())?;
@@ -288,6 +351,10 @@ impl Config {
         };
         let (key, raw) = (key.trim(), raw.trim());
         let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+            // A bare date (`data_from=2005-01-01`) is TOML's date type; the config holds text.
+            Ok(t) if matches!(t.get("v"), Some(toml::Value::Datetime(_))) => {
+                toml::Value::String(raw.to_string())
+            }
             Ok(mut t) => t.remove("v").expect("the table has the key just parsed"),
             Err(_) => toml::Value::String(raw.to_string()),
         };
@@ -457,12 +524,111 @@ impl Config {
                 );
             }
         }
+        self.validate_trading(origin)?;
         if !(0.0..=MAX_GRAVITY).contains(&self.pendulum_g) {
             let v = self.pendulum_g.to_string();
             return fail(
                 "pendulum_g",
                 v,
                 &format!("a number from 0 to {MAX_GRAVITY}"),
+            );
+        }
+        Ok(())
+    }
+
+    /// Checks the keys of the trading game and agent.
+    fn validate_trading(&self, origin: &str) -> Result<()> {
+        let fail = |key: &str, value: String, expected: &str| {
+            Err(Error::Config {
+                origin: origin.to_string(),
+                message: one_line(&format!("`{key}` = {value}: expected {expected}")),
+            })
+        };
+        if let Some(n) = self.universe_size.filter(|n| !(1..=10_000).contains(n)) {
+            return fail(
+                "universe_size",
+                n.to_string(),
+                "a whole number from 1 to 10000",
+            );
+        }
+        let from = parse_iso_date(&self.data_from);
+        if from.is_none() {
+            return fail(
+                "data_from",
+                format!("{:?}", self.data_from),
+                "a date YYYY-MM-DD",
+            );
+        }
+        if let Some(to) = &self.data_to {
+            match parse_iso_date(to) {
+                None => return fail("data_to", format!("{to:?}"), "a date YYYY-MM-DD"),
+                Some(day) if Some(day) < from => {
+                    let expected = format!("a date on or after data_from ({})", self.data_from);
+                    return fail("data_to", format!("{to:?}"), &expected);
+                }
+                Some(_) => {}
+            }
+        }
+        if !(self.cost_bps.is_finite() && (0.0..=10_000.0).contains(&self.cost_bps)) {
+            return fail(
+                "cost_bps",
+                self.cost_bps.to_string(),
+                "a number from 0 to 10000",
+            );
+        }
+        if let Some(g) = self
+            .max_gross_exposure
+            .filter(|g| !(g.is_finite() && (0.0..=10_000.0).contains(g) && *g > 0.0))
+        {
+            return fail(
+                "max_gross_exposure",
+                g.to_string(),
+                "a number in (0, 10000]",
+            );
+        }
+        if let Reward::DifferentialSharpe { eta } = self.reward {
+            if !(eta > 0.0 && eta <= 1.0) {
+                return fail(
+                    "reward.differential_sharpe.eta",
+                    eta.to_string(),
+                    "a number in (0, 1]",
+                );
+            }
+        }
+        if self.lstm_units.is_empty()
+            || self.lstm_units.len() > 8
+            || self.lstm_units.iter().any(|&u| !(1..=4096).contains(&u))
+        {
+            let v = format!("{:?}", self.lstm_units);
+            return fail(
+                "lstm_units",
+                v,
+                "1 to 8 layers of 1 to 4096 units, e.g. [120, 100]",
+            );
+        }
+        for (key, v) in [
+            ("actor_hidden_units", self.actor_hidden_units),
+            ("critic_hidden_units", self.critic_hidden_units),
+        ] {
+            if !(1..=65_536).contains(&v) {
+                return fail(key, v.to_string(), "a whole number from 1 to 65536");
+            }
+        }
+        if let Some(v) = self
+            .initial_variance
+            .filter(|v| !(v.is_finite() && *v > 2e-4 && *v <= 100.0))
+        {
+            return fail(
+                "initial_variance",
+                v.to_string(),
+                "a number in (0.0002, 100]",
+            );
+        }
+        if !(self.input_scale.is_finite() && self.input_scale > 0.0) {
+            return fail(
+                "input_scale",
+                self.input_scale.to_string(),
+                "a finite number > 0",
             );
         }
         Ok(())
@@ -494,6 +660,10 @@ fn known_keys() -> toml::Table {
     let mut all = Config::preset("book").expect("the book preset is valid");
     all.solve_threshold = Some(0.0);
     all.target_eval_return = Some(0.0);
+    all.universe_size = Some(1);
+    all.data_to = Some(String::new());
+    all.max_gross_exposure = Some(1.0);
+    all.initial_variance = Some(1.0);
     all.to_table()
 }
 

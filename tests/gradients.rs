@@ -4,7 +4,9 @@
 
 use a2c::algo::{BookLearner, Transition};
 use a2c::config::Config;
-use a2c::policy::{actor_loss, critic_loss, LogDensity, MlpActorCritic, MlpShape, Spread};
+use a2c::policy::{
+    actor_loss, critic_loss, ActorCritic, LogDensity, MlpActorCritic, MlpShape, Spread,
+};
 use candle_core::{DType, Device, Tensor, Var};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

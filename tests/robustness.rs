@@ -184,7 +184,7 @@ fn bad_config_files_are_refused_with_file_line_key_and_expectation() {
             &[
                 "cfg.toml, line 1:",
                 "unknown key `zzzzzzzzzz`",
-                "the keys are: actor_lr",
+                "the keys are: actor_hidden_units, actor_lr",
             ],
         ),
         (
@@ -1470,18 +1470,15 @@ fn render_refuses_a_damaged_checkpoint_and_writes_no_gif() {
     report(failures);
 }
 
-/// A Pendulum checkpoint given to `a2c backtest` (whose POLICY is a baseline or a CSV of
-/// weights) is refused with one line naming the file, and nothing is written.
+/// A Pendulum checkpoint given to `a2c backtest` (whose POLICY may be a trading run) is
+/// refused with one line naming the file and saying what it is, and nothing is written.
 #[test]
 fn a_pendulum_checkpoint_given_to_backtest_is_refused() {
     let run = trained_run();
     let metadata = run.join("checkpoint.json");
     let weights = run.join("checkpoint.safetensors");
-    let cases: [(&Path, &[&str]); 3] = [
-        (&metadata, &["checkpoint.json: line 1", "`date`"]),
-        (&weights, &["checkpoint.safetensors: line 1", "not UTF-8"]),
-        (run, &["POLICY", "run"]),
-    ];
+    let needles: &[&str] = &["checkpoint.json", "Pendulum checkpoint", "a2c train trade"];
+    let cases: [(&Path, &[&str]); 3] = [(&metadata, needles), (&weights, needles), (run, needles)];
     let prices = Prices::new();
     prices.write(
         "A.csv",

@@ -9,6 +9,7 @@ use a2c::config::Config;
 use a2c::env::portfolio::{Portfolio, PortfolioSettings};
 use a2c::env::TimeLimit;
 use a2c::market::{load_folder, LoadOptions};
+use a2c::policy::ActorCritic;
 use a2c::run::{self, loops};
 use std::path::Path;
 

@@ -20,13 +20,13 @@
 //! The gradient computation is separate from its application, so A3C's workers can compute
 //! gradients on their own copy of the model and apply them to shared parameters.
 
-use crate::algo::shared::{finite_value, Gradients, Losses, NetworkOptimizers};
+use crate::algo::shared::{finite_value, Gradients, Losses, NetworkOptimizers, TrunkUpdates};
 use crate::config::Config;
 use crate::env::{Env, VecEnv};
 use crate::nn::{NonFinite, RewardScaler};
-use crate::policy::{actor_loss, critic_loss, values_of, LogDensity, MlpActorCritic};
+use crate::policy::{actor_loss, critic_loss, values_of, ActorCritic, LogDensity, MlpActorCritic};
 use crate::rng::RngState;
-use candle_core::Result;
+use candle_core::{backprop::GradStore, Result};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -163,6 +163,8 @@ pub struct RolloutCollector<E> {
     envs: VecEnv<E>,
     observations: Vec<f64>,
     scores: Vec<f64>,
+    /// The first environment's last scaled reward (for progress displays).
+    last_reward: f64,
     reward_scaler: Option<RewardScaler>,
     rng: ChaCha8Rng,
     steps: u64,
@@ -178,6 +180,7 @@ impl<E: Env> RolloutCollector<E> {
             envs,
             observations,
             scores: vec![0.0; n],
+            last_reward: 0.0,
             reward_scaler: settings
                 .normalize_rewards
                 .then(|| RewardScaler::new(n, settings.gamma)),
@@ -223,11 +226,21 @@ impl<E: Env> RolloutCollector<E> {
         Ok(())
     }
 
+    /// The first environment's last reward (times `reward_scale`).
+    pub fn last_reward(&self) -> f64 {
+        self.last_reward
+    }
+
+    /// The first environment's score so far in its current episode.
+    pub fn running_score(&self) -> f64 {
+        self.scores[0]
+    }
+
     /// Collects `settings.n_steps` steps of every environment with `model`, updating the
     /// model's observation statistics (if it normalises) with every observation it sees.
     pub fn collect(
         &mut self,
-        model: &mut MlpActorCritic,
+        model: &mut impl ActorCritic,
     ) -> Result<(Rollout, Vec<FinishedEpisode>)> {
         let n = self.envs.len();
         let s = self.settings;
@@ -243,15 +256,15 @@ impl<E: Env> RolloutCollector<E> {
             n_envs: n,
         };
         let mut finished = Vec::new();
-        let bound = model.shape().action_bound;
+        let bound = model.action_bound();
         for _ in 0..s.n_steps {
-            if let Some(stats) = &mut model.observation_normalizer {
+            if let Some(stats) = model.observation_normalizer_mut() {
                 stats.update(&self.observations);
             }
             let observations = model.normalized(&self.observations);
             let input = model.input_tensor(&observations)?;
-            let (mean, variance) = model.actor.forward(&input)?;
-            let values = values_of(&model.critic.forward(&input)?)?;
+            let (mean, variance, values) = model.policy_and_value(&input)?;
+            let values = values_of(&values)?;
             let (mean, variance) = (values_of(&mean)?, values_of(&variance)?);
             let raw: Vec<f64> = mean
                 .iter()
@@ -268,6 +281,7 @@ impl<E: Env> RolloutCollector<E> {
             let ends: Vec<bool> = (0..n)
                 .map(|i| step.terminated[i] || step.truncated[i])
                 .collect();
+            self.last_reward = rewards[0];
             for i in 0..n {
                 self.scores[i] += rewards[i];
                 if ends[i] {
@@ -295,8 +309,7 @@ impl<E: Env> RolloutCollector<E> {
             self.observations = step.observations;
             self.steps += n as u64;
         }
-        rollout.last_values =
-            values_of(&model.critic.forward(&model.prepare(&self.observations)?)?)?;
+        rollout.last_values = values_of(&model.value(&model.prepare(&self.observations)?)?)?;
         Ok((rollout, finished))
     }
 
@@ -304,7 +317,7 @@ impl<E: Env> RolloutCollector<E> {
     /// terminated) episode of `step`.
     fn bootstrap_truncations(
         &self,
-        model: &MlpActorCritic,
+        model: &impl ActorCritic,
         step: &crate::env::VecStep,
         rewards: &mut [f64],
     ) -> Result<()> {
@@ -318,7 +331,7 @@ impl<E: Env> RolloutCollector<E> {
             .iter()
             .flat_map(|&i| step.final_observations[i].clone().unwrap_or_default())
             .collect();
-        let values = values_of(&model.critic.forward(&model.prepare(&finals)?)?)?;
+        let values = values_of(&model.value(&model.prepare(&finals)?)?)?;
         for (&i, v) in truncated.iter().zip(values) {
             rewards[i] += self.settings.gamma * v;
         }
@@ -326,13 +339,23 @@ impl<E: Env> RolloutCollector<E> {
     }
 }
 
-/// The gradients of the A2C loss on `rollout` with respect to `model`'s weights, and the two
-/// losses.
+/// The gradients of the A2C loss on `rollout` with respect to `model`'s weights (in the order
+/// of [`Gradients::of`]), and the two losses.
 pub fn compute_gradients(
-    model: &MlpActorCritic,
+    model: &impl ActorCritic,
     rollout: &Rollout,
     settings: &A2cSettings,
 ) -> Result<(Gradients, Losses)> {
+    let (grads, losses) = backward(model, rollout, settings)?;
+    Ok((Gradients::of(model, &grads), losses))
+}
+
+/// The backward pass of the A2C loss on `rollout`, and the two losses.
+fn backward(
+    model: &impl ActorCritic,
+    rollout: &Rollout,
+    settings: &A2cSettings,
+) -> Result<(GradStore, Losses)> {
     let (mut advantages, returns) = gae(rollout, settings.gamma, settings.gae_lambda);
     if settings.normalize_advantage && advantages.len() > 1 {
         let n = advantages.len() as f64;
@@ -347,7 +370,7 @@ pub fn compute_gradients(
     let weights: Vec<f64> = advantages.iter().map(|a| a / batch).collect();
 
     let input = model.input_tensor(&rollout.observations)?;
-    let (mean, variance) = model.actor.forward(&input)?;
+    let (mean, variance, values) = model.policy_and_value(&input)?;
     let policy_loss = actor_loss(
         &mean,
         &variance,
@@ -356,32 +379,33 @@ pub fn compute_gradients(
         settings.entropy_coef / batch,
         settings.log_density,
     )?;
-    let value_loss = critic_loss(&model.critic.forward(&input)?, &returns)?;
+    let value_loss = critic_loss(&values, &returns)?;
     let losses = Losses {
         actor: finite_value(&policy_loss, "actor loss")?,
         critic: finite_value(&value_loss, "critic loss")?,
     };
     let total = (&policy_loss + value_loss.affine(settings.value_loss_coef, 0.0)?)?;
-    let grads = total.backward()?;
-    Ok((Gradients::of(model, &grads), losses))
+    Ok((total.backward()?, losses))
 }
 
-/// The A2C learner: the model and its optimisers.
+/// The A2C learner: the model and its optimisers. A trunk shared by the actor and the critic
+/// is updated once per rollout, by the actor's optimiser, with the gradient of the combined
+/// loss.
 #[derive(Debug)]
-pub struct A2cLearner {
+pub struct A2cLearner<M = MlpActorCritic> {
     /// The actor-critic being trained.
-    pub model: MlpActorCritic,
+    pub model: M,
     /// Its optimisers.
     pub optimizers: NetworkOptimizers,
     /// The learner's settings.
     pub settings: A2cSettings,
 }
 
-impl A2cLearner {
+impl<M: ActorCritic> A2cLearner<M> {
     /// A learner for `model` as `config` says.
-    pub fn new(model: MlpActorCritic, config: &Config) -> Self {
+    pub fn new(model: M, config: &Config) -> Self {
         Self {
-            optimizers: NetworkOptimizers::new(&model, config),
+            optimizers: NetworkOptimizers::new(&model, config, TrunkUpdates::ActorOnly),
             settings: A2cSettings::from_config(config),
             model,
         }
@@ -389,8 +413,8 @@ impl A2cLearner {
 
     /// One update on `rollout`.
     pub fn update(&mut self, rollout: &Rollout) -> Result<Losses> {
-        let (gradients, losses) = compute_gradients(&self.model, rollout, &self.settings)?;
-        self.optimizers.apply(&gradients)?;
+        let (grads, losses) = backward(&self.model, rollout, &self.settings)?;
+        self.optimizers.apply(&self.optimizers.gradients(&grads))?;
         Ok(losses)
     }
 }
@@ -443,8 +467,7 @@ mod tests {
             last = Some(step.observation);
         }
         let final_value = model
-            .critic
-            .forward(&model.prepare(&last.unwrap()).unwrap())
+            .value(&model.prepare(&last.unwrap()).unwrap())
             .unwrap();
         let final_value = values_of(&final_value).unwrap()[0];
         assert!((finished[0].score - raw_rewards.iter().sum::<f64>()).abs() < 1e-12);

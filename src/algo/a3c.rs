@@ -15,6 +15,7 @@
 
 use crate::algo::a2c::{compute_gradients, A2cSettings, RolloutCollector};
 use crate::algo::shared::NetworkOptimizers;
+use crate::algo::shared::TrunkUpdates;
 use crate::config::Config;
 use crate::env::{Env, VecEnv};
 use crate::error::{Error, Result};
@@ -62,7 +63,7 @@ pub fn train_a3c<E: Env + Send>(
     let mut evaluator = Evaluator::new(make_env(), config, 0);
     let mut interrupted = false;
     let shared = Mutex::new(Shared {
-        optimizers: NetworkOptimizers::new(&model, config),
+        optimizers: NetworkOptimizers::new(&model, config, TrunkUpdates::ActorOnly),
         model,
         steps: 0,
         stop: false,

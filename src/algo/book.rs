@@ -10,11 +10,18 @@
 //!   `entropy_coef` times the gradient of the policy's entropy.
 //!
 //! `V(s)` and `V(s')` come from one forward pass of the critic over the stacked states.
+//!
+//! When the actor and the critic share a trunk (the trading agent's LSTM layers), the book has
+//! two Keras models over the same layers, each fitted with its own optimiser: the targets come
+//! from the critic first; then the actor takes its step (moving the trunk), and then the
+//! critic takes its step on the moved trunk. Without a shared trunk the two steps touch
+//! disjoint weights, and one backward pass of the summed losses gives exactly the same
+//! update.
 
-use crate::algo::shared::{finite_value, Losses, NetworkOptimizers};
+use crate::algo::shared::{finite_value, Losses, NetworkOptimizers, TrunkUpdates};
 use crate::config::Config;
-use crate::policy::{actor_loss, critic_loss, values_of, LogDensity, MlpActorCritic};
-use candle_core::Result;
+use crate::policy::{actor_loss, critic_loss, values_of, ActorCritic, LogDensity, MlpActorCritic};
+use candle_core::{Result, Tensor};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
@@ -133,9 +140,9 @@ pub fn one_step_targets(
 
 /// The book learner: model, its two optimisers and the replay deque.
 #[derive(Debug)]
-pub struct BookLearner {
+pub struct BookLearner<M = MlpActorCritic> {
     /// The actor-critic being trained.
-    pub model: MlpActorCritic,
+    pub model: M,
     /// The optimisers of the actor and of the critic.
     pub optimizers: NetworkOptimizers,
     /// The replay deque.
@@ -143,11 +150,11 @@ pub struct BookLearner {
     settings: BookSettings,
 }
 
-impl BookLearner {
+impl<M: ActorCritic> BookLearner<M> {
     /// A learner for `model` with the optimiser and replay settings of `config`.
-    pub fn new(model: MlpActorCritic, config: &Config) -> Self {
+    pub fn new(model: M, config: &Config) -> Self {
         Self {
-            optimizers: NetworkOptimizers::new(&model, config),
+            optimizers: NetworkOptimizers::new(&model, config, TrunkUpdates::Both),
             replay: ReplayBuffer::new(config.replay_capacity),
             settings: BookSettings::from_config(config),
             model,
@@ -168,41 +175,22 @@ impl BookLearner {
 
     /// One Adam step of the actor and of the critic on `batch`.
     pub fn train_on(&mut self, batch: &[Transition]) -> Result<Losses> {
+        if self.model.shares_weights() {
+            return self.train_shared_on(batch);
+        }
         let model = &self.model;
         let n = batch.len();
-        let obs_size = batch[0].observation.len();
-
         // States s and s' stacked, so the critic sees both in one forward pass.
-        let mut states: Vec<f64> = Vec::with_capacity(2 * n * obs_size);
-        batch.iter().for_each(|t| states.extend(&t.observation));
-        batch
-            .iter()
-            .for_each(|t| states.extend(&t.next_observation));
-        let states = model.input_tensor(&states)?;
-        let values = model.critic.forward(&states)?;
+        let states = batch.iter().map(|t| &t.observation);
+        let next_states = batch.iter().map(|t| &t.next_observation);
+        let states = model.input_tensor(&stacked(states.chain(next_states)))?;
+        let values = model.value(&states)?;
         let v = values_of(&values)?;
-
-        let rewards: Vec<f64> = batch.iter().map(|t| t.reward).collect();
-        let dones: Vec<bool> = batch.iter().map(|t| t.done).collect();
-        let (targets, advantages) =
-            one_step_targets(&rewards, &dones, &v[..n], &v[n..], self.settings.gamma);
+        let (targets, advantages) = self.targets(batch, &v[..n], &v[n..]);
         let critic_loss = critic_loss(&values, &targets)?;
         let critic_value = finite_value(&critic_loss, "critic loss")?;
-
-        let observations = states.narrow(0, 0, n)?;
-        let actions: Vec<f64> = batch
-            .iter()
-            .flat_map(|t| t.action.iter().copied())
-            .collect();
-        let (mean, variance) = model.actor.forward(&observations)?;
-        let actor_loss = actor_loss(
-            &mean,
-            &variance,
-            &actions,
-            &advantages,
-            self.settings.entropy_coef,
-            self.settings.log_density,
-        )?;
+        let (mean, variance) = model.policy(&states.narrow(0, 0, n)?)?;
+        let actor_loss = self.actor_loss(batch, &mean, &variance, &advantages)?;
         let actor_value = finite_value(&actor_loss, "actor loss")?;
         // The networks share no weights, so one backward pass of the sum gives each exactly
         // the gradient of its own loss, for half the graph bookkeeping of two passes.
@@ -214,6 +202,62 @@ impl BookLearner {
             critic: critic_value,
         })
     }
+
+    /// [`train_on`](Self::train_on) for a model whose actor and critic share a trunk: the
+    /// targets, the actor's step, then the critic's step on the trunk the actor has moved.
+    fn train_shared_on(&mut self, batch: &[Transition]) -> Result<Losses> {
+        let model = &self.model;
+        let observations = model.input_tensor(&stacked(batch.iter().map(|t| &t.observation)))?;
+        let next = model.input_tensor(&stacked(batch.iter().map(|t| &t.next_observation)))?;
+        // One pass of the trunk gives the policy and V(s); another gives V(s').
+        let (mean, variance, values) = model.policy_and_value(&observations)?;
+        let next_values = values_of(&model.value(&next)?)?;
+        let (targets, advantages) = self.targets(batch, &values_of(&values)?, &next_values);
+        let actor_loss = self.actor_loss(batch, &mean, &variance, &advantages)?;
+        let actor_value = finite_value(&actor_loss, "actor loss")?;
+        self.optimizers.apply_actor(&actor_loss.backward()?)?;
+        let critic_loss = critic_loss(&self.model.value(&observations)?, &targets)?;
+        let critic_value = finite_value(&critic_loss, "critic loss")?;
+        self.optimizers.apply_critic(&critic_loss.backward()?)?;
+        Ok(Losses {
+            actor: actor_value,
+            critic: critic_value,
+        })
+    }
+
+    /// One-step targets and advantages of `batch` from the values of its states.
+    fn targets(&self, batch: &[Transition], values: &[f64], next: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let rewards: Vec<f64> = batch.iter().map(|t| t.reward).collect();
+        let dones: Vec<bool> = batch.iter().map(|t| t.done).collect();
+        one_step_targets(&rewards, &dones, values, next, self.settings.gamma)
+    }
+
+    /// The actor's loss on `batch` for the policy's `mean` and `variance` at its states.
+    fn actor_loss(
+        &self,
+        batch: &[Transition],
+        mean: &Tensor,
+        variance: &Tensor,
+        advantages: &[f64],
+    ) -> Result<Tensor> {
+        let actions: Vec<f64> = batch
+            .iter()
+            .flat_map(|t| t.action.iter().copied())
+            .collect();
+        actor_loss(
+            mean,
+            variance,
+            &actions,
+            advantages,
+            self.settings.entropy_coef,
+            self.settings.log_density,
+        )
+    }
+}
+
+/// The given observations, one after the other.
+fn stacked<'a>(observations: impl Iterator<Item = &'a Vec<f64>>) -> Vec<f64> {
+    observations.flatten().copied().collect()
 }
 
 #[cfg(test)]
@@ -229,6 +273,111 @@ mod tests {
             next_observation: vec![tag],
             done: false,
         }
+    }
+
+    /// A tiny trading agent (2 stocks, 3 days) and a transition for it.
+    fn tiny_shared_model() -> (crate::policy::LstmActorCritic, Transition) {
+        use crate::policy::{LstmActorCritic, LstmShape};
+        let shape = LstmShape {
+            stocks: 2,
+            lookback: 3,
+            lstm_units: vec![4, 3],
+            actor_hidden: 5,
+            critic_hidden: 4,
+            mean_init_scale: 1.0,
+            initial_variance: None,
+            input_scale: 10.0,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let model = LstmActorCritic::new(
+            shape,
+            &mut rng,
+            candle_core::DType::F64,
+            &candle_core::Device::Cpu,
+        )
+        .unwrap();
+        let t = Transition {
+            observation: vec![0.01, -0.02, 0.03, 0.0, -0.01, 0.02],
+            action: vec![0.3, -0.5],
+            reward: 0.7,
+            next_observation: vec![-0.02, 0.03, 0.0, -0.01, 0.02, 0.01],
+            done: false,
+        };
+        (model, t)
+    }
+
+    fn snapshot(vars: &[(String, candle_core::Var)]) -> Vec<Vec<f64>> {
+        vars.iter()
+            .map(|(_, v)| values_of(v.as_tensor()).unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn a_shared_trunk_takes_the_actor_step_then_the_critic_step_on_the_moved_trunk() {
+        use crate::nn::Optimizer;
+        let config = Config::preset("trade-book").unwrap();
+        let (model, t) = tiny_shared_model();
+        let (reference, _) = tiny_shared_model();
+        let mut learner = BookLearner::new(model, &config);
+        learner.train_on(std::slice::from_ref(&t)).unwrap();
+
+        // The same update written out step by step with two plain optimisers, one over trunk +
+        // actor head, one over trunk + critic head.
+        let m = &reference;
+        let s = m.prepare(&t.observation).unwrap();
+        let v_s = values_of(&m.value(&s).unwrap()).unwrap()[0];
+        let v_next =
+            values_of(&m.value(&m.prepare(&t.next_observation).unwrap()).unwrap()).unwrap()[0];
+        let target = t.reward + config.gamma * v_next;
+        actor_step(m, &config, &t, target - v_s);
+        let moved = values_of(&m.value(&s).unwrap()).unwrap()[0];
+        assert_ne!(
+            moved, v_s,
+            "the actor's step moves the trunk under the critic"
+        );
+        let mut critic_vars = m.trunk_named_vars();
+        critic_vars.extend(m.critic_named_vars());
+        let mut critic_opt =
+            Optimizer::named(critic_vars, config.optimizer_settings(config.critic_lr));
+        let loss = critic_loss(&m.value(&s).unwrap(), &[target]).unwrap();
+        critic_opt.step(&loss.backward().unwrap()).unwrap();
+
+        let got = snapshot(&learner.model.named_vars());
+        let want = snapshot(&m.named_vars());
+        for (g, w) in got.iter().flatten().zip(want.iter().flatten()) {
+            assert!((g - w).abs() < 1e-12, "{g} vs {w}");
+        }
+        // Both optimisers moved the trunk: its change is not the actor's step alone.
+        let (alone, _) = tiny_shared_model();
+        actor_step(&alone, &config, &t, target - v_s);
+        assert_ne!(
+            snapshot(&alone.trunk_named_vars()),
+            snapshot(&m.trunk_named_vars())
+        );
+    }
+
+    /// One Adam step of a fresh optimiser over `m`'s trunk and actor head on the actor's loss
+    /// for `t` with `advantage`.
+    fn actor_step(
+        m: &crate::policy::LstmActorCritic,
+        config: &Config,
+        t: &Transition,
+        advantage: f64,
+    ) {
+        let mut vars = m.trunk_named_vars();
+        vars.extend(m.actor_named_vars());
+        let mut opt = crate::nn::Optimizer::named(vars, config.optimizer_settings(config.actor_lr));
+        let (mean, variance) = m.policy(&m.prepare(&t.observation).unwrap()).unwrap();
+        let loss = actor_loss(
+            &mean,
+            &variance,
+            &t.action,
+            &[advantage],
+            config.entropy_coef,
+            config.log_density,
+        )
+        .unwrap();
+        opt.step(&loss.backward().unwrap()).unwrap();
     }
 
     #[test]

@@ -3,7 +3,7 @@
 
 use crate::config::{Config, LrSchedule};
 use crate::nn::{global_norm, NonFinite, Optimizer, OptimizerState};
-use crate::policy::MlpActorCritic;
+use crate::policy::ActorCritic;
 use candle_core::{backprop::GradStore, DType, Result, Tensor, Var};
 
 /// The losses of one update.
@@ -25,8 +25,8 @@ pub(crate) fn finite_value(loss: &Tensor, what: &str) -> Result<f64> {
     }
 }
 
-/// Gradients of the combined loss, one entry per variable of the actor and of the critic (in
-/// the order of [`MlpActorCritic::actor_vars`] and [`MlpActorCritic::critic_vars`]).
+/// Gradients for the two optimisers, one entry per variable each updates (in the order of
+/// [`NetworkOptimizers`]'s variable lists).
 #[derive(Debug, Clone)]
 pub struct Gradients {
     /// The actor's gradients.
@@ -36,18 +36,32 @@ pub struct Gradients {
 }
 
 impl Gradients {
-    /// The gradients in `grads` of `model`'s actor and critic variables.
-    pub fn of(model: &MlpActorCritic, grads: &GradStore) -> Self {
-        let pick = |vars: Vec<Var>| -> Vec<Option<Tensor>> {
+    /// The gradients in `grads` of `model`'s variables in the order of the optimisers that
+    /// [`NetworkOptimizers::new`] makes for it with [`TrunkUpdates::ActorOnly`] (for a model
+    /// other than the one the optimisers update: A3C's workers).
+    pub fn of(model: &impl ActorCritic, grads: &GradStore) -> Self {
+        let pick = |vars: Vec<(String, Var)>| -> Vec<Option<Tensor>> {
             vars.iter()
-                .map(|v| grads.get(v.as_tensor()).cloned())
+                .map(|(_, v)| grads.get(v.as_tensor()).cloned())
                 .collect()
         };
+        let mut actor = model.trunk_named_vars();
+        actor.extend(model.actor_named_vars());
         Self {
-            actor: pick(model.actor_vars()),
-            critic: pick(model.critic_vars()),
+            actor: pick(actor),
+            critic: pick(model.critic_named_vars()),
         }
     }
+}
+
+/// Which optimisers update a trunk that the actor and the critic share.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrunkUpdates {
+    /// Both, each with the gradient of its own loss (the book: two Keras models over the same
+    /// layers, each fitted with its own optimiser).
+    Both,
+    /// The actor's, with the gradient of the combined loss (A2C's single update).
+    ActorOnly,
 }
 
 /// The optimisers of the actor and of the critic, updated together.
@@ -61,17 +75,19 @@ pub struct NetworkOptimizers {
 }
 
 impl NetworkOptimizers {
-    /// Optimisers for `model`'s actor and critic as `config` says.
-    pub fn new(model: &MlpActorCritic, config: &Config) -> Self {
+    /// Optimisers for `model`'s actor and critic as `config` says; `trunk` says which of them
+    /// also update the variables the two share (the trunk's come first in their lists).
+    pub fn new(model: &impl ActorCritic, config: &Config, trunk: TrunkUpdates) -> Self {
+        let mut actor = model.trunk_named_vars();
+        actor.extend(model.actor_named_vars());
+        let mut critic = match trunk {
+            TrunkUpdates::Both => model.trunk_named_vars(),
+            TrunkUpdates::ActorOnly => Vec::new(),
+        };
+        critic.extend(model.critic_named_vars());
         Self {
-            actor: Optimizer::named(
-                model.actor_named_vars(),
-                config.optimizer_settings(config.actor_lr),
-            ),
-            critic: Optimizer::named(
-                model.critic_named_vars(),
-                config.optimizer_settings(config.critic_lr),
-            ),
+            actor: Optimizer::named(actor, config.optimizer_settings(config.actor_lr)),
+            critic: Optimizer::named(critic, config.optimizer_settings(config.critic_lr)),
             base_rates: (config.actor_lr, config.critic_lr),
             schedule: config.lr_schedule,
             max_grad_norm: config.max_grad_norm,
@@ -102,8 +118,7 @@ impl NetworkOptimizers {
         self.critic.set_learning_rate(self.base_rates.1 * factor);
     }
 
-    /// The gradients in `grads` of the variables these optimisers update (cheaper than
-    /// [`Gradients::of`], which lists the model's variables anew).
+    /// The gradients in `grads` of the variables these optimisers update.
     pub fn gradients(&self, grads: &GradStore) -> Gradients {
         Gradients {
             actor: self.actor.gradients(grads),
@@ -111,21 +126,43 @@ impl NetworkOptimizers {
         }
     }
 
-    /// Applies `gradients`, scaled down to the global norm limit when one is set.
-    pub fn apply(&mut self, gradients: &Gradients) -> Result<()> {
-        let mut scale = 1.0;
+    /// Applies the actor's gradients in `grads` to the actor's variables only, scaled down to
+    /// the norm limit when one is set.
+    pub fn apply_actor(&mut self, grads: &GradStore) -> Result<()> {
+        let gradients = self.actor.gradients(grads);
+        let scale = self.clip_scale(&gradients)?;
+        self.actor.apply(&gradients, scale)
+    }
+
+    /// Applies the critic's gradients in `grads` to the critic's variables only, scaled down
+    /// to the norm limit when one is set.
+    pub fn apply_critic(&mut self, grads: &GradStore) -> Result<()> {
+        let gradients = self.critic.gradients(grads);
+        let scale = self.clip_scale(&gradients)?;
+        self.critic.apply(&gradients, scale)
+    }
+
+    /// The factor that brings `gradients` down to the global norm limit (1 when within it, or
+    /// when there is no limit).
+    fn clip_scale(&self, gradients: &[Option<Tensor>]) -> Result<f64> {
         if self.max_grad_norm > 0.0 {
-            let all: Vec<Option<Tensor>> = gradients
-                .actor
-                .iter()
-                .chain(&gradients.critic)
-                .cloned()
-                .collect();
-            let norm = global_norm(&all)?;
+            let norm = global_norm(gradients)?;
             if norm > self.max_grad_norm {
-                scale = self.max_grad_norm / norm;
+                return Ok(self.max_grad_norm / norm);
             }
         }
+        Ok(1.0)
+    }
+
+    /// Applies `gradients`, scaled down to the global norm limit when one is set.
+    pub fn apply(&mut self, gradients: &Gradients) -> Result<()> {
+        let all: Vec<Option<Tensor>> = gradients
+            .actor
+            .iter()
+            .chain(&gradients.critic)
+            .cloned()
+            .collect();
+        let scale = self.clip_scale(&all)?;
         self.actor.apply(&gradients.actor, scale)?;
         self.critic.apply(&gradients.critic, scale)
     }

@@ -10,14 +10,16 @@
 //! window, a backtest scores every day up to the last one.
 //!
 //! The built-in [`baselines`] are equal weight rebalanced daily, buy and hold, and cash;
-//! [`weights_file::WeightsFile`] plays dated weights from a CSV file; a trained agent only has
-//! to implement [`AllocationPolicy`].
+//! [`weights_file::WeightsFile`] plays dated weights from a CSV file; [`AgentPolicy`] plays a
+//! trained trading agent's mean action.
 
+pub mod agent;
 pub mod baselines;
 pub mod metrics;
 pub mod plot;
 pub mod weights_file;
 
+pub use agent::AgentPolicy;
 pub use baselines::{Baseline, BuyAndHold, Cash, EqualWeight};
 pub use metrics::Metrics;
 pub use weights_file::WeightsFile;

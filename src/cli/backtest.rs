@@ -2,13 +2,15 @@
 
 use crate::backtest::plot::equity_and_drawdowns;
 use crate::backtest::{
-    backtest, AllocationPolicy, BacktestResult, BacktestSettings, Baseline, Metrics, WeightsFile,
+    backtest, AgentPolicy, AllocationPolicy, BacktestResult, BacktestSettings, Baseline, Metrics,
+    WeightsFile,
 };
 use crate::env::portfolio::LOOKBACK;
 use crate::error::{Error, Result};
 use crate::market::file::parse_iso_date;
 use crate::market::trading::TradingRules;
 use crate::market::{load_folder, DateRange, LoadOptions, Skipped};
+use crate::run::trade;
 use chrono::NaiveDate;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fmt::Write as _;
@@ -20,6 +22,7 @@ pub const DEFAULT_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/sp500"
 /// The arguments of `a2c backtest`.
 #[derive(Debug, Clone, clap::Args)]
 #[command(after_help = "Examples:\n  \
+    a2c backtest runs/trade-book-seed0 --from 2017-01-01 --cost-bps 10\n  \
     a2c backtest equal-weight\n  \
     a2c backtest buy-and-hold --from 2017-01-01 --to 2022-12-28 --cost-bps 10\n  \
     a2c backtest weights.csv --data prices/ --daily daily.csv --plot equity.png --json\n\n\
@@ -28,7 +31,8 @@ pub const DEFAULT_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/sp500"
     first 100 trading days from --from are the first observation's lookback, so the first\n\
     scored day is the 101st.")]
 pub struct BacktestArgs {
-    /// `equal-weight`, `buy-and-hold`, `cash`, or a CSV file of dated weights.
+    /// `equal-weight`, `buy-and-hold`, `cash`, a run folder of `a2c train trade` (or its
+    /// checkpoint.json), or a CSV file of dated weights.
     pub policy: String,
     /// The folder of daily price files (`*.csv` or `*.txt`, with Date and Close columns).
     #[arg(long, value_name = "DIR", default_value = DEFAULT_DATA)]
@@ -85,6 +89,7 @@ fn parse_date(text: &str) -> std::result::Result<NaiveDate, String> {
 /// What POLICY names.
 enum Chosen {
     Baseline(Baseline),
+    Agent(Box<trade::TradeCheckpoint>),
     File(PathBuf),
 }
 
@@ -94,6 +99,15 @@ impl Chosen {
             return Ok(Chosen::Baseline(b));
         }
         let path = PathBuf::from(policy);
+        let is_json_or_weights = path
+            .extension()
+            .is_some_and(|e| e == "json" || e == "safetensors");
+        if path.is_dir()
+            || (path.is_file() && is_json_or_weights)
+            || trade::is_trade_checkpoint(&path)
+        {
+            return Ok(Chosen::Agent(Box::new(trade::load(&path)?)));
+        }
         if path.is_file() {
             return Ok(Chosen::File(path));
         }
@@ -105,7 +119,7 @@ impl Chosen {
         Err(Error::Argument(match nearest {
             Some((_, name)) => format!("POLICY `{policy}`: no such policy; did you mean `{name}`?"),
             None => format!(
-                "POLICY `{policy}`: expected equal-weight, buy-and-hold, cash or a CSV file of weights, and there is no file {policy}"
+                "POLICY `{policy}`: expected equal-weight, buy-and-hold, cash, a trading run folder or a CSV file of weights, and there is no file {policy}"
             ),
         }))
     }
@@ -115,6 +129,8 @@ impl Chosen {
 struct Report {
     args: BacktestArgs,
     skipped: Vec<Skipped>,
+    /// What the table says before its rows: where an agent comes from, and warnings.
+    notes: Vec<String>,
     /// The policy first, then the other baselines.
     results: Vec<BacktestResult>,
 }
@@ -128,6 +144,11 @@ impl Report {
                 args.from
             )));
         }
+        let agent = match &chosen {
+            Chosen::Agent(checkpoint) => Some(checkpoint),
+            _ => None,
+        };
+        let mut notes = Vec::new();
         let settings = BacktestSettings {
             trading: TradingRules {
                 cost_bps: args.cost_bps,
@@ -135,6 +156,29 @@ impl Report {
             },
             ..BacktestSettings::default()
         };
+        if let Some(checkpoint) = &agent {
+            let config = &checkpoint.metadata.config;
+            let trained_to = config.data_to.as_deref().unwrap_or("the end of its data");
+            notes.push(format!(
+                "agent: {} ({:?}, seed {}), trained on {} from {} to {trained_to}, {} steps",
+                checkpoint.path.display(),
+                config.algorithm,
+                config.seed,
+                checkpoint.metadata.data_dir.display(),
+                config.data_from,
+                checkpoint.metadata.progress.steps,
+            ));
+            let overlaps = match trade::date_range(config).to {
+                Some(end) => args.from <= end,
+                None => true,
+            };
+            if overlaps {
+                notes.push(format!(
+                    "warning: the backtest from {} overlaps the agent's training period (to {trained_to}): these are in-sample results",
+                    args.from
+                ));
+            }
+        }
         settings
             .trading
             .validate()
@@ -151,6 +195,11 @@ impl Report {
         let loaded = load_folder(&args.data, &options)?;
         let data = &loaded.market;
         let mut policies: Vec<Box<dyn AllocationPolicy>> = match chosen {
+            Chosen::Agent(checkpoint) => {
+                let name =
+                    format!("agent-{:?}", checkpoint.metadata.config.algorithm).to_lowercase();
+                vec![Box::new(AgentPolicy::new(*checkpoint, &name))]
+            }
             Chosen::Baseline(b) => vec![b.policy()],
             Chosen::File(path) => vec![Box::new(WeightsFile::read(&path, data)?)],
         };
@@ -180,6 +229,7 @@ impl Report {
         Ok(Report {
             args: args.clone(),
             skipped: loaded.skipped,
+            notes,
             results,
         })
     }
@@ -202,6 +252,9 @@ impl Report {
             main.days.len(),
             main.lookback_start
         );
+        for note in &self.notes {
+            let _ = writeln!(out, "{note}");
+        }
         if !self.skipped.is_empty() {
             let _ = writeln!(
                 out,
@@ -256,6 +309,7 @@ impl Report {
             "from": self.args.from.to_string(),
             "to": self.args.to.map(|d| d.to_string()),
             "cost_bps": self.args.cost_bps,
+            "notes": self.notes,
             "skipped": skipped,
             "results": results,
         })

@@ -2,10 +2,12 @@
 //! example.
 
 mod backtest;
+mod trade;
 
 use crate::config::Config;
 use crate::env::{Env, Pendulum, PendulumSettings, PendulumVersion};
 use crate::error::{Error, Result};
+use crate::policy::ActorCritic;
 use crate::report::render::{render_gif, RenderSettings};
 use crate::run::{self, checkpoint, files};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -29,6 +31,8 @@ pub struct Cli {
 pub enum EnvName {
     /// Gymnasium's Pendulum-v1 swing-up.
     Pendulum,
+    /// The stock-portfolio allocation game, with the LSTM agent (`train` only).
+    Trade,
 }
 
 /// The commands.
@@ -39,7 +43,9 @@ pub enum Command {
         a2c train pendulum\n  \
         a2c train pendulum --preset book --seed 3 --episodes 500 --out runs/book3\n  \
         a2c train pendulum --preset a2c --max-steps 200000 --target -200\n  \
-        a2c train pendulum --set gamma=0.95 --set log_density=exact")]
+        a2c train pendulum --set gamma=0.95 --set log_density=exact\n  \
+        a2c train trade --preset book --from 2005-01-01 --to 2016-12-31\n  \
+        a2c train trade --preset a2c --universe 10 --cost-bps 10 --data prices/")]
     #[command(allow_negative_numbers = true)]
     Train {
         /// The environment to train on.
@@ -70,9 +76,12 @@ pub enum Command {
         /// presets set).
         #[arg(long, value_name = "RETURN", allow_hyphen_values = true)]
         target: Option<f64>,
-        /// The run folder (must be new or empty). Default: runs/pendulum-PRESET-seedN.
+        /// The run folder (must be new or empty). Default: runs/ENV-PRESET-seedN.
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
+        /// The trading game's options.
+        #[command(flatten)]
+        trade: trade::TradeArgs,
     },
     /// Evaluate a trained agent: mean and standard deviation of the raw return.
     #[command(after_help = "Examples:\n  \
@@ -174,6 +183,9 @@ pub enum Command {
         /// Short runs (seconds instead of a minute); figures are noisier.
         #[arg(long)]
         quick: bool,
+        /// Only the rows whose names start with this, e.g. `lstm` or `a2c_32`.
+        #[arg(long, value_name = "PREFIX", default_value = "")]
+        only: String,
     },
 }
 
@@ -186,7 +198,7 @@ fn toml_integer() -> clap::builder::RangedU64ValueParser<u64> {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Train {
-            env: EnvName::Pendulum,
+            env,
             preset,
             config,
             overrides,
@@ -195,8 +207,20 @@ pub fn run(cli: Cli) -> Result<()> {
             max_steps,
             target,
             out,
+            trade,
         } => {
-            let (preset, mut cfg) = Config::load(preset.as_deref(), config.as_deref())?;
+            let (preset, mut cfg) = match env {
+                EnvName::Pendulum => {
+                    if let Some(flag) = trade.first_given() {
+                        return Err(Error::Argument(format!(
+                            "{flag} applies to `a2c train trade` only"
+                        )));
+                    }
+                    Config::load(preset.as_deref(), config.as_deref())?
+                }
+                EnvName::Trade => Config::load_trade(preset.as_deref(), config.as_deref())?,
+            };
+            cfg = trade.apply(cfg)?;
             if let Some(seed) = seed {
                 cfg = cfg.apply_override(&format!("seed={seed}"))?;
             }
@@ -217,7 +241,10 @@ pub fn run(cli: Cli) -> Result<()> {
             for assignment in &overrides {
                 cfg = cfg.apply_override(assignment)?;
             }
-            train_pendulum(&cfg, &preset, out.as_deref())
+            match env {
+                EnvName::Pendulum => train_pendulum(&cfg, &preset, out.as_deref()),
+                EnvName::Trade => trade::train(&cfg, &preset, &trade.data_dir(), out.as_deref()),
+            }
         }
         Command::Eval {
             checkpoint,
@@ -299,14 +326,20 @@ pub fn run(cli: Cli) -> Result<()> {
             v0,
             actions,
         } => replay_pendulum(&init_state, g, v0, &actions),
+        Command::Replay {
+            env: EnvName::Trade,
+            ..
+        } => Err(Error::Argument(
+            "`a2c replay` steps the Pendulum only; `a2c backtest` plays a trading agent".into(),
+        )),
         Command::Resume {
             run_dir,
             max_steps,
             episodes,
         } => resume(&run_dir, max_steps, episodes),
         Command::Backtest(args) => backtest::run(args),
-        Command::Bench { json, quick } => {
-            let rows = crate::bench::run_all(quick, |name| {
+        Command::Bench { json, quick, only } => {
+            let rows = crate::bench::run_all(quick, &only, |name| {
                 if !json {
                     eprintln!("measuring {name} ...");
                 }
@@ -412,19 +445,19 @@ impl Progress {
             run::Event::Evaluation(record) => {
                 self.last_eval = format!("  eval {:8.2}", record.mean_return);
             }
+            run::Event::Progress(_) => {}
         }
     }
 }
 
-/// Prints how a run ended and where it wrote.
-fn report(result: &run::RunFiles) -> Result<()> {
-    let outcome = &result.outcome;
+/// Prints why a run stopped (`after_interrupt` follows the step count of an interrupted
+/// one) and its last episode.
+fn print_outcome(outcome: &run::TrainingOutcome, after_interrupt: &str) {
     let board = &outcome.scoreboard;
     if outcome.interrupted {
         println!(
-            "interrupted after {} steps; checkpoint written; `a2c resume {}` continues",
-            outcome.steps,
-            result.dir.display()
+            "interrupted after {} steps; checkpoint written; {after_interrupt}",
+            outcome.steps
         );
     } else {
         println!("{}", board.stop_reason(outcome.steps));
@@ -435,6 +468,14 @@ fn report(result: &run::RunFiles) -> Result<()> {
             last.episode, last.score, last.rolling_mean
         );
     }
+}
+
+/// Prints how a run ended and where it wrote.
+fn report(result: &run::RunFiles) -> Result<()> {
+    let outcome = &result.outcome;
+    let board = &outcome.scoreboard;
+    let resume = format!("`a2c resume {}` continues", result.dir.display());
+    print_outcome(outcome, &resume);
     if let Some(eval) = board.evals.last() {
         println!(
             "last evaluation after {} steps: mean return {:.2} ± {:.2}",

@@ -214,7 +214,7 @@ impl Optimizer {
         // Every gradient is read and checked before anything changes, so a non-finite one
         // leaves the weights and moments as they were. (With finite gradients a new value can
         // only overflow through an absurd learning rate; that is reported too, after the
-        // moments of the variables before it were updated.)
+        // moments of the variables up to it were updated.)
         let mut read = Vec::with_capacity(self.vars.len());
         for (k, (var, grad)) in self.vars.iter().zip(gradients).enumerate() {
             let Some(grad) = grad else {
@@ -278,6 +278,75 @@ impl Grad {
     }
 }
 
+/// Applies `rule` to every element, with AVX2 and FMA where the processor has them (the
+/// loop is the same; only the instructions the compiler may use differ, and the default
+/// x86-64 target allows neither). The moments are kept in f64.
+fn update<T: WithDType>(
+    rule: &Rule,
+    theta: &mut [T],
+    grad: &[T],
+    scale: f64,
+    m: &mut [f64],
+    v: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+        // SAFETY: the processor supports the features the function is compiled for.
+        unsafe { update_avx2(rule, theta, grad, scale, m, v) };
+        return;
+    }
+    update_portable(rule, theta, grad, scale, m, v);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn update_avx2<T: WithDType>(
+    rule: &Rule,
+    theta: &mut [T],
+    grad: &[T],
+    scale: f64,
+    m: &mut [f64],
+    v: &mut [f64],
+) {
+    update_portable(rule, theta, grad, scale, m, v);
+}
+
+/// One loop per rule, with no early exit, so that the compiler vectorises it (the caller
+/// checks the new values afterwards).
+#[inline(always)]
+fn update_portable<T: WithDType>(
+    rule: &Rule,
+    theta: &mut [T],
+    grad: &[T],
+    scale: f64,
+    m: &mut [f64],
+    v: &mut [f64],
+) {
+    let elements = theta.iter_mut().zip(grad).zip(m).zip(v);
+    match *rule {
+        Rule::Adam {
+            alpha,
+            beta1,
+            beta2,
+            eps,
+        } => {
+            for (((theta, g), m), v) in elements {
+                let g = g.to_f64() * scale;
+                *m += (g - *m) * (1.0 - beta1);
+                *v += (g * g - *v) * (1.0 - beta2);
+                *theta = T::from_f64(theta.to_f64() - alpha * *m / (v.sqrt() + eps));
+            }
+        }
+        Rule::Rmsprop { lr, alpha, eps } => {
+            for (((theta, g), _), v) in elements {
+                let g = g.to_f64() * scale;
+                *v = alpha * *v + (1.0 - alpha) * g * g;
+                *theta = T::from_f64(theta.to_f64() - lr * g / (v.sqrt() + eps));
+            }
+        }
+    }
+}
+
 /// The constants of one update.
 enum Rule {
     Adam {
@@ -304,29 +373,9 @@ impl Rule {
         name: &str,
     ) -> Result<Tensor> {
         let mut theta: Vec<T> = var.flatten_all()?.to_vec1()?;
-        for (((theta, g), m), v) in theta.iter_mut().zip(grad).zip(m).zip(v) {
-            let g = g.to_f64() * scale;
-            let step = match *self {
-                Rule::Adam {
-                    alpha,
-                    beta1,
-                    beta2,
-                    eps,
-                } => {
-                    *m += (g - *m) * (1.0 - beta1);
-                    *v += (g * g - *v) * (1.0 - beta2);
-                    alpha * *m / (v.sqrt() + eps)
-                }
-                Rule::Rmsprop { lr, alpha, eps } => {
-                    *v = alpha * *v + (1.0 - alpha) * g * g;
-                    lr * g / (v.sqrt() + eps)
-                }
-            };
-            let new = theta.to_f64() - step;
-            if !new.is_finite() {
-                return Err(NonFinite::error(format!("value of {name}")));
-            }
-            *theta = T::from_f64(new);
+        update(self, &mut theta, grad, scale, m, v);
+        if theta.iter().any(|t| !t.to_f64().is_finite()) {
+            return Err(NonFinite::error(format!("value of {name}")));
         }
         Tensor::from_vec(theta, var.shape(), var.device())
     }

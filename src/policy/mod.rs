@@ -5,13 +5,16 @@
 //! it sigma), and everything below (sampling, log-density, entropy) uses it as a variance.
 
 pub mod gaussian;
+pub mod lstm;
+pub mod model;
 
 pub use gaussian::{actor_loss, critic_loss, entropy, log_density, LogDensity};
+pub use lstm::{LstmActorCritic, LstmShape};
+pub use model::ActorCritic;
 
 use crate::nn::{summary, Activation, Dense, RunningMeanStd, SummaryRow};
 use candle_core::{DType, Device, Result, Tensor, Var};
 use rand::Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 /// The entries of an f32 or f64 tensor as f64 values, row after row.
@@ -24,6 +27,24 @@ pub fn values_of(t: &Tensor) -> Result<Vec<f64>> {
             .map(f64::from)
             .collect()),
         _ => t.to_dtype(DType::F64)?.flatten_all()?.to_vec1(),
+    }
+}
+
+/// A `(rows, row_size)` tensor of `dtype` from values given row after row.
+pub fn rows_tensor(
+    values: &[f64],
+    row_size: usize,
+    dtype: DType,
+    device: &Device,
+) -> Result<Tensor> {
+    let shape = (values.len() / row_size, row_size);
+    match dtype {
+        // One tensor operation instead of two (a conversion): this is on every hot path.
+        DType::F32 => {
+            let values: Vec<f32> = values.iter().map(|&x| x as f32).collect();
+            Tensor::from_vec(values, shape, device)
+        }
+        dtype => Tensor::from_slice(values, shape, device)?.to_dtype(dtype),
     }
 }
 
@@ -190,7 +211,7 @@ fn hidden_stack(
     Ok((layers, width))
 }
 
-fn named_vars_of(layers: &[&Dense]) -> Vec<(String, Var)> {
+pub(crate) fn named_vars_of(layers: &[&Dense]) -> Vec<(String, Var)> {
     layers
         .iter()
         .flat_map(|l| {
@@ -319,23 +340,6 @@ impl MlpActorCritic {
             .collect()
     }
 
-    /// The actor's variables with their names.
-    pub fn actor_named_vars(&self) -> Vec<(String, Var)> {
-        self.actor.named_vars()
-    }
-
-    /// The critic's variables with their names.
-    pub fn critic_named_vars(&self) -> Vec<(String, Var)> {
-        named_vars_of(&self.critic.layers())
-    }
-
-    /// Every variable with its checkpoint name, e.g. `actor.hidden.0.weight`.
-    pub fn named_vars(&self) -> Vec<(String, Var)> {
-        let mut vars = self.actor.named_vars();
-        vars.extend(named_vars_of(&self.critic.layers()));
-        vars
-    }
-
     /// The dtype of the weights.
     pub fn dtype(&self) -> DType {
         self.actor.mean.weight.dtype()
@@ -345,10 +349,61 @@ impl MlpActorCritic {
     pub fn device(&self) -> &Device {
         self.actor.mean.weight.device()
     }
+}
 
-    /// The observations given row after row in `observations`, normalised (and clipped) if
-    /// this model normalises, as the networks see them.
-    pub fn normalized(&self, observations: &[f64]) -> Vec<f64> {
+impl ActorCritic for MlpActorCritic {
+    fn observation_size(&self) -> usize {
+        self.shape.observation_size
+    }
+
+    fn action_size(&self) -> usize {
+        self.shape.action_size
+    }
+
+    fn action_bound(&self) -> f64 {
+        self.shape.action_bound
+    }
+
+    /// A `(rows, observation_size)` tensor.
+    fn input_tensor(&self, normalized: &[f64]) -> Result<Tensor> {
+        rows_tensor(
+            normalized,
+            self.shape.observation_size,
+            self.dtype(),
+            self.device(),
+        )
+    }
+
+    fn policy(&self, input: &Tensor) -> Result<(Tensor, Tensor)> {
+        self.actor.forward(input)
+    }
+
+    fn value(&self, input: &Tensor) -> Result<Tensor> {
+        self.critic.forward(input)
+    }
+
+    fn actor_named_vars(&self) -> Vec<(String, Var)> {
+        self.actor.named_vars()
+    }
+
+    fn critic_named_vars(&self) -> Vec<(String, Var)> {
+        named_vars_of(&self.critic.layers())
+    }
+
+    fn shares_weights(&self) -> bool {
+        false
+    }
+
+    fn observation_normalizer(&self) -> Option<&RunningMeanStd> {
+        self.observation_normalizer.as_ref()
+    }
+
+    fn observation_normalizer_mut(&mut self) -> Option<&mut RunningMeanStd> {
+        self.observation_normalizer.as_mut()
+    }
+
+    /// Normalised (and clipped to `observation_clip`) if this model normalises.
+    fn normalized(&self, observations: &[f64]) -> Vec<f64> {
         let mut rows = observations.to_vec();
         if let Some(stats) = &self.observation_normalizer {
             for row in rows.chunks_mut(self.shape.observation_size) {
@@ -358,72 +413,14 @@ impl MlpActorCritic {
         rows
     }
 
-    /// A `(rows, observation_size)` input tensor of already [`normalized`](Self::normalized)
-    /// observations.
-    pub fn input_tensor(&self, normalized: &[f64]) -> Result<Tensor> {
-        let size = self.shape.observation_size;
-        let shape = (normalized.len() / size, size);
-        match self.dtype() {
-            // One tensor operation instead of two (a conversion): this is on every hot path.
-            DType::F32 => {
-                let values: Vec<f32> = normalized.iter().map(|&x| x as f32).collect();
-                Tensor::from_vec(values, shape, self.device())
-            }
-            dtype => Tensor::from_slice(normalized, shape, self.device())?.to_dtype(dtype),
-        }
-    }
-
-    /// A `(rows, observation_size)` input tensor of raw observations given row after row.
-    pub fn prepare(&self, observations: &[f64]) -> Result<Tensor> {
+    fn prepare(&self, observations: &[f64]) -> Result<Tensor> {
         match self.observation_normalizer {
             None => self.input_tensor(observations),
             Some(_) => self.input_tensor(&self.normalized(observations)),
         }
     }
 
-    /// Mean and variance of the policy at one observation.
-    pub fn distribution(&self, observation: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
-        let (mean, variance) = self.actor.forward(&self.prepare(observation)?)?;
-        Ok((values_of(&mean)?, values_of(&variance)?))
-    }
-
-    /// A stochastic action for one observation: the raw sample
-    /// `mean + sqrt(variance) * eps` with `eps ~ N(0, 1)` drawn from `rng`, and the same sample
-    /// clipped to `[-bound, bound]`.
-    pub fn sample(&self, observation: &[f64], rng: &mut impl Rng) -> Result<(Vec<f64>, Vec<f64>)> {
-        let (mean, variance) = self.distribution(observation)?;
-        let raw: Vec<f64> = mean
-            .iter()
-            .zip(&variance)
-            .map(|(m, v)| m + v.sqrt() * rng.sample::<f64, _>(StandardNormal))
-            .collect();
-        let clipped = self.clip(&raw);
-        Ok((raw, clipped))
-    }
-
-    /// An action for one observation: the mean (clipped) when `deterministic`, otherwise a
-    /// clipped sample drawn with `rng`.
-    pub fn act(
-        &self,
-        observation: &[f64],
-        deterministic: bool,
-        rng: &mut impl Rng,
-    ) -> Result<Vec<f64>> {
-        if deterministic {
-            let (mean, _) = self.distribution(observation)?;
-            Ok(self.clip(&mean))
-        } else {
-            Ok(self.sample(observation, rng)?.1)
-        }
-    }
-
-    fn clip(&self, action: &[f64]) -> Vec<f64> {
-        let bound = self.shape.action_bound;
-        action.iter().map(|a| a.clamp(-bound, bound)).collect()
-    }
-
-    /// Keras-style summaries of the actor and the critic.
-    pub fn summary(&self) -> String {
+    fn summary(&self) -> String {
         let row = |d: &Dense| {
             let note = match d.activation {
                 Activation::Tanh => format!(", x {}", self.shape.action_bound),

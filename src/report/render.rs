@@ -3,7 +3,7 @@
 
 use crate::env::{Env, Pendulum};
 use crate::error::{Error, Result};
-use crate::policy::MlpActorCritic;
+use crate::policy::{ActorCritic, MlpActorCritic};
 use crate::report::register_font;
 use crate::run::files::write_atomic_with;
 use plotters::prelude::*;

@@ -9,7 +9,7 @@ use crate::config::Config;
 use crate::env::{Pendulum, PendulumSettings, TimeLimit};
 use crate::error::{Error, Result};
 use crate::nn::RunningMeanStd;
-use crate::policy::MlpActorCritic;
+use crate::policy::{ActorCritic, MlpActorCritic};
 use crate::run::files::{write_atomic, write_atomic_with};
 use crate::run::model_shape;
 use candle_core::{DType, Device, Tensor};
@@ -78,6 +78,18 @@ pub struct Progress {
     pub last_rolling_mean: Option<f64>,
 }
 
+impl Progress {
+    /// The progress recorded on `board` after `steps` steps.
+    pub fn of(board: &crate::run::Scoreboard, steps: u64) -> Self {
+        Self {
+            episodes: board.records.len(),
+            steps,
+            solved_at_episode: board.solved_at_episode,
+            last_rolling_mean: board.records.last().map(|r| r.rolling_mean),
+        }
+    }
+}
+
 /// The metadata file of a checkpoint.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -119,13 +131,21 @@ pub struct Checkpoint {
 
 /// Writes the weights of `model` and then `metadata` into `dir`, each atomically.
 pub fn save(dir: &Path, model: &MlpActorCritic, metadata: &Metadata) -> Result<()> {
+    save_weights(&dir.join(&metadata.weights_file), model)?;
+    let json = serde_json::to_string_pretty(metadata).expect("metadata always serialises");
+    write_atomic(&dir.join(METADATA_FILE), json.as_bytes())
+}
+
+/// Writes the weights of `model` (and its observation statistics, if it normalises) to the
+/// safetensors file `path`, atomically.
+pub fn save_weights(path: &Path, model: &impl ActorCritic) -> Result<()> {
     let mut tensors: HashMap<String, Tensor> = model
         .named_vars()
         .into_iter()
         .map(|(name, var)| (name, var.as_tensor().clone()))
         .collect();
-    if let Some(stats) = &model.observation_normalizer {
-        let device = model.device();
+    if let Some(stats) = model.observation_normalizer() {
+        let device = &Device::Cpu;
         tensors.insert(
             NORM_MEAN.into(),
             Tensor::new(stats.mean.as_slice(), device)?,
@@ -133,12 +153,9 @@ pub fn save(dir: &Path, model: &MlpActorCritic, metadata: &Metadata) -> Result<(
         tensors.insert(NORM_VAR.into(), Tensor::new(stats.var.as_slice(), device)?);
         tensors.insert(NORM_COUNT.into(), Tensor::new(&[stats.count], device)?);
     }
-    let weights = dir.join(&metadata.weights_file);
-    write_atomic_with(&weights, |tmp| {
+    write_atomic_with(path, |tmp| {
         candle_core::safetensors::save(&tensors, tmp).map_err(std::io::Error::other)
-    })?;
-    let json = serde_json::to_string_pretty(metadata).expect("metadata always serialises");
-    write_atomic(&dir.join(METADATA_FILE), json.as_bytes())
+    })
 }
 
 /// Names of the observation statistics in the weights file.
@@ -252,6 +269,42 @@ fn load_weights(path: &Path, meta: &Metadata) -> Result<MlpActorCritic> {
     );
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut model = MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu)?;
+    take_weights(&model, &mut tensors, path)?;
+    if meta.config.normalize_observations {
+        model.observation_clip = meta.config.observation_clip;
+        model.observation_normalizer = Some(load_normalizer(&mut tensors, path, meta)?);
+    }
+    no_other_tensors(&tensors, path)?;
+    Ok(model)
+}
+
+/// Reads the safetensors file `path` into `model`'s variables, checking that it holds exactly
+/// them, with their shapes and finite values.
+pub fn load_weights_into(path: &Path, model: &impl ActorCritic) -> Result<()> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| Error::bad_file(path, format!("cannot read the weights: {e}")))?;
+    let mut tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
+        .map_err(|e| Error::bad_file(path, format!("not a valid safetensors file: {e}")))?;
+    take_weights(model, &mut tensors, path)?;
+    no_other_tensors(&tensors, path)
+}
+
+fn no_other_tensors(tensors: &HashMap<String, Tensor>, path: &Path) -> Result<()> {
+    match tensors.keys().next() {
+        Some(extra) => Err(Error::bad_file(
+            path,
+            format!("unexpected tensor `{extra}`: this is not a weights file of this network"),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Moves `model`'s variables out of `tensors` into the model, checking shapes and values.
+fn take_weights(
+    model: &impl ActorCritic,
+    tensors: &mut HashMap<String, Tensor>,
+    path: &Path,
+) -> Result<()> {
     for (name, var) in model.named_vars() {
         let Some(tensor) = tensors.remove(&name) else {
             return Err(Error::bad_file(path, format!("tensor `{name}` is missing")));
@@ -278,17 +331,7 @@ fn load_weights(path: &Path, meta: &Metadata) -> Result<MlpActorCritic> {
         }
         var.set(&tensor.to_dtype(DType::F32)?)?;
     }
-    if meta.config.normalize_observations {
-        model.observation_clip = meta.config.observation_clip;
-        model.observation_normalizer = Some(load_normalizer(&mut tensors, path, meta)?);
-    }
-    if let Some(extra) = tensors.keys().next() {
-        return Err(Error::bad_file(
-            path,
-            format!("unexpected tensor `{extra}`: this is not a weights file of this network"),
-        ));
-    }
-    Ok(model)
+    Ok(())
 }
 
 /// Takes the observation statistics out of `tensors`, checking their sizes and values.

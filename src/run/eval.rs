@@ -2,7 +2,7 @@
 
 use crate::env::Env;
 use crate::error::Result;
-use crate::policy::MlpActorCritic;
+use crate::policy::ActorCritic;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -40,7 +40,7 @@ impl EvalSummary {
 /// reset uses `seed`, later ones continue the environment's generator; with `deterministic`
 /// the policy plays its mean action, otherwise it samples with a generator seeded by `seed`.
 pub fn evaluate(
-    model: &MlpActorCritic,
+    model: &impl ActorCritic,
     env: &mut impl Env,
     episodes: usize,
     deterministic: bool,

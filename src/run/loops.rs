@@ -8,7 +8,8 @@
 
 use super::resume::{LearnerState, ResumeState, RESUME_FORMAT_VERSION};
 use super::{
-    derived_seed, evaluate, run_rng, stop_requested, Event, RngPurpose, Scoreboard, TrainingOutcome,
+    derived_seed, evaluate, run_rng, stop_requested, Event, RngPurpose, Scoreboard, StepReport,
+    TrainingOutcome,
 };
 use crate::algo::a2c::{A2cLearner, A2cSettings, RolloutCollector};
 use crate::algo::{BookLearner, Transition};
@@ -16,19 +17,19 @@ use crate::config::Config;
 use crate::env::{Env, VecEnv};
 use crate::error::{Error, Result};
 use crate::nn::NonFinite;
-use crate::policy::MlpActorCritic;
+use crate::policy::{ActorCritic, MlpActorCritic};
 use crate::rng::RngState;
 use rand_chacha::ChaCha8Rng;
 
 /// Reports events (episodes, evaluations) as they happen.
 pub type Observer<'a> = dyn FnMut(Event<'_>) -> Result<()> + 'a;
 /// Writes a checkpoint.
-pub type Saver<'a> = dyn FnMut(&Snapshot<'_>) -> Result<()> + 'a;
+pub type Saver<'a, M = MlpActorCritic> = dyn FnMut(&Snapshot<'_, M>) -> Result<()> + 'a;
 
 /// What a loop hands to the checkpoint writer.
-pub struct Snapshot<'a> {
+pub struct Snapshot<'a, M = MlpActorCritic> {
     /// The model being trained.
-    pub model: &'a MlpActorCritic,
+    pub model: &'a M,
     /// The records so far.
     pub board: &'a Scoreboard,
     /// Environment steps so far.
@@ -68,7 +69,7 @@ impl<E: Env> Evaluator<E> {
     /// Evaluates `model` deterministically, records the result and reports it.
     pub(crate) fn run(
         &mut self,
-        model: &MlpActorCritic,
+        model: &impl ActorCritic,
         steps: u64,
         board: &mut Scoreboard,
         observer: &mut Observer<'_>,
@@ -126,20 +127,20 @@ impl Checkpoints {
 }
 
 /// The book learner's run: one environment, one update per step (SPEC.md section 1).
-pub struct BookRun<E> {
+pub struct BookRun<E, M = MlpActorCritic> {
     config: Config,
     env: E,
     evaluator: Evaluator<E>,
-    learner: BookLearner,
+    learner: BookLearner<M>,
     rng: ChaCha8Rng,
     steps: u64,
     board: Scoreboard,
     checkpoints: Checkpoints,
 }
 
-impl<E: Env> BookRun<E> {
+impl<E: Env, M: ActorCritic> BookRun<E, M> {
     /// A fresh run of `model` on environments from `make_env`.
-    pub fn new(make_env: impl Fn() -> E, model: MlpActorCritic, config: &Config) -> Self {
+    pub fn new(make_env: impl Fn() -> E, model: M, config: &Config) -> Self {
         Self {
             env: make_env(),
             evaluator: Evaluator::new(make_env(), config, 0),
@@ -155,7 +156,7 @@ impl<E: Env> BookRun<E> {
     /// A run that continues from `state`, with `model` holding the saved weights.
     pub fn resumed(
         make_env: impl Fn() -> E,
-        model: MlpActorCritic,
+        model: M,
         config: &Config,
         state: ResumeState,
     ) -> std::result::Result<Self, String> {
@@ -186,7 +187,7 @@ impl<E: Env> BookRun<E> {
             board: self.board.state(),
             learner_rng: RngState::of(&self.rng),
             optimizers: self.learner.optimizers.states(),
-            observation_normalizer: self.learner.model.observation_normalizer.clone(),
+            observation_normalizer: self.learner.model.observation_normalizer().cloned(),
             learner: LearnerState::Book {
                 env: self.env.snapshot()?,
                 replay: self.learner.replay.transitions().cloned().collect(),
@@ -199,8 +200,8 @@ impl<E: Env> BookRun<E> {
     pub fn run(
         mut self,
         observer: &mut Observer<'_>,
-        saver: &mut Saver<'_>,
-    ) -> Result<(MlpActorCritic, TrainingOutcome)> {
+        saver: &mut Saver<'_, M>,
+    ) -> Result<(M, TrainingOutcome)> {
         let config = self.config.clone();
         let mut interrupted = false;
         while !self.board.should_stop(self.steps) {
@@ -235,6 +236,11 @@ impl<E: Env> BookRun<E> {
                 self.learner
                     .observe_and_train(transition, &mut self.rng)
                     .map_err(|e| self.checkpoints.error(e, steps))?;
+                observer(Event::Progress(StepReport {
+                    steps,
+                    reward,
+                    episode_score: score,
+                }))?;
                 if self.evaluator.due(self.steps) {
                     let model = &self.learner.model;
                     self.evaluator
@@ -262,7 +268,7 @@ impl<E: Env> BookRun<E> {
         Ok((self.learner.model, outcome))
     }
 
-    fn save(&mut self, saver: &mut Saver<'_>) -> Result<()> {
+    fn save(&mut self, saver: &mut Saver<'_, M>) -> Result<()> {
         saver(&Snapshot {
             model: &self.learner.model,
             board: &self.board,
@@ -276,18 +282,18 @@ impl<E: Env> BookRun<E> {
 
 /// A synchronous A2C run (see [`crate::algo::a2c`]): `n_envs` environments, one update per
 /// rollout.
-pub struct A2cRun<E> {
+pub struct A2cRun<E, M = MlpActorCritic> {
     config: Config,
     collector: RolloutCollector<E>,
     evaluator: Evaluator<E>,
-    learner: A2cLearner,
+    learner: A2cLearner<M>,
     board: Scoreboard,
     checkpoints: Checkpoints,
 }
 
-impl<E: Env> A2cRun<E> {
+impl<E: Env, M: ActorCritic> A2cRun<E, M> {
     /// A fresh run of `model` on environments from `make_env`.
-    pub fn new(make_env: impl Fn() -> E, model: MlpActorCritic, config: &Config) -> Self {
+    pub fn new(make_env: impl Fn() -> E, model: M, config: &Config) -> Self {
         let envs = VecEnv::new((0..config.n_envs).map(|_| make_env()).collect());
         Self {
             collector: RolloutCollector::new(
@@ -307,7 +313,7 @@ impl<E: Env> A2cRun<E> {
     /// A run that continues from `state`, with `model` holding the saved weights.
     pub fn resumed(
         make_env: impl Fn() -> E,
-        model: MlpActorCritic,
+        model: M,
         config: &Config,
         state: ResumeState,
     ) -> std::result::Result<Self, String> {
@@ -335,7 +341,7 @@ impl<E: Env> A2cRun<E> {
             board: self.board.state(),
             learner_rng: collector.rng.clone(),
             optimizers: self.learner.optimizers.states(),
-            observation_normalizer: self.learner.model.observation_normalizer.clone(),
+            observation_normalizer: self.learner.model.observation_normalizer().cloned(),
             learner: LearnerState::A2c { collector },
         })
     }
@@ -344,8 +350,8 @@ impl<E: Env> A2cRun<E> {
     pub fn run(
         mut self,
         observer: &mut Observer<'_>,
-        saver: &mut Saver<'_>,
-    ) -> Result<(MlpActorCritic, TrainingOutcome)> {
+        saver: &mut Saver<'_, M>,
+    ) -> Result<(M, TrainingOutcome)> {
         let config = self.config.clone();
         let mut interrupted = false;
         while !self.board.should_stop(self.collector.steps()) {
@@ -367,6 +373,11 @@ impl<E: Env> A2cRun<E> {
             self.learner
                 .update(&rollout)
                 .map_err(|e| self.checkpoints.error(e, steps))?;
+            observer(Event::Progress(StepReport {
+                steps,
+                reward: self.collector.last_reward(),
+                episode_score: self.collector.running_score(),
+            }))?;
             if self.evaluator.due(steps) {
                 self.evaluator
                     .run(&self.learner.model, steps, &mut self.board, observer)?;
@@ -389,7 +400,7 @@ impl<E: Env> A2cRun<E> {
         Ok((self.learner.model, outcome))
     }
 
-    fn save(&mut self, saver: &mut Saver<'_>) -> Result<()> {
+    fn save(&mut self, saver: &mut Saver<'_, M>) -> Result<()> {
         saver(&Snapshot {
             model: &self.learner.model,
             board: &self.board,

@@ -11,6 +11,7 @@ pub mod eval;
 pub mod files;
 pub mod loops;
 pub mod resume;
+pub mod trade;
 
 pub use checkpoint::{Checkpoint, EnvSpec, Metadata, Progress};
 pub use eval::{evaluate, EvalSummary};
@@ -89,6 +90,20 @@ pub enum Event<'a> {
     Episode(&'a EpisodeRecord),
     /// An evaluation was made.
     Evaluation(&'a EvalRecord),
+    /// Training went on (after every step of the book learner, every rollout of A2C): for
+    /// progress displays within long episodes.
+    Progress(StepReport),
+}
+
+/// Where training stands within an episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// Environment steps since the start of the run.
+    pub steps: u64,
+    /// The last reward (times `reward_scale`) of the first environment.
+    pub reward: f64,
+    /// The sum of those rewards so far in its episode.
+    pub episode_score: f64,
 }
 
 /// The records of a run so far and its stopping rules: stop when the rolling mean score
@@ -343,6 +358,18 @@ fn csv_text(header: &str, rows: impl Iterator<Item = String>) -> String {
     out
 }
 
+/// Writes `config.toml` into the run folder `dir`, with a header saying how `a2c train ENV`
+/// reads it back.
+fn write_run_config(dir: &Path, config: &Config, env: &str) -> Result<()> {
+    let header = format!(
+        "# The full config of this run; `a2c train {env} --config config.toml` reads it back.\n"
+    );
+    files::write_atomic(
+        &dir.join("config.toml"),
+        format!("{header}{}", config.to_toml()).as_bytes(),
+    )
+}
+
 /// The files a finished run wrote.
 #[derive(Debug, Clone)]
 pub struct RunFiles {
@@ -367,12 +394,7 @@ fn pendulum_metadata(config: &Config, board: &Scoreboard, steps: u64) -> Metadat
         action_bound: env.action_space().high[0],
         weights_file: checkpoint::WEIGHTS_FILE.into(),
         config: config.clone(),
-        progress: Progress {
-            episodes: board.records.len(),
-            steps,
-            solved_at_episode: board.solved_at_episode,
-            last_rolling_mean: board.records.last().map(|r| r.rolling_mean),
-        },
+        progress: Progress::of(board, steps),
     }
 }
 
@@ -395,12 +417,7 @@ pub fn train_pendulum(
 ) -> Result<RunFiles> {
     let model = new_model(&EnvSpec::pendulum_from(config).make(), config)?;
     on_start(&model);
-    let header =
-        "# The full config of this run; `a2c train pendulum --config config.toml` reads it back.\n";
-    files::write_atomic(
-        &dir.join("config.toml"),
-        format!("{header}{}", config.to_toml()).as_bytes(),
-    )?;
+    write_run_config(dir, config, "pendulum")?;
     run_pendulum(config, dir, Start::Fresh(model), on_event)
 }
 

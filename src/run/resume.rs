@@ -11,7 +11,7 @@ use crate::algo::Transition;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::nn::{OptimizerState, RunningMeanStd};
-use crate::policy::MlpActorCritic;
+use crate::policy::ActorCritic;
 use crate::rng::RngState;
 use crate::run::files::write_atomic_with;
 use crate::run::BoardState;
@@ -67,7 +67,7 @@ pub struct ResumeState {
 }
 
 /// Writes `model`'s weights and `state` to `path` atomically.
-pub fn save(path: &Path, model: &MlpActorCritic, state: &ResumeState) -> Result<()> {
+pub fn save(path: &Path, model: &impl ActorCritic, state: &ResumeState) -> Result<()> {
     let json = serde_json::to_vec(state).expect("a resume state serialises");
     let mut tensors: HashMap<String, Tensor> = model
         .named_vars()
@@ -121,7 +121,7 @@ pub fn load(path: &Path) -> Result<(HashMap<String, Tensor>, ResumeState)> {
 
 /// Copies the saved weights into `model`, checking names, shapes and values.
 pub fn restore_weights(
-    model: &mut MlpActorCritic,
+    model: &mut impl ActorCritic,
     mut tensors: HashMap<String, Tensor>,
     path: &Path,
 ) -> Result<()> {

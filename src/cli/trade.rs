@@ -1,0 +1,177 @@
+//! `a2c train trade`: the LSTM actor-critic on the trading game.
+
+use super::backtest::DEFAULT_DATA;
+use crate::config::Config;
+use crate::env::portfolio::{Reward, LOOKBACK};
+use crate::error::{Error, Result};
+use crate::policy::ActorCritic;
+use crate::run::{self, files, trade};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+
+/// The options of `a2c train` that only the trading game has.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct TradeArgs {
+    /// Trading only: the folder of daily price files, `*.csv` or `*.txt` with Date and Close
+    /// columns (default: the bundled 20 S&P 500 stocks).
+    #[arg(long, value_name = "DIR")]
+    pub data: Option<PathBuf>,
+    /// Trading only: stocks in the universe (same as `--set universe_size=N`; default: all,
+    /// up to 100).
+    #[arg(long, value_name = "N")]
+    pub universe: Option<usize>,
+    /// Trading only: the first day of data (same as `--set data_from=D`).
+    #[arg(long, value_name = "YYYY-MM-DD")]
+    pub from: Option<String>,
+    /// Trading only: the last day of data (same as `--set data_to=D`; default: the end).
+    #[arg(long, value_name = "YYYY-MM-DD")]
+    pub to: Option<String>,
+    /// Trading only: costs in basis points of the value traded (same as `--set cost_bps=X`).
+    #[arg(long, value_name = "BPS")]
+    pub cost_bps: Option<f64>,
+}
+
+impl TradeArgs {
+    /// The first trading option given, by its flag, if any.
+    pub fn first_given(&self) -> Option<&'static str> {
+        [
+            (self.data.is_some(), "--data"),
+            (self.universe.is_some(), "--universe"),
+            (self.from.is_some(), "--from"),
+            (self.to.is_some(), "--to"),
+            (self.cost_bps.is_some(), "--cost-bps"),
+        ]
+        .into_iter()
+        .find_map(|(given, flag)| given.then_some(flag))
+    }
+
+    /// `config` with the keys these options set.
+    pub fn apply(&self, mut config: Config) -> Result<Config> {
+        if let Some(n) = self.universe {
+            config = config.apply_override(&format!("universe_size={n}"))?;
+        }
+        if let Some(from) = &self.from {
+            config = config.apply_override(&format!("data_from={from:?}"))?;
+        }
+        if let Some(to) = &self.to {
+            config = config.apply_override(&format!("data_to={to:?}"))?;
+        }
+        if let Some(bps) = self.cost_bps {
+            config = config.apply_override(&format!("cost_bps={bps:?}"))?;
+        }
+        Ok(config)
+    }
+
+    /// The data folder.
+    pub fn data_dir(&self) -> PathBuf {
+        self.data
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(DEFAULT_DATA))
+    }
+}
+
+/// Trains the trading agent with `config` on the prices in `data` and writes the run folder.
+pub fn train(config: &Config, preset: &str, data: &Path, out: Option<&Path>) -> Result<()> {
+    let loaded = trade::load_market(data, config)?;
+    let market = &loaded.market;
+    let days = market.n_days();
+    if days < LOOKBACK + 2 {
+        return Err(Error::Argument(format!(
+            "{}: {days} trading days from {} to {}; the game needs at least {}",
+            data.display(),
+            config.data_from,
+            config.data_to.as_deref().unwrap_or("the end"),
+            LOOKBACK + 2
+        )));
+    }
+    let episode_steps = (days - LOOKBACK - 1).min(config.max_episode_steps) as u64;
+    println!(
+        "{} stocks of {}, {} to {} ({days} trading days, episodes of {episode_steps} steps)",
+        market.n_stocks(),
+        data.display(),
+        market.dates()[0],
+        market.dates()[days - 1],
+    );
+    let game = trade::prepare_game(config, loaded)?;
+    let base = format!("trade-{preset}-seed{}", config.seed);
+    let dir = files::create_run_folder(out, &base)?;
+    let total = if config.max_steps > 0 {
+        config.max_steps
+    } else {
+        (config.max_episodes as u64).saturating_mul(episode_steps)
+    };
+    let mut progress = Progress::new(total, config.reward);
+    let result = trade::train_trade(
+        config,
+        data,
+        game,
+        &dir,
+        |event| progress.show(event),
+        |model| println!("{}", model.summary()),
+    );
+    progress.bar.finish_and_clear();
+    let result = result?;
+    let outcome = &result.outcome;
+    let board = &outcome.scoreboard;
+    super::print_outcome(outcome, "trading runs cannot be resumed");
+    println!(
+        "{} steps in {:.1} s; wrote {}/{{config.toml, scores.csv, checkpoint.safetensors, checkpoint.json, learning_curve.png}}",
+        outcome.steps,
+        board.elapsed(),
+        result.dir.display(),
+    );
+    println!(
+        "backtest it: a2c backtest {} --from 2017-01-01 --cost-bps 10",
+        result.dir.display()
+    );
+    if outcome.interrupted {
+        return Err(Error::Interrupted);
+    }
+    Ok(())
+}
+
+/// The progress bar of a trading run: steps, the day's reward, the episode's score so far.
+struct Progress {
+    bar: ProgressBar,
+    reward_label: &'static str,
+    last_episode: String,
+}
+
+impl Progress {
+    fn new(total: u64, reward: Reward) -> Self {
+        let bar = ProgressBar::new(total);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} steps  {msg}  [{elapsed_precise}, eta {eta}]",
+            )
+            .expect("the template is valid"),
+        );
+        let reward_label = match reward {
+            Reward::RollingSharpe => "20-day Sharpe",
+            Reward::LogReturn => "log return",
+            Reward::DifferentialSharpe { .. } => "differential Sharpe",
+        };
+        Self {
+            bar,
+            reward_label,
+            last_episode: String::new(),
+        }
+    }
+
+    fn show(&mut self, event: run::Event<'_>) {
+        match event {
+            run::Event::Progress(report) => {
+                self.bar.set_position(report.steps);
+                self.bar.set_message(format!(
+                    "{} {:+8.3}  episode score {:9.2}{}",
+                    self.reward_label, report.reward, report.episode_score, self.last_episode
+                ));
+            }
+            run::Event::Episode(record) => {
+                self.last_episode =
+                    format!("  episode {} scored {:.2}", record.episode, record.score);
+            }
+            run::Event::Evaluation(_) => {}
+        }
+    }
+}

@@ -1,0 +1,350 @@
+//! The trading agent of SPEC.md section 3: a shared LSTM trunk under a Gaussian actor head and
+//! a critic head.
+//!
+//! ```text
+//! returns (batch, lookback, N) -> LSTM(120, every step) -> LSTM(100, last step) -> features
+//! features -> Dense(100, relu) -> { mean: Dense(N, tanh), variance: Dense(N, softplus) + 1e-4 }
+//! features -> Dense(30, relu) -> value: Dense(1, linear)
+//! ```
+//!
+//! The mean is not scaled (the action bound is 1). Both heads read the trunk's features, so
+//! both losses shape the LSTM layers (see [`ActorCritic`] for which optimiser updates them).
+
+use super::{named_vars_of, rows_tensor, ActorCritic, MIN_VARIANCE};
+use crate::nn::{summary, Activation, Dense, Lstm, LstmOutput, SummaryRow};
+use candle_core::{DType, Device, Result, Tensor, Var};
+use rand::Rng;
+
+/// The shape of an [`LstmActorCritic`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LstmShape {
+    /// Stocks: inputs per day, and action coordinates.
+    pub stocks: usize,
+    /// Days in one observation.
+    pub lookback: usize,
+    /// Units of each LSTM layer of the trunk, input side first; every layer but the last
+    /// passes on its whole output sequence, the last only its final output (the book:
+    /// `[120, 100]`).
+    pub lstm_units: Vec<usize>,
+    /// Units of the actor's relu layer (the book: 100).
+    pub actor_hidden: usize,
+    /// Units of the critic's relu layer (the book: 30).
+    pub critic_hidden: usize,
+    /// Factor on the he_uniform initial weights of the mean head (1: the book).
+    pub mean_init_scale: f64,
+    /// The variance the policy starts with: the variance head's biases are set so that
+    /// `softplus(bias) + 1e-4` is this (none: zero biases, the book's, a variance of about
+    /// 0.69).
+    pub initial_variance: Option<f64>,
+    /// Factor on the returns before the trunk sees them (1: the book, whose daily returns of
+    /// about 0.01 barely move the LSTM's gates).
+    pub input_scale: f64,
+}
+
+/// The LSTM actor-critic; see the [module documentation](self).
+#[derive(Debug, Clone)]
+pub struct LstmActorCritic {
+    trunk: Vec<Lstm>,
+    actor_hidden: Dense,
+    mean: Dense,
+    variance: Dense,
+    critic_hidden: Dense,
+    value: Dense,
+    shape: LstmShape,
+}
+
+impl LstmActorCritic {
+    /// A freshly initialised model: the LSTM layers as Keras initialises them, the dense
+    /// layers he_uniform, all drawn from `rng` in the order of the layers.
+    pub fn new(
+        shape: LstmShape,
+        rng: &mut impl Rng,
+        dtype: DType,
+        device: &Device,
+    ) -> Result<Self> {
+        if shape.stocks == 0 || shape.lookback == 0 || shape.lstm_units.is_empty() {
+            return Err(candle_core::Error::Msg(format!(
+                "lstm actor-critic: needs stocks, days and at least one LSTM layer, got {shape:?}"
+            )));
+        }
+        let mut trunk = Vec::with_capacity(shape.lstm_units.len());
+        let mut width = shape.stocks;
+        for (i, &units) in shape.lstm_units.iter().enumerate() {
+            let name = format!("trunk.lstm.{i}");
+            trunk.push(Lstm::keras_init(&name, width, units, rng, dtype, device)?);
+            width = units;
+        }
+        let mut dense = |name: &str, i, o, a| Dense::he_uniform(name, i, o, a, rng, dtype, device);
+        let actor_hidden = dense(
+            "actor.hidden.0",
+            width,
+            shape.actor_hidden,
+            Activation::Relu,
+        )?;
+        let mean = dense(
+            "actor.mean",
+            shape.actor_hidden,
+            shape.stocks,
+            Activation::Tanh,
+        )?;
+        if shape.mean_init_scale != 1.0 {
+            let scaled = mean.weight.as_tensor().affine(shape.mean_init_scale, 0.0)?;
+            mean.weight.set(&scaled)?;
+        }
+        let variance = dense(
+            "actor.variance",
+            shape.actor_hidden,
+            shape.stocks,
+            Activation::Softplus,
+        )?;
+        if let Some(v) = shape.initial_variance {
+            // The inverse of softplus: softplus(b) = v - 1e-4 for b = ln(exp(v - 1e-4) - 1).
+            let bias = (v - MIN_VARIANCE).exp_m1().ln();
+            let biases = Tensor::full(bias, shape.stocks, device)?.to_dtype(dtype)?;
+            variance.bias.set(&biases)?;
+        }
+        let critic_hidden = dense(
+            "critic.hidden.0",
+            width,
+            shape.critic_hidden,
+            Activation::Relu,
+        )?;
+        let value = dense("critic.value", shape.critic_hidden, 1, Activation::Linear)?;
+        Ok(Self {
+            trunk,
+            actor_hidden,
+            mean,
+            variance,
+            critic_hidden,
+            value,
+            shape,
+        })
+    }
+
+    /// The shape it was built with.
+    pub fn shape(&self) -> &LstmShape {
+        &self.shape
+    }
+
+    /// The trunk's features `(batch, last units)` for an input `(batch, lookback, stocks)`.
+    fn features(&self, input: &Tensor) -> Result<Tensor> {
+        let last = self.trunk.len() - 1;
+        let mut h = input.clone();
+        for (i, layer) in self.trunk.iter().enumerate() {
+            let output = if i == last {
+                LstmOutput::Last
+            } else {
+                LstmOutput::Sequence
+            };
+            h = layer.forward(&h, output)?;
+        }
+        Ok(h)
+    }
+
+    fn heads_policy(&self, features: &Tensor) -> Result<(Tensor, Tensor)> {
+        let h = self.actor_hidden.forward(features)?;
+        let mean = self.mean.forward(&h)?;
+        let variance = self.variance.forward(&h)?.affine(1.0, MIN_VARIANCE)?;
+        Ok((mean, variance))
+    }
+
+    fn head_value(&self, features: &Tensor) -> Result<Tensor> {
+        self.value.forward(&self.critic_hidden.forward(features)?)
+    }
+
+    fn dtype(&self) -> DType {
+        self.mean.weight.dtype()
+    }
+}
+
+impl ActorCritic for LstmActorCritic {
+    fn observation_size(&self) -> usize {
+        self.shape.lookback * self.shape.stocks
+    }
+
+    fn action_size(&self) -> usize {
+        self.shape.stocks
+    }
+
+    fn action_bound(&self) -> f64 {
+        1.0
+    }
+
+    /// A `(batch, lookback, stocks)` tensor of the observations (each `lookback` days of
+    /// returns, row-major, oldest first) times `input_scale`.
+    fn input_tensor(&self, normalized: &[f64]) -> Result<Tensor> {
+        let (days, stocks) = (self.shape.lookback, self.shape.stocks);
+        let scale = self.shape.input_scale;
+        let rows = if scale == 1.0 {
+            rows_tensor(
+                normalized,
+                days * stocks,
+                self.dtype(),
+                self.mean.weight.device(),
+            )?
+        } else {
+            let scaled: Vec<f64> = normalized.iter().map(|x| x * scale).collect();
+            rows_tensor(
+                &scaled,
+                days * stocks,
+                self.dtype(),
+                self.mean.weight.device(),
+            )?
+        };
+        rows.reshape((rows.dim(0)?, days, stocks))
+    }
+
+    fn policy(&self, input: &Tensor) -> Result<(Tensor, Tensor)> {
+        self.heads_policy(&self.features(input)?)
+    }
+
+    fn value(&self, input: &Tensor) -> Result<Tensor> {
+        self.head_value(&self.features(input)?)
+    }
+
+    fn policy_and_value(&self, input: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
+        let features = self.features(input)?;
+        let (mean, variance) = self.heads_policy(&features)?;
+        Ok((mean, variance, self.head_value(&features)?))
+    }
+
+    fn trunk_named_vars(&self) -> Vec<(String, Var)> {
+        self.trunk.iter().flat_map(Lstm::named_vars).collect()
+    }
+
+    fn actor_named_vars(&self) -> Vec<(String, Var)> {
+        named_vars_of(&[&self.actor_hidden, &self.mean, &self.variance])
+    }
+
+    fn critic_named_vars(&self) -> Vec<(String, Var)> {
+        named_vars_of(&[&self.critic_hidden, &self.value])
+    }
+
+    fn summary(&self) -> String {
+        let mut trunk = vec![SummaryRow {
+            layer: format!("input (returns x {})", self.shape.input_scale),
+            output_shape: format!("(batch, {}, {})", self.shape.lookback, self.shape.stocks),
+            parameters: 0,
+        }];
+        let last = self.trunk.len() - 1;
+        for (i, layer) in self.trunk.iter().enumerate() {
+            trunk.push(SummaryRow {
+                layer: format!("{} (LSTM)", layer.name),
+                output_shape: if i == last {
+                    format!("(batch, {})", layer.units())
+                } else {
+                    format!("(batch, {}, {})", self.shape.lookback, layer.units())
+                },
+                parameters: layer.parameter_count(),
+            });
+        }
+        let row = |d: &Dense, note: &str| SummaryRow {
+            layer: format!("{} (Dense, {}{note})", d.name, d.activation.name()),
+            output_shape: format!("(batch, {})", d.outputs()),
+            parameters: d.parameter_count(),
+        };
+        let actor = [
+            row(&self.actor_hidden, ""),
+            row(&self.mean, ""),
+            row(&self.variance, &format!(", + {MIN_VARIANCE:e}")),
+        ];
+        let critic = [row(&self.critic_hidden, ""), row(&self.value, "")];
+        format!(
+            "{}\n{}\n{}",
+            summary("shared trunk (updated by both optimisers)", &trunk),
+            summary("actor head", &actor),
+            summary("critic head", &critic)
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn book(stocks: usize) -> LstmShape {
+        LstmShape {
+            stocks,
+            lookback: 100,
+            lstm_units: vec![120, 100],
+            actor_hidden: 100,
+            critic_hidden: 30,
+            mean_init_scale: 1.0,
+            initial_variance: None,
+            input_scale: 1.0,
+        }
+    }
+
+    fn model(shape: LstmShape, seed: u64) -> LstmActorCritic {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        LstmActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu).unwrap()
+    }
+
+    fn count(vars: Vec<(String, Var)>) -> usize {
+        vars.iter().map(|(_, v)| v.elem_count()).sum()
+    }
+
+    #[test]
+    fn parameter_counts_match_the_reference_architecture() {
+        let m = model(book(20), 0);
+        // LSTM(120) on 20 inputs: 4*120*(20+120+1); LSTM(100) on 120: 4*100*(120+100+1).
+        assert_eq!(count(m.trunk_named_vars()), 67_680 + 88_400);
+        // Dense(100) on 100, mean and variance Dense(20) on 100.
+        assert_eq!(count(m.actor_named_vars()), 10_100 + 2 * 2_020);
+        // Dense(30) on 100, value Dense(1) on 30.
+        assert_eq!(count(m.critic_named_vars()), 3_030 + 31);
+        assert!(m.shares_weights());
+        let text = m.summary();
+        assert!(text.contains("trunk.lstm.1 (LSTM)"), "{text}");
+        assert!(text.contains("Total params: 156080"), "{text}");
+    }
+
+    #[test]
+    fn outputs_have_the_game_s_shapes_and_bounds() {
+        let m = model(book(3), 1);
+        let observations: Vec<f64> = (0..2 * 300)
+            .map(|k| ((k % 7) as f64 - 3.0) * 0.01)
+            .collect();
+        let input = m.prepare(&observations).unwrap();
+        assert_eq!(input.dims(), &[2, 100, 3]);
+        let (mean, variance, value) = m.policy_and_value(&input).unwrap();
+        assert_eq!(mean.dims(), &[2, 3]);
+        assert_eq!(value.dims(), &[2, 1]);
+        let mean: Vec<Vec<f32>> = mean.to_vec2().unwrap();
+        let variance: Vec<Vec<f32>> = variance.to_vec2().unwrap();
+        assert!(mean.iter().flatten().all(|m| m.abs() < 1.0));
+        assert!(variance.iter().flatten().all(|v| *v >= 1e-4 * 0.999));
+        // The shared computation agrees with the separate ones.
+        let (m2, _) = m.policy(&input).unwrap();
+        assert_eq!(m2.to_vec2::<f32>().unwrap(), mean);
+    }
+
+    #[test]
+    fn the_initial_variance_is_the_one_asked_for() {
+        let mut shape = book(3);
+        shape.initial_variance = Some(0.01);
+        let m = model(shape, 2);
+        // With zero-mean inputs the head's weights still act; set them to zero to see the bias.
+        m.variance
+            .weight
+            .set(&m.variance.weight.as_tensor().zeros_like().unwrap())
+            .unwrap();
+        let (_, variance) = m.distribution(&vec![0.01; 300]).unwrap();
+        assert!(
+            variance.iter().all(|v| (v - 0.01).abs() < 1e-6),
+            "{variance:?}"
+        );
+    }
+
+    #[test]
+    fn input_scale_multiplies_the_returns() {
+        let mut shape = book(2);
+        shape.input_scale = 50.0;
+        let m = model(shape, 0);
+        let t = m.input_tensor(&vec![0.01; 200]).unwrap();
+        let values: Vec<f32> = t.flatten_all().unwrap().to_vec1().unwrap();
+        assert!(values.iter().all(|v| (*v - 0.5).abs() < 1e-6));
+    }
+}

@@ -1,0 +1,135 @@
+//! What the learners need of an actor-critic, whatever its networks: the [`ActorCritic`] trait.
+
+use super::values_of;
+use crate::nn::RunningMeanStd;
+use candle_core::{Result, Tensor, Var};
+use rand::Rng;
+use rand_distr::StandardNormal;
+
+/// A Gaussian actor-critic as the learners see it: observations in, a mean and a variance per
+/// action coordinate and a state value out, and the variables each optimiser updates.
+///
+/// The variables fall into three groups. The actor's and the critic's are their own; the
+/// *trunk* (empty for the MLP, the two LSTM layers for the trading agent) feeds both. The book
+/// learner gives the trunk to both optimisers, each with the gradient of its own loss; A2C's
+/// single combined loss updates it once, through the actor's optimiser.
+pub trait ActorCritic: Send {
+    /// Values in one observation.
+    fn observation_size(&self) -> usize;
+
+    /// Number of action coordinates.
+    fn action_size(&self) -> usize;
+
+    /// Actions lie in `[-action_bound, action_bound]`.
+    fn action_bound(&self) -> f64;
+
+    /// An input tensor (batch first) of already [`normalized`](Self::normalized)
+    /// observations given row after row.
+    fn input_tensor(&self, normalized: &[f64]) -> Result<Tensor>;
+
+    /// Mean and variance, each `(batch, action_size)`, for an input tensor.
+    fn policy(&self, input: &Tensor) -> Result<(Tensor, Tensor)>;
+
+    /// State values `(batch, 1)` for an input tensor.
+    fn value(&self, input: &Tensor) -> Result<Tensor>;
+
+    /// Mean, variance and value for an input tensor, with the trunk computed once.
+    fn policy_and_value(&self, input: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
+        let (mean, variance) = self.policy(input)?;
+        Ok((mean, variance, self.value(input)?))
+    }
+
+    /// The variables that feed both the actor and the critic, with their checkpoint names.
+    fn trunk_named_vars(&self) -> Vec<(String, Var)> {
+        Vec::new()
+    }
+
+    /// The actor's own variables, with their checkpoint names.
+    fn actor_named_vars(&self) -> Vec<(String, Var)>;
+
+    /// The critic's own variables, with their checkpoint names.
+    fn critic_named_vars(&self) -> Vec<(String, Var)>;
+
+    /// Every variable with its checkpoint name: trunk, actor, critic.
+    fn named_vars(&self) -> Vec<(String, Var)> {
+        let mut vars = self.trunk_named_vars();
+        vars.extend(self.actor_named_vars());
+        vars.extend(self.critic_named_vars());
+        vars
+    }
+
+    /// Whether the actor and the critic share variables (a trunk).
+    fn shares_weights(&self) -> bool {
+        !self.trunk_named_vars().is_empty()
+    }
+
+    /// The running statistics that normalise observations, if this model normalises.
+    fn observation_normalizer(&self) -> Option<&RunningMeanStd> {
+        None
+    }
+
+    /// The same statistics, for a learner to update.
+    fn observation_normalizer_mut(&mut self) -> Option<&mut RunningMeanStd> {
+        None
+    }
+
+    /// The observations given row after row, normalised if this model normalises, as the
+    /// networks see them.
+    fn normalized(&self, observations: &[f64]) -> Vec<f64> {
+        observations.to_vec()
+    }
+
+    /// An input tensor of raw observations given row after row.
+    fn prepare(&self, observations: &[f64]) -> Result<Tensor> {
+        self.input_tensor(&self.normalized(observations))
+    }
+
+    /// Mean and variance of the policy at one observation.
+    fn distribution(&self, observation: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+        let (mean, variance) = self.policy(&self.prepare(observation)?)?;
+        Ok((values_of(&mean)?, values_of(&variance)?))
+    }
+
+    /// A stochastic action for one observation: the raw sample
+    /// `mean + sqrt(variance) * eps` with `eps ~ N(0, 1)` drawn from `rng`, and the same sample
+    /// clipped to `[-bound, bound]`.
+    fn sample<R: Rng + ?Sized>(
+        &self,
+        observation: &[f64],
+        rng: &mut R,
+    ) -> Result<(Vec<f64>, Vec<f64>)> {
+        let (mean, variance) = self.distribution(observation)?;
+        let raw: Vec<f64> = mean
+            .iter()
+            .zip(&variance)
+            .map(|(m, v)| m + v.sqrt() * rng.sample::<f64, _>(StandardNormal))
+            .collect();
+        let clipped = self.clip(&raw);
+        Ok((raw, clipped))
+    }
+
+    /// An action for one observation: the mean (clipped) when `deterministic`, otherwise a
+    /// clipped sample drawn with `rng`.
+    fn act<R: Rng + ?Sized>(
+        &self,
+        observation: &[f64],
+        deterministic: bool,
+        rng: &mut R,
+    ) -> Result<Vec<f64>> {
+        if deterministic {
+            let (mean, _) = self.distribution(observation)?;
+            Ok(self.clip(&mean))
+        } else {
+            Ok(self.sample(observation, rng)?.1)
+        }
+    }
+
+    /// `action` clipped into the action bounds.
+    fn clip(&self, action: &[f64]) -> Vec<f64> {
+        let bound = self.action_bound();
+        action.iter().map(|a| a.clamp(-bound, bound)).collect()
+    }
+
+    /// Keras-style summaries of the networks.
+    fn summary(&self) -> String;
+}

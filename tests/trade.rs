@@ -1,0 +1,158 @@
+//! The trading agent end to end through the binary: `a2c train trade` writes a run folder that
+//! `a2c backtest` judges, the same seed gives the same run, and bad input is explained.
+
+mod common;
+
+use common::{a2c, scores_without_wall_time};
+use std::path::Path;
+
+/// A small network and a short period keep the runs to seconds; the code paths are the
+/// book's.
+const SMALL: [&str; 8] = [
+    "--set",
+    "lstm_units=[6, 5]",
+    "--set",
+    "actor_hidden_units=7",
+    "--set",
+    "critic_hidden_units=4",
+    "--to",
+    "2006-06-30",
+];
+
+fn train(preset: &str, dir: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "train",
+        "trade",
+        "--preset",
+        preset,
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend(SMALL);
+    args.extend(extra);
+    a2c(&args)
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+#[test]
+fn a_book_run_writes_its_folder_and_is_backtested_out_of_sample() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let out = train("book", &dir, &["--max-steps", "40", "--universe", "5"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(stdout.contains("shared trunk"), "{stdout}");
+    assert!(stdout.contains("40 steps"), "{stdout}");
+    for file in [
+        "config.toml",
+        "scores.csv",
+        "checkpoint.json",
+        "checkpoint.safetensors",
+        "learning_curve.png",
+    ] {
+        assert!(dir.join(file).is_file(), "{file} missing");
+    }
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("checkpoint.json")).unwrap()).unwrap();
+    assert_eq!(meta["format"], "a2c-trade-checkpoint");
+    assert_eq!(meta["tickers"].as_array().unwrap().len(), 5);
+    assert_eq!(meta["progress"]["steps"], 40);
+
+    // Out of sample: no warning; the agent's row comes first, with the baselines after it.
+    let dir_arg = dir.to_str().unwrap();
+    let out = a2c(&[
+        "backtest",
+        dir_arg,
+        "--from",
+        "2007-01-01",
+        "--to",
+        "2007-12-31",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["results"][0]["policy"], "agent-book");
+    assert_eq!(report["results"][0]["stocks"], 5);
+    assert_eq!(report["results"][1]["policy"], "equal-weight");
+    let notes = report["notes"].as_array().unwrap();
+    assert_eq!(notes.len(), 1, "{notes:?}");
+
+    // In sample: said so.
+    let out = a2c(&[
+        "backtest",
+        dir_arg,
+        "--from",
+        "2006-01-01",
+        "--to",
+        "2007-06-30",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("in-sample results"));
+
+    // A folder that is not a trading run is refused with the reason.
+    std::fs::write(
+        dir.join("checkpoint.json"),
+        r#"{"format": "a2c-checkpoint"}"#,
+    )
+    .unwrap();
+    let out = a2c(&["backtest", dir_arg]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("Pendulum checkpoint"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
+#[test]
+fn the_same_seed_gives_the_same_a2c_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |name: &str| {
+        let dir = tmp.path().join(name);
+        let out = train(
+            "a2c",
+            &dir,
+            &[
+                "--max-steps",
+                "96",
+                "--set",
+                "n_envs=4",
+                "--set",
+                "max_episode_steps=20",
+            ],
+        );
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        dir
+    };
+    let (a, b) = (run("a"), run("b"));
+    let scores = scores_without_wall_time(&a);
+    assert!(scores.len() > 2, "{scores:?}");
+    assert_eq!(scores, scores_without_wall_time(&b));
+    assert_eq!(
+        std::fs::read(a.join("checkpoint.safetensors")).unwrap(),
+        std::fs::read(b.join("checkpoint.safetensors")).unwrap()
+    );
+}
+
+#[test]
+fn bad_trading_input_is_explained() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = a2c(&["train", "pendulum", "--universe", "5"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("--universe applies to `a2c train trade` only"));
+    let cases: [(&[&str], &str); 4] = [
+        (&["--universe", "21"], "expected 1 to 20"),
+        (&["--from", "2005-13-01"], "`data_from`"),
+        (&["--cost-bps=-3"], "`cost_bps`"),
+        (&["--set", "algorithm=a3c"], "a3c"),
+    ];
+    for (i, (args, expected)) in cases.into_iter().enumerate() {
+        let out = train("book", &tmp.path().join(i.to_string()), args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let stderr = text(&out.stderr);
+        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+    }
+}
