@@ -220,20 +220,28 @@ pub fn run_all(
     let (steps, repeats) = if quick { (2_000, 1) } else { (100_000, 3) };
     let mut rows = Vec::new();
     let mut wanted = |name: &str| {
-        let yes = name.starts_with(only) || only.starts_with(name);
+        let yes = name.starts_with(only);
         if yes {
             progress(name);
         }
         yes
     };
-    if wanted("lstm") {
-        for stocks in [100, 20] {
+    for stocks in [100, 20] {
+        if wanted(&format!("lstm_train_step_n{stocks}_b1")) {
             rows.push(lstm_train_step(stocks)?);
         }
+    }
+    if wanted("lstm_book_update_n20") {
         rows.push(lstm_book_update(20)?);
     }
-    if wanted("book_train_step") || wanted("act") {
-        rows.extend(book_step_and_act()?);
+    // One measurement gives both rows.
+    let (step, act) = (wanted("book_train_step"), wanted("act"));
+    if step || act {
+        rows.extend(
+            book_step_and_act()?
+                .into_iter()
+                .filter(|r| r.name.starts_with(only)),
+        );
     }
     for envs in [1, 8, 32, 128] {
         let name = format!("a2c_{envs}_envs");

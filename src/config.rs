@@ -596,22 +596,22 @@ impl Config {
             }
         }
         if self.lstm_units.is_empty()
-            || self.lstm_units.len() > 8
-            || self.lstm_units.iter().any(|&u| !(1..=4096).contains(&u))
+            || self.lstm_units.len() > 4
+            || self.lstm_units.iter().any(|&u| !(1..=1024).contains(&u))
         {
             let v = format!("{:?}", self.lstm_units);
             return fail(
                 "lstm_units",
                 v,
-                "1 to 8 layers of 1 to 4096 units, e.g. [120, 100]",
+                "1 to 4 layers of 1 to 1024 units, e.g. [120, 100]",
             );
         }
         for (key, v) in [
             ("actor_hidden_units", self.actor_hidden_units),
             ("critic_hidden_units", self.critic_hidden_units),
         ] {
-            if !(1..=65_536).contains(&v) {
-                return fail(key, v.to_string(), "a whole number from 1 to 65536");
+            if !(1..=4096).contains(&v) {
+                return fail(key, v.to_string(), "a whole number from 1 to 4096");
             }
         }
         if let Some(v) = self

@@ -77,8 +77,18 @@ fn a_book_run_writes_its_folder_and_is_backtested_out_of_sample() {
     assert_eq!(report["results"][0]["policy"], "agent-book");
     assert_eq!(report["results"][0]["stocks"], 5);
     assert_eq!(report["results"][1]["policy"], "equal-weight");
-    let notes = report["notes"].as_array().unwrap();
-    assert_eq!(notes.len(), 1, "{notes:?}");
+    let notes: Vec<&str> = report["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap())
+        .collect();
+    assert!(notes[0].starts_with("agent: "), "{notes:?}");
+    assert!(
+        notes[1].contains("5 stocks drawn at random from 20"),
+        "{notes:?}"
+    );
+    assert!(!notes.iter().any(|n| n.contains("in-sample")), "{notes:?}");
 
     // In sample: said so.
     let out = a2c(&[
@@ -91,6 +101,22 @@ fn a_book_run_writes_its_folder_and_is_backtested_out_of_sample() {
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(text(&out.stdout).contains("in-sample results"));
+
+    // Pendulum's commands refuse it, naming the one that plays it; so does resume.
+    let out = a2c(&["eval", dir_arg]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("`a2c backtest` plays it"),
+        "{}",
+        text(&out.stderr)
+    );
+    let out = a2c(&["resume", dir_arg]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("cannot be resumed yet"),
+        "{}",
+        text(&out.stderr)
+    );
 
     // A folder that is not a trading run is refused with the reason.
     std::fs::write(
@@ -150,9 +176,19 @@ fn bad_trading_input_is_explained() {
         (&["--set", "algorithm=a3c"], "a3c"),
     ];
     for (i, (args, expected)) in cases.into_iter().enumerate() {
-        let out = train("book", &tmp.path().join(i.to_string()), args);
+        let dir = tmp.path().join(i.to_string());
+        let out = train("book", &dir, args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         let stderr = text(&out.stderr);
         assert!(stderr.contains(expected), "{args:?}: {stderr}");
+        assert!(!dir.exists(), "{args:?}: a run folder was made");
     }
+}
+
+#[test]
+fn bench_names_its_rows_when_none_matches() {
+    let out = a2c(&["bench", "--only", "zzz"]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("lstm_*"), "{stderr}");
 }

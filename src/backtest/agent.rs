@@ -43,6 +43,12 @@ impl AllocationPolicy for AgentPolicy {
     }
 
     fn weights(&mut self, decision: &Decision<'_>) -> Result<Vec<f64>> {
+        if decision.tickers != self.tickers.as_slice() {
+            return Err(Error::Argument(format!(
+                "the agent allocates over {:?}, the backtest offers {:?}",
+                self.tickers, decision.tickers
+            )));
+        }
         if decision.observation.len() != self.model.observation_size() {
             return Err(Error::Argument(format!(
                 "the agent observes {} values, the backtest offers {}",

@@ -168,10 +168,22 @@ impl Report {
                 config.data_from,
                 checkpoint.metadata.progress.steps,
             ));
-            let overlaps = match trade::date_range(config).to {
-                Some(end) => args.from <= end,
-                None => true,
+            let trained = trade::date_range(config);
+            let starts_before_training_ends = trained.to.is_none_or(|end| args.from <= end);
+            let ends_after_training_starts = match (args.to, trained.from) {
+                (Some(to), Some(start)) => to >= start,
+                _ => true,
             };
+            let overlaps = starts_before_training_ends && ends_after_training_starts;
+            let (universe, drawn_from) = (
+                checkpoint.metadata.tickers.len(),
+                checkpoint.metadata.market_stocks,
+            );
+            if universe < drawn_from {
+                notes.push(format!(
+                    "note: the agent was trained on universes of {universe} stocks drawn at random from {drawn_from}; it plays the first {universe} alphabetically here"
+                ));
+            }
             if overlaps {
                 notes.push(format!(
                     "warning: the backtest from {} overlaps the agent's training period (to {trained_to}): these are in-sample results",

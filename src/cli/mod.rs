@@ -370,6 +370,12 @@ fn train_pendulum(config: &Config, preset: &str, out: Option<&Path>) -> Result<(
 }
 
 fn resume(dir: &Path, max_steps: Option<u64>, episodes: Option<usize>) -> Result<()> {
+    if run::trade::is_trade_checkpoint(dir) {
+        return Err(Error::Argument(format!(
+            "{}: trading runs cannot be resumed yet (the game does not save its state); start a new run",
+            dir.display()
+        )));
+    }
     // Both closures reach the bar: the first creates it once the saved config is known.
     let progress: std::cell::RefCell<Option<Progress>> = std::cell::RefCell::new(None);
     let result = run::resume_pendulum(

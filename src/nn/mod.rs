@@ -129,6 +129,50 @@ impl Dense {
         device: &Device,
     ) -> Result<Self> {
         let limit = (6.0 / inputs as f64).sqrt();
+        Self::uniform(
+            name,
+            (inputs, outputs),
+            limit,
+            activation,
+            rng,
+            dtype,
+            device,
+        )
+    }
+
+    /// A layer initialised as Keras's default `glorot_uniform`: weights uniform in
+    /// `[-sqrt(6 / (inputs + outputs)), sqrt(6 / (inputs + outputs))]`, biases zero.
+    pub fn glorot_uniform(
+        name: &str,
+        inputs: usize,
+        outputs: usize,
+        activation: Activation,
+        rng: &mut impl Rng,
+        dtype: DType,
+        device: &Device,
+    ) -> Result<Self> {
+        let limit = (6.0 / (inputs + outputs) as f64).sqrt();
+        Self::uniform(
+            name,
+            (inputs, outputs),
+            limit,
+            activation,
+            rng,
+            dtype,
+            device,
+        )
+    }
+
+    /// Weights uniform in `[-limit, limit)`, biases zero.
+    fn uniform(
+        name: &str,
+        (inputs, outputs): (usize, usize),
+        limit: f64,
+        activation: Activation,
+        rng: &mut impl Rng,
+        dtype: DType,
+        device: &Device,
+    ) -> Result<Self> {
         let weights: Vec<f64> = (0..inputs * outputs)
             .map(|_| rng.random_range(-limit..limit))
             .collect();

@@ -190,6 +190,13 @@ impl Optimizer {
     /// unchanged, and so are its moments. If a gradient or a new value is not finite, nothing
     /// is changed and the error is a [`NonFinite`].
     pub fn apply(&mut self, gradients: &[Option<Tensor>], scale: f64) -> Result<()> {
+        if gradients.len() != self.vars.len() {
+            return Err(candle_core::Error::Msg(format!(
+                "optimizer: {} gradients for {} variables",
+                gradients.len(),
+                self.vars.len()
+            )));
+        }
         let t = (self.steps + 1) as i32;
         let OptimizerSettings {
             kind,

@@ -7,8 +7,10 @@
 //! features -> Dense(30, relu) -> value: Dense(1, linear)
 //! ```
 //!
-//! The mean is not scaled (the action bound is 1). Both heads read the trunk's features, so
-//! both losses shape the LSTM layers (see [`ActorCritic`] for which optimiser updates them).
+//! The mean is not scaled (the action bound is 1). The relu layers are he_uniform, as SPEC.md
+//! says; the output layers, for which it names no initialiser, take Keras's default,
+//! glorot_uniform. Both heads read the trunk's features, so both losses shape the LSTM layers
+//! (see [`ActorCritic`] for which optimiser updates them).
 
 use super::{named_vars_of, rows_tensor, ActorCritic, MIN_VARIANCE};
 use crate::nn::{summary, Activation, Dense, Lstm, LstmOutput, SummaryRow};
@@ -54,8 +56,9 @@ pub struct LstmActorCritic {
 }
 
 impl LstmActorCritic {
-    /// A freshly initialised model: the LSTM layers as Keras initialises them, the dense
-    /// layers he_uniform, all drawn from `rng` in the order of the layers.
+    /// A freshly initialised model: the LSTM layers as Keras initialises them, the relu layers
+    /// he_uniform and the output layers glorot_uniform, all drawn from `rng` in the order of
+    /// the layers.
     pub fn new(
         shape: LstmShape,
         rng: &mut impl Rng,
@@ -74,7 +77,11 @@ impl LstmActorCritic {
             trunk.push(Lstm::keras_init(&name, width, units, rng, dtype, device)?);
             width = units;
         }
-        let mut dense = |name: &str, i, o, a| Dense::he_uniform(name, i, o, a, rng, dtype, device);
+        // The relu layers he_uniform, the output layers glorot_uniform.
+        let mut dense = |name: &str, i, o, a| match a {
+            Activation::Relu => Dense::he_uniform(name, i, o, a, rng, dtype, device),
+            _ => Dense::glorot_uniform(name, i, o, a, rng, dtype, device),
+        };
         let actor_hidden = dense(
             "actor.hidden.0",
             width,
@@ -251,7 +258,7 @@ impl ActorCritic for LstmActorCritic {
         let critic = [row(&self.critic_hidden, ""), row(&self.value, "")];
         format!(
             "{}\n{}\n{}",
-            summary("shared trunk (updated by both optimisers)", &trunk),
+            summary("shared trunk", &trunk),
             summary("actor head", &actor),
             summary("critic head", &critic)
         )

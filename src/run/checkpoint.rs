@@ -189,6 +189,12 @@ pub fn load(path: &Path) -> Result<Checkpoint> {
             format!("cannot read checkpoint metadata: {e}{hint}"),
         )
     })?;
+    if crate::run::trade::is_trade_checkpoint(&meta_path) {
+        return Err(Error::bad_file(
+            &meta_path,
+            "this is a trading agent's checkpoint; `a2c backtest` plays it",
+        ));
+    }
     let metadata: Metadata = serde_json::from_slice(&text).map_err(|e| {
         Error::bad_file(
             &meta_path,

@@ -41,6 +41,8 @@ pub struct TradeMetadata {
     /// The stocks of the agent's universe, in the order of its actions (when the config
     /// draws fewer than all stocks, the first `universe_size` of the data, alphabetically).
     pub tickers: Vec<String>,
+    /// The number of stocks of the data the universes were drawn from.
+    pub market_stocks: usize,
     /// Days in one observation.
     pub lookback: usize,
     /// The weights file, a name beside the metadata.
@@ -171,6 +173,7 @@ pub fn train_trade(
         a2c_version: env!("CARGO_PKG_VERSION").into(),
         data_dir: data_dir.to_path_buf(),
         tickers: tickers.clone(),
+        market_stocks: game.market().n_stocks(),
         lookback: LOOKBACK,
         weights_file: super::checkpoint::WEIGHTS_FILE.into(),
         config: config.clone(),
