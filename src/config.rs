@@ -317,6 +317,12 @@ impl Config {
     /// The config of a trading run, as [`Config::load`] but from the `trade-` presets
     /// (`--preset book` is `trade-book`). Returns the short preset name (`book`).
     pub fn load_trade(preset: Option<&str>, file: Option<&Path>) -> Result<(String, Self)> {
+        if let Some(p) = preset.filter(|p| !PRESETS.iter().any(|(n, _)| *n == format!("trade-{p}")))
+        {
+            return Err(Error::Argument(format!(
+                "unknown preset `{p}` for the trading game; its presets are: book, a2c"
+            )));
+        }
         let (name, config) = Self::load_for("trade-", preset, file)?;
         Ok((name.trim_start_matches("trade-").to_string(), config))
     }

@@ -50,8 +50,8 @@ pub enum Command {
     Train {
         /// The environment to train on.
         env: EnvName,
-        /// The preset to start from: book, a2c or a3c. Default: the preset named by the config
-        /// file's `algorithm` key, else book.
+        /// The preset to start from: book, a2c or a3c (trade: book or a2c). Default: the preset
+        /// named by the config file's `algorithm` key, else book.
         #[arg(long)]
         preset: Option<String>,
         /// A TOML file whose keys replace the preset's (it may set only some keys; a run's own
