@@ -398,12 +398,7 @@ impl Config {
 
     /// Checks every value against its allowed range.
     pub fn validate(&self, origin: &str) -> Result<()> {
-        let fail = |key: &str, value: String, expected: &str| {
-            Err(Error::Config {
-                origin: origin.to_string(),
-                message: one_line(&format!("`{key}` = {value}: expected {expected}")),
-            })
-        };
+        let fail = |key: &str, value: String, expected: &str| refuse(origin, key, value, expected);
         let positive = [
             ("actor_lr", self.actor_lr),
             ("critic_lr", self.critic_lr),
@@ -544,12 +539,7 @@ impl Config {
 
     /// Checks the keys of the trading game and agent.
     fn validate_trading(&self, origin: &str) -> Result<()> {
-        let fail = |key: &str, value: String, expected: &str| {
-            Err(Error::Config {
-                origin: origin.to_string(),
-                message: one_line(&format!("`{key}` = {value}: expected {expected}")),
-            })
-        };
+        let fail = |key: &str, value: String, expected: &str| refuse(origin, key, value, expected);
         if let Some(n) = self.universe_size.filter(|n| !(1..=10_000).contains(n)) {
             return fail(
                 "universe_size",
@@ -659,6 +649,14 @@ impl Config {
             },
         }
     }
+}
+
+/// The error for `key` holding `value` where `expected` was wanted, from `origin`.
+fn refuse(origin: &str, key: &str, value: String, expected: &str) -> Result<()> {
+    Err(Error::Config {
+        origin: origin.to_string(),
+        message: one_line(&format!("`{key}` = {value}: expected {expected}")),
+    })
 }
 
 /// Every key a config can hold (optional ones included), as a table.

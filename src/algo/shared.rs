@@ -45,13 +45,18 @@ impl Gradients {
                 .map(|(_, v)| grads.get(v.as_tensor()).cloned())
                 .collect()
         };
-        let mut actor = model.trunk_named_vars();
-        actor.extend(model.actor_named_vars());
         Self {
-            actor: pick(actor),
+            actor: pick(actor_side(model)),
             critic: pick(model.critic_named_vars()),
         }
     }
+}
+
+/// What the actor's optimiser updates: the trunk's variables, then the actor's own.
+fn actor_side(model: &impl ActorCritic) -> Vec<(String, Var)> {
+    let mut vars = model.trunk_named_vars();
+    vars.extend(model.actor_named_vars());
+    vars
 }
 
 /// Which optimisers update a trunk that the actor and the critic share.
@@ -78,8 +83,7 @@ impl NetworkOptimizers {
     /// Optimisers for `model`'s actor and critic as `config` says; `trunk` says which of them
     /// also update the variables the two share (the trunk's come first in their lists).
     pub fn new(model: &impl ActorCritic, config: &Config, trunk: TrunkUpdates) -> Self {
-        let mut actor = model.trunk_named_vars();
-        actor.extend(model.actor_named_vars());
+        let actor = actor_side(model);
         let mut critic = match trunk {
             TrunkUpdates::Both => model.trunk_named_vars(),
             TrunkUpdates::ActorOnly => Vec::new(),

@@ -182,22 +182,15 @@ impl ActorCritic for LstmActorCritic {
     fn input_tensor(&self, normalized: &[f64]) -> Result<Tensor> {
         let (days, stocks) = (self.shape.lookback, self.shape.stocks);
         let scale = self.shape.input_scale;
-        let rows = if scale == 1.0 {
-            rows_tensor(
-                normalized,
-                days * stocks,
-                self.dtype(),
-                self.mean.weight.device(),
-            )?
+        let scaled: Vec<f64>;
+        let values = if scale == 1.0 {
+            normalized
         } else {
-            let scaled: Vec<f64> = normalized.iter().map(|x| x * scale).collect();
-            rows_tensor(
-                &scaled,
-                days * stocks,
-                self.dtype(),
-                self.mean.weight.device(),
-            )?
+            scaled = normalized.iter().map(|x| x * scale).collect();
+            &scaled
         };
+        let device = self.mean.weight.device();
+        let rows = rows_tensor(values, days * stocks, self.dtype(), device)?;
         rows.reshape((rows.dim(0)?, days, stocks))
     }
 

@@ -189,7 +189,7 @@ pub fn load(path: &Path) -> Result<Checkpoint> {
             format!("cannot read checkpoint metadata: {e}{hint}"),
         )
     })?;
-    if crate::run::trade::is_trade_checkpoint(&meta_path) {
+    if crate::run::trade::is_trade_metadata(&text) {
         return Err(Error::bad_file(
             &meta_path,
             "this is a trading agent's checkpoint; `a2c backtest` plays it",

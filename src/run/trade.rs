@@ -228,10 +228,13 @@ pub fn save(dir: &Path, model: &LstmActorCritic, metadata: &TradeMetadata) -> Re
 /// Whether `path` (a run folder, or its `checkpoint.json` or `checkpoint.safetensors`)
 /// holds a trading checkpoint's metadata.
 pub fn is_trade_checkpoint(path: &Path) -> bool {
-    std::fs::read(metadata_path(path))
-        .ok()
-        .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(&bytes).ok())
-        .is_some_and(|v| v.get("format").and_then(|f| f.as_str()) == Some(FORMAT))
+    std::fs::read(metadata_path(path)).is_ok_and(|bytes| is_trade_metadata(&bytes))
+}
+
+/// Whether `bytes` are a JSON object whose `format` is a trading checkpoint's.
+pub fn is_trade_metadata(bytes: &[u8]) -> bool {
+    serde_json::from_slice::<serde_json::Value>(bytes)
+        .is_ok_and(|v| v.get("format").and_then(|f| f.as_str()) == Some(FORMAT))
 }
 
 /// Loads the trading checkpoint at `path` (a run folder, or its `checkpoint.json` or
