@@ -12,8 +12,11 @@
 //! (A3C's workers), given in the order of its variables, scaled by a factor (gradient-norm
 //! clipping).
 
-use candle_core::{backprop::GradStore, DType, Result, Tensor, Var, WithDType};
+use candle_core::{
+    backprop::GradStore, CpuStorage, DType, InplaceOp1, Layout, Result, Tensor, Var, WithDType,
+};
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 
 /// Which update rule.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -187,8 +190,10 @@ impl Optimizer {
 
     /// Applies one update from `gradients` (one per variable, in order), each multiplied by
     /// `scale`. A variable without a gradient (it did not take part in the loss) is left
-    /// unchanged, and so are its moments. If a gradient or a new value is not finite, nothing
-    /// is changed and the error is a [`NonFinite`].
+    /// unchanged, and so are its moments. If a gradient is not finite, nothing is changed and
+    /// the error is a [`NonFinite`]; so is it if a new value is not finite.
+    ///
+    /// The new values are written in place, into each variable's own storage.
     pub fn apply(&mut self, gradients: &[Option<Tensor>], scale: f64) -> Result<()> {
         if gradients.len() != self.vars.len() {
             return Err(candle_core::Error::Msg(format!(
@@ -221,7 +226,7 @@ impl Optimizer {
         // Every gradient is read and checked before anything changes, so a non-finite one
         // leaves the weights and moments as they were. (With finite gradients a new value can
         // only overflow through an absurd learning rate; that is reported too, after the
-        // moments of the variables up to it were updated.)
+        // variables were updated: the run stops there, and its last checkpoint is intact.)
         let mut read = Vec::with_capacity(self.vars.len());
         for (k, (var, grad)) in self.vars.iter().zip(gradients).enumerate() {
             let Some(grad) = grad else {
@@ -242,16 +247,72 @@ impl Optimizer {
             }
             read.push((k, values));
         }
-        for (k, values) in read {
-            let (var, name) = (&self.vars[k], &self.names[k]);
-            let (m, v) = (&mut self.first_moments[k], &mut self.second_moments[k]);
-            let new_value = match values {
-                Grad::F32(g) => rule.apply::<f32>(var, &g, scale, m, v, name)?,
-                Grad::F64(g) => rule.apply::<f64>(var, &g, scale, m, v, name)?,
+        for (k, grad) in read {
+            let update = InPlace {
+                name: &self.names[k],
+                grad,
+                rule: &rule,
+                scale,
+                moments: RefCell::new((&mut self.first_moments[k], &mut self.second_moments[k])),
             };
-            var.set(&new_value)?;
+            self.vars[k].inplace_op1(&update)?;
         }
         self.steps += 1;
+        Ok(())
+    }
+}
+
+/// One variable's update as a candle in-place operation, which writes the new values straight
+/// into the variable's storage (`Var::set` would copy in a whole new tensor: the trading
+/// agent's trunk has 156k values, updated by both of the book's optimisers every step).
+struct InPlace<'a> {
+    /// The variable's name, for errors.
+    name: &'a str,
+    /// Its gradient, already read and checked.
+    grad: Grad,
+    rule: &'a Rule,
+    /// The factor on the gradient.
+    scale: f64,
+    /// Its first and second moments (`cpu_fwd` only gets `&self`).
+    moments: RefCell<(&'a mut Vec<f64>, &'a mut Vec<f64>)>,
+}
+
+impl InplaceOp1 for InPlace<'_> {
+    fn name(&self) -> &'static str {
+        "optimizer-update"
+    }
+
+    fn cpu_fwd(&self, storage: &mut CpuStorage, layout: &Layout) -> Result<()> {
+        let (start, end) = layout.contiguous_offsets().ok_or_else(|| {
+            candle_core::Error::Msg(format!("optimizer: {} is not contiguous", self.name))
+        })?;
+        if end - start != self.grad.len() {
+            return Err(candle_core::Error::Msg(format!(
+                "optimizer: {} has {} values but its gradient {}",
+                self.name,
+                end - start,
+                self.grad.len()
+            )));
+        }
+        let mut moments = self.moments.borrow_mut();
+        let (m, v) = &mut *moments;
+        let finite = match (storage, &self.grad) {
+            (CpuStorage::F32(theta), Grad::F32(g)) => {
+                update(self.rule, &mut theta[start..end], g, self.scale, m, v)
+            }
+            (CpuStorage::F64(theta), Grad::F64(g)) => {
+                update(self.rule, &mut theta[start..end], g, self.scale, m, v)
+            }
+            _ => {
+                return Err(candle_core::Error::Msg(format!(
+                    "optimizer: {} and its gradient differ in type",
+                    self.name
+                )))
+            }
+        };
+        if !finite {
+            return Err(NonFinite::error(format!("value of {}", self.name)));
+        }
         Ok(())
     }
 }
@@ -276,6 +337,14 @@ enum Grad {
 }
 
 impl Grad {
+    /// Number of values.
+    fn len(&self) -> usize {
+        match self {
+            Grad::F32(g) => g.len(),
+            Grad::F64(g) => g.len(),
+        }
+    }
+
     /// Whether every entry, times `scale`, is finite.
     fn all_finite(&self, scale: f64) -> bool {
         match self {
@@ -287,7 +356,8 @@ impl Grad {
 
 /// Applies `rule` to every element, with AVX2 and FMA where the processor has them (the
 /// loop is the same; only the instructions the compiler may use differ, and the default
-/// x86-64 target allows neither). The moments are kept in f64.
+/// x86-64 target allows neither). The moments are kept in f64. Returns whether every new
+/// value is finite.
 fn update<T: WithDType>(
     rule: &Rule,
     theta: &mut [T],
@@ -295,14 +365,15 @@ fn update<T: WithDType>(
     scale: f64,
     m: &mut [f64],
     v: &mut [f64],
-) {
+) -> bool {
     #[cfg(target_arch = "x86_64")]
     if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
         // SAFETY: the processor supports the features the function is compiled for.
         unsafe { update_avx2(rule, theta, grad, scale, m, v) };
-        return;
+        return theta.iter().all(|t| t.to_f64().is_finite());
     }
     update_portable(rule, theta, grad, scale, m, v);
+    theta.iter().all(|t| t.to_f64().is_finite())
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -367,25 +438,6 @@ enum Rule {
         alpha: f64,
         eps: f64,
     },
-}
-
-impl Rule {
-    fn apply<T: WithDType>(
-        &self,
-        var: &Var,
-        grad: &[T],
-        scale: f64,
-        m: &mut [f64],
-        v: &mut [f64],
-        name: &str,
-    ) -> Result<Tensor> {
-        let mut theta: Vec<T> = var.flatten_all()?.to_vec1()?;
-        update(self, &mut theta, grad, scale, m, v);
-        if theta.iter().any(|t| !t.to_f64().is_finite()) {
-            return Err(NonFinite::error(format!("value of {name}")));
-        }
-        Tensor::from_vec(theta, var.shape(), var.device())
-    }
 }
 
 #[cfg(test)]
@@ -461,6 +513,20 @@ mod tests {
             expected -= 0.01 * g / (sq.sqrt() + 1e-5);
         }
         assert_abs_diff_eq!(x.to_vec1::<f64>().unwrap()[0], expected, epsilon = 1e-14);
+    }
+
+    #[test]
+    fn a_value_that_overflows_is_named() {
+        let a = Var::new(&[f64::MAX / 2.0, 2.0], &Device::Cpu).unwrap();
+        let huge = OptimizerSettings {
+            lr: f64::MAX,
+            ..settings()
+        };
+        let mut opt = Optimizer::new(vec![a.clone()], huge).with_names(vec!["a".into()]);
+        let grads = [Some(Tensor::new(&[-1.0f64, -1.0], &Device::Cpu).unwrap())];
+        let err = opt.apply(&grads, 1.0).unwrap_err();
+        assert_eq!(NonFinite::find(&err).unwrap().quantity, "value of a");
+        assert_eq!(opt.steps(), 0);
     }
 
     #[test]
