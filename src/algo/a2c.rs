@@ -236,6 +236,11 @@ impl<E: Env> RolloutCollector<E> {
         self.scores[0]
     }
 
+    /// The first environment's [`Env::status`].
+    pub fn status(&self) -> Option<String> {
+        self.envs.status()
+    }
+
     /// Collects `settings.n_steps` steps of every environment with `model`, updating the
     /// model's observation statistics (if it normalises) with every observation it sees.
     pub fn collect(

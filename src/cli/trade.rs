@@ -130,7 +130,8 @@ pub fn train(config: &Config, preset: &str, data: &Path, out: Option<&Path>) -> 
     Ok(())
 }
 
-/// The progress bar of a trading run: steps, the day's reward, the episode's score so far.
+/// The progress bar of a trading run: steps, the day's reward, the episode's score so far, and
+/// the portfolio's 20-day Sharpe ratio and value (whatever the reward).
 struct Progress {
     bar: ProgressBar,
     reward_label: &'static str,
@@ -163,8 +164,12 @@ impl Progress {
             run::Event::Progress(report) => {
                 self.bar.set_position(report.steps);
                 self.bar.set_message(format!(
-                    "{} {:+8.3}  episode score {:9.2}{}",
-                    self.reward_label, report.reward, report.episode_score, self.last_episode
+                    "{} {:+8.3}  episode score {:9.2}  {}{}",
+                    self.reward_label,
+                    report.reward,
+                    report.episode_score,
+                    report.status.as_deref().unwrap_or(""),
+                    self.last_episode
                 ));
             }
             run::Event::Episode(record) => {

@@ -104,6 +104,13 @@ pub trait Env {
         let _ = snapshot;
         Err(format!("{} cannot restore a saved state", self.id()))
     }
+
+    /// A short account of the current episode for a progress display (the trading game: the
+    /// portfolio's rolling Sharpe ratio and value, whatever the reward), or `None` (the
+    /// default) where the reward says it all.
+    fn status(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Truncates episodes of the wrapped environment after `max_episode_steps` steps.
@@ -168,6 +175,10 @@ impl<E: Env> Env for TimeLimit<E> {
             step.truncated = true;
         }
         step
+    }
+
+    fn status(&self) -> Option<String> {
+        self.inner.status()
     }
 
     fn snapshot(&self) -> Option<serde_json::Value> {

@@ -157,8 +157,54 @@ pub struct Portfolio {
     end: usize,
     account: Account,
     tracker: RewardTracker,
+    /// The portfolio's record this episode, for [`Env::status`].
+    record: EpisodeRecord,
     last_trade: Option<Trade>,
     done: bool,
+}
+
+/// What a person watching the training wants to know about the episode so far, whatever the
+/// reward: the 20-day Sharpe ratio of the portfolio's net daily returns (the book's reward
+/// formula) and the value of one unit invested at the episode's start.
+#[derive(Debug, Clone, PartialEq)]
+struct EpisodeRecord {
+    sharpe: RewardTracker,
+    last_sharpe: f64,
+    days: usize,
+    value: f64,
+}
+
+impl EpisodeRecord {
+    fn new() -> Self {
+        Self {
+            sharpe: RewardTracker::new(Reward::RollingSharpe),
+            last_sharpe: 0.0,
+            days: 0,
+            value: 1.0,
+        }
+    }
+
+    /// Records a day's net return.
+    fn push(&mut self, net_return: f64) {
+        self.last_sharpe = self.sharpe.push(net_return);
+        self.days += 1;
+        self.value *= 1.0 + net_return;
+    }
+
+    /// One line for a progress display.
+    fn describe(&self) -> String {
+        if self.days < SHARPE_WINDOW {
+            format!(
+                "portfolio value {:.3} (Sharpe from day {SHARPE_WINDOW})",
+                self.value
+            )
+        } else {
+            format!(
+                "portfolio 20-day Sharpe {:+.3}, value {:.3}",
+                self.last_sharpe, self.value
+            )
+        }
+    }
 }
 
 impl Portfolio {
@@ -208,6 +254,7 @@ impl Portfolio {
             end: 0,
             account: Account::new(universe_size),
             tracker: RewardTracker::new(settings.reward),
+            record: EpisodeRecord::new(),
             last_trade: None,
             done: false,
         };
@@ -271,6 +318,7 @@ impl Portfolio {
         self.end = start + length;
         self.account = Account::new(columns.len());
         self.tracker = RewardTracker::new(self.settings.reward);
+        self.record = EpisodeRecord::new();
         self.last_trade = None;
         self.done = false;
     }
@@ -332,6 +380,7 @@ impl Env for Portfolio {
         let scored = universe.row(self.window + LOOKBACK);
         let trade = self.account.trade(&target, scored, &self.settings.trading);
         let reward = self.tracker.push(trade.net_return);
+        self.record.push(trade.net_return);
         self.last_trade = Some(trade);
         self.window += 1;
         let terminated = self.window == self.windows();
@@ -343,6 +392,11 @@ impl Env for Portfolio {
             terminated,
             truncated,
         }
+    }
+
+    /// The portfolio's 20-day Sharpe ratio of net daily returns and its value this episode.
+    fn status(&self) -> Option<String> {
+        Some(self.record.describe())
     }
 }
 
@@ -470,6 +524,44 @@ mod tests {
             trade.net_return,
             trade.gross_return - 0.001,
             epsilon = 1e-15
+        );
+    }
+
+    #[test]
+    fn the_status_reports_the_portfolio_sharpe_and_value_whatever_the_reward() {
+        let m = market(140, 1);
+        let settings = PortfolioSettings {
+            reward: Reward::LogReturn,
+            ..PortfolioSettings::default()
+        };
+        let mut env = Portfolio::new(m.clone(), settings).unwrap();
+        env.reset(None);
+        // All in the one stock from cash, no costs: each day earns that day's return.
+        let returns: Vec<f64> = (0..25).map(|t| m.row(LOOKBACK + t)[0]).collect();
+        for _ in 0..5 {
+            env.step(&[1.0]);
+        }
+        let value: f64 = returns[..5].iter().map(|r| 1.0 + r).product();
+        assert_eq!(
+            env.status().unwrap(),
+            format!("portfolio value {value:.3} (Sharpe from day 20)")
+        );
+        for _ in 5..25 {
+            env.step(&[1.0]);
+        }
+        let value: f64 = returns.iter().map(|r| 1.0 + r).product();
+        let last = &returns[5..];
+        let mean = last.iter().sum::<f64>() / 20.0;
+        let std = (last.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / 20.0).sqrt();
+        let sharpe = mean / (std + 1e-4);
+        assert_eq!(
+            env.status().unwrap(),
+            format!("portfolio 20-day Sharpe {sharpe:+.3}, value {value:.3}")
+        );
+        env.reset(None);
+        assert_eq!(
+            env.status().unwrap(),
+            "portfolio value 1.000 (Sharpe from day 20)"
         );
     }
 

@@ -76,6 +76,11 @@ impl<E: Env> VecEnv<E> {
         observations
     }
 
+    /// The first environment's [`Env::status`].
+    pub fn status(&self) -> Option<String> {
+        self.envs[0].status()
+    }
+
     /// The snapshots of every environment, or `None` if one of them cannot be saved.
     pub fn snapshot(&self) -> Option<Vec<serde_json::Value>> {
         self.envs.iter().map(Env::snapshot).collect()

@@ -240,6 +240,7 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
                     steps,
                     reward,
                     episode_score: score,
+                    status: self.env.status(),
                 }))?;
                 if self.evaluator.due(self.steps) {
                     let model = &self.learner.model;
@@ -377,6 +378,7 @@ impl<E: Env, M: ActorCritic> A2cRun<E, M> {
                 steps,
                 reward: self.collector.last_reward(),
                 episode_score: self.collector.running_score(),
+                status: self.collector.status(),
             }))?;
             if self.evaluator.due(steps) {
                 self.evaluator

@@ -84,7 +84,7 @@ impl EvalRecord {
 }
 
 /// Something a training loop reports as it happens.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub enum Event<'a> {
     /// An episode ended.
     Episode(&'a EpisodeRecord),
@@ -96,7 +96,7 @@ pub enum Event<'a> {
 }
 
 /// Where training stands within an episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StepReport {
     /// Environment steps since the start of the run.
     pub steps: u64,
@@ -104,6 +104,8 @@ pub struct StepReport {
     pub reward: f64,
     /// The sum of those rewards so far in its episode.
     pub episode_score: f64,
+    /// The first environment's own account of its episode ([`crate::env::Env::status`]).
+    pub status: Option<String>,
 }
 
 /// The records of a run so far and its stopping rules: stop when the rolling mean score
@@ -465,10 +467,12 @@ fn run_pendulum(
         Start::Resumed(_, state) => state.board.evals.clone(),
     };
     let mut observer = |event: Event<'_>| -> Result<()> {
-        on_event(event);
         if let Event::Evaluation(record) = event {
             evals.push(record.clone());
+            on_event(event);
             files::write_atomic(&evals_path, evals_csv(&evals).as_bytes())?;
+        } else {
+            on_event(event);
         }
         Ok(())
     };

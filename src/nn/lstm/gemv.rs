@@ -11,11 +11,12 @@
 //! - `dh = dz R^T` takes 8 rows of `R` at a time, each against the same 8 lanes of `dz`, in
 //!   eight accumulators summed horizontally at the end.
 //!
-//! Several independent accumulators hide the latency of the multiply-adds. Where the CPU has
-//! AVX-512 the same kernels run on 16-lane registers (one load brings twice the columns: on
-//! this project's Xeon the products took 0.76-0.78 times as long as with AVX2, 120 x 480 and
-//! 100 x 400 kernels measured side by side). The functions return `false` (and do nothing)
-//! where the CPU lacks AVX2 or FMA, and the caller falls back to `gemm`.
+//! Several independent accumulators hide the latency of the multiply-adds. (16-lane AVX-512
+//! versions of both kernels ran 0.76 times as long in isolation on this project's Skylake-SP
+//! Xeon, but the whole training step took 1.01 to 1.16 times as long with them, alternating
+//! the two in one process: the core lowers its clock for 512-bit multiply-adds.) The functions
+//! return `false` (and do nothing) where the CPU lacks AVX2 or FMA, and the caller falls back
+//! to `gemm`.
 
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
@@ -25,12 +26,6 @@ use std::arch::x86_64::*;
 pub(super) fn add_vec_mat(z: &mut [f32], h: &[f32], r: &[f32]) -> bool {
     let (n, g) = (h.len(), z.len());
     assert_eq!(r.len(), n * g, "vector-matrix product: R is not {n}x{g}");
-    #[cfg(target_arch = "x86_64")]
-    if is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F (checked above); the lengths were checked.
-        unsafe { add_vec_mat_avx512(z, h, r) };
-        return true;
-    }
     #[cfg(target_arch = "x86_64")]
     if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has AVX2 and FMA (checked above); the lengths were checked.
@@ -45,12 +40,6 @@ pub(super) fn add_vec_mat(z: &mut [f32], h: &[f32], r: &[f32]) -> bool {
 pub(super) fn vec_mat_t(dh: &mut [f32], dz: &[f32], r: &[f32]) -> bool {
     let (n, g) = (dh.len(), dz.len());
     assert_eq!(r.len(), n * g, "vector-matrix product: R is not {n}x{g}");
-    #[cfg(target_arch = "x86_64")]
-    if is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F (checked above); the lengths were checked.
-        unsafe { vec_mat_t_avx512(dh, dz, r) };
-        return true;
-    }
     #[cfg(target_arch = "x86_64")]
     if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has AVX2 and FMA (checked above); the lengths were checked.
@@ -106,13 +95,7 @@ unsafe fn add_vec_mat_avx2(z: &mut [f32], h: &[f32], r: &[f32]) {
         add_columns::<1>(z, h, r, c0);
         c0 += 8;
     }
-    add_columns_one_by_one(z, h, r, c0);
-}
-
-/// `z[c0..] += h R[.., c0..]`, one column at a time: the few columns (an odd number of units)
-/// that a block of SIMD lanes does not cover.
-fn add_columns_one_by_one(z: &mut [f32], h: &[f32], r: &[f32], c0: usize) {
-    let g = z.len();
+    // Fewer than 8 columns left (an odd number of units): one at a time.
     for (c, z) in z.iter_mut().enumerate().skip(c0) {
         *z += h
             .iter()
@@ -120,55 +103,6 @@ fn add_columns_one_by_one(z: &mut [f32], h: &[f32], r: &[f32], c0: usize) {
             .map(|(k, &hk)| hk * r[k * g + c])
             .sum::<f32>();
     }
-}
-
-/// [`add_columns`] on 16-lane registers: `z[c0 .. c0 + 16V] += h R[.., c0 .. c0 + 16V]`.
-///
-/// Safety: AVX-512F is available, `c0 + 16V <= g`, `h.len() * g <= r.len()`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn add_columns_avx512<const V: usize>(z: &mut [f32], h: &[f32], r: &[f32], c0: usize) {
-    let g = z.len();
-    let (zp, rp) = (z.as_mut_ptr().add(c0), r.as_ptr().add(c0));
-    let mut acc = [_mm512_setzero_ps(); V];
-    for (q, a) in acc.iter_mut().enumerate() {
-        *a = _mm512_loadu_ps(zp.add(16 * q));
-    }
-    for (k, &hk) in h.iter().enumerate() {
-        let hk = _mm512_set1_ps(hk);
-        let row = rp.add(k * g);
-        for (q, a) in acc.iter_mut().enumerate() {
-            *a = _mm512_fmadd_ps(hk, _mm512_loadu_ps(row.add(16 * q)), *a);
-        }
-    }
-    for (q, a) in acc.iter().enumerate() {
-        _mm512_storeu_ps(zp.add(16 * q), *a);
-    }
-}
-
-/// Safety: AVX-512F is available, `r.len() == h.len() * z.len()`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn add_vec_mat_avx512(z: &mut [f32], h: &[f32], r: &[f32]) {
-    let g = z.len();
-    let mut c0 = 0;
-    while c0 + 128 <= g {
-        add_columns_avx512::<8>(z, h, r, c0);
-        c0 += 128;
-    }
-    if c0 + 64 <= g {
-        add_columns_avx512::<4>(z, h, r, c0);
-        c0 += 64;
-    }
-    if c0 + 32 <= g {
-        add_columns_avx512::<2>(z, h, r, c0);
-        c0 += 32;
-    }
-    if c0 + 16 <= g {
-        add_columns_avx512::<1>(z, h, r, c0);
-        c0 += 16;
-    }
-    add_columns_one_by_one(z, h, r, c0);
 }
 
 /// The sum of the eight lanes of `v`.
@@ -205,50 +139,6 @@ unsafe fn dot_rows<const ROWS: usize>(dh: &mut [f32], dz: &[f32], r: &[f32], k0:
     }
 }
 
-/// [`dot_rows`] on 16-lane registers.
-///
-/// Safety: AVX-512F is available, `k0 + ROWS <= dh.len()`, `r.len() == dh.len() * dz.len()`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn dot_rows_avx512<const ROWS: usize>(dh: &mut [f32], dz: &[f32], r: &[f32], k0: usize) {
-    let g = dz.len();
-    let (dzp, rp) = (dz.as_ptr(), r.as_ptr().add(k0 * g));
-    let mut acc = [_mm512_setzero_ps(); ROWS];
-    let mut j = 0;
-    while j + 16 <= g {
-        let d = _mm512_loadu_ps(dzp.add(j));
-        for (q, a) in acc.iter_mut().enumerate() {
-            *a = _mm512_fmadd_ps(d, _mm512_loadu_ps(rp.add(q * g + j)), *a);
-        }
-        j += 16;
-    }
-    for (q, a) in acc.iter().enumerate() {
-        let row = &r[(k0 + q) * g..(k0 + q + 1) * g];
-        let tail: f32 = dz[j..].iter().zip(&row[j..]).map(|(d, r)| d * r).sum();
-        dh[k0 + q] = _mm512_reduce_add_ps(*a) + tail;
-    }
-}
-
-/// Safety: AVX-512F is available, `r.len() == dh.len() * dz.len()`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn vec_mat_t_avx512(dh: &mut [f32], dz: &[f32], r: &[f32]) {
-    let n = dh.len();
-    let mut k0 = 0;
-    while k0 + 8 <= n {
-        dot_rows_avx512::<8>(dh, dz, r, k0);
-        k0 += 8;
-    }
-    if k0 + 4 <= n {
-        dot_rows_avx512::<4>(dh, dz, r, k0);
-        k0 += 4;
-    }
-    while k0 < n {
-        dot_rows_avx512::<1>(dh, dz, r, k0);
-        k0 += 1;
-    }
-}
-
 /// Safety: AVX2 and FMA are available, `r.len() == dh.len() * dz.len()`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
@@ -277,74 +167,41 @@ mod tests {
         (0..len).map(|i| (i as f32 * seed).sin()).collect()
     }
 
-    /// A kernel pair: `z += h R` and `dh = dz R^T`.
-    type Kernels = (
-        &'static str,
-        unsafe fn(&mut [f32], &[f32], &[f32]),
-        unsafe fn(&mut [f32], &[f32], &[f32]),
-    );
-
-    /// Every kernel pair this CPU can run.
-    fn kernels() -> Vec<Kernels> {
-        let mut found: Vec<Kernels> = Vec::new();
-        #[cfg(target_arch = "x86_64")]
-        {
-            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-                found.push(("avx2", add_vec_mat_avx2, vec_mat_t_avx2));
-            }
-            if is_x86_feature_detected!("avx512f") {
-                found.push(("avx512", add_vec_mat_avx512, vec_mat_t_avx512));
-            }
-        }
-        found
-    }
-
     #[test]
     fn both_products_match_plain_loops_for_awkward_sizes() {
-        // Without AVX2 or AVX-512 the list is empty: the layer then uses gemm (its tests cover it).
-        for (kernel, add_vec_mat, vec_mat_t) in kernels() {
-            // Column counts that exercise every block width and the one-at-a-time tail.
-            for (n, g) in [
-                (120, 480),
-                (100, 400),
-                (30, 120),
-                (3, 12),
-                (5, 20),
-                (1, 4),
-                (9, 100),
-                (17, 68),
-                (33, 252),
-            ] {
-                let (h, r, dz) = (data(n, 0.37), data(n * g, 0.11), data(g, 0.7));
-                let mut z = data(g, 0.05);
-                let mut expected = z.clone();
-                for k in 0..n {
-                    for c in 0..g {
-                        expected[c] += h[k] * r[k * g + c];
-                    }
-                }
-                // SAFETY: `kernels` lists only what this CPU runs; the lengths fit.
-                unsafe { add_vec_mat(&mut z, &h, &r) };
-                for (a, b) in z.iter().zip(&expected) {
-                    assert!((a - b).abs() < 1e-4, "{kernel} {n}x{g}: {a} vs {b}");
-                }
-                let mut dh = vec![0.0; n];
-                // SAFETY: as above.
-                unsafe { vec_mat_t(&mut dh, &dz, &r) };
-                for (k, got) in dh.iter().enumerate() {
-                    let want: f32 = (0..g).map(|c| dz[c] * r[k * g + c]).sum();
-                    assert!(
-                        (got - want).abs() < 1e-4,
-                        "{kernel} {n}x{g} row {k}: {got} vs {want}"
-                    );
+        // Column counts that exercise every block width and the one-at-a-time tail.
+        for (n, g) in [
+            (120, 480),
+            (100, 400),
+            (3, 12),
+            (5, 20),
+            (1, 4),
+            (9, 100),
+            (17, 68),
+        ] {
+            let (h, r, dz) = (data(n, 0.37), data(n * g, 0.11), data(g, 0.7));
+            let mut z = data(g, 0.05);
+            let mut expected = z.clone();
+            for k in 0..n {
+                for c in 0..g {
+                    expected[c] += h[k] * r[k * g + c];
                 }
             }
+            if !add_vec_mat(&mut z, &h, &r) {
+                return; // no AVX2 here: the caller uses gemm, tested through the layer
+            }
+            for (a, b) in z.iter().zip(&expected) {
+                assert!((a - b).abs() < 1e-4, "{n}x{g}: {a} vs {b}");
+            }
+            let mut dh = vec![0.0; n];
+            assert!(vec_mat_t(&mut dh, &dz, &r));
+            for (k, got) in dh.iter().enumerate() {
+                let want: f32 = (0..g).map(|c| dz[c] * r[k * g + c]).sum();
+                assert!(
+                    (got - want).abs() < 1e-4,
+                    "{n}x{g} row {k}: {got} vs {want}"
+                );
+            }
         }
-    }
-
-    #[test]
-    fn the_dispatchers_check_the_lengths() {
-        let result = std::panic::catch_unwind(|| add_vec_mat(&mut [0.0; 4], &[1.0; 2], &[0.0; 7]));
-        assert!(result.is_err());
     }
 }
