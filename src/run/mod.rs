@@ -533,13 +533,27 @@ fn run_pendulum(
         }
     };
     let (_, outcome) = trained.map_err(name_folder)?;
+    let goals = (config.solve_threshold, config.target_eval_return);
+    finish_run(dir, config, "Pendulum", goals, outcome)
+}
+
+/// The end of every training run: draws the learning curve of `outcome` into `dir` and
+/// returns the run's files. `goals` are the solve threshold and the evaluation target to mark
+/// on the curve, where the game has them.
+fn finish_run(
+    dir: &Path,
+    config: &Config,
+    game: &str,
+    goals: (Option<f64>, Option<f64>),
+    outcome: TrainingOutcome,
+) -> Result<RunFiles> {
     let board = &outcome.scoreboard;
-    let title = format!("Pendulum, {:?}, seed {}", config.algorithm, config.seed);
+    let title = format!("{game}, {:?}, seed {}", config.algorithm, config.seed);
     crate::report::plot::learning_curve(
         &board.records,
         &board.evals,
-        config.solve_threshold,
-        config.target_eval_return,
+        goals.0,
+        goals.1,
         config.reward_scale,
         &title,
         &dir.join("learning_curve.png"),

@@ -201,21 +201,7 @@ pub fn train_trade(
         }
         _ => loops::A2cRun::new(make_env, model, config).run(&mut observer, &mut saver)?,
     };
-    let board = &outcome.scoreboard;
-    let title = format!("Trading game, {:?}, seed {}", config.algorithm, config.seed);
-    crate::report::plot::learning_curve(
-        &board.records,
-        &board.evals,
-        None,
-        None,
-        config.reward_scale,
-        &title,
-        &dir.join("learning_curve.png"),
-    )?;
-    Ok(RunFiles {
-        dir: dir.to_path_buf(),
-        outcome,
-    })
+    super::finish_run(dir, config, "Trading game", (None, None), outcome)
 }
 
 /// Writes `model`'s weights and then `metadata` into `dir`, each atomically.
