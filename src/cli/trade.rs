@@ -130,11 +130,13 @@ pub fn train(config: &Config, preset: &str, data: &Path, out: Option<&Path>) -> 
     Ok(())
 }
 
-/// The progress bar of a trading run: steps, the day's reward, the episode's score so far, and
-/// the portfolio's 20-day Sharpe ratio and value (whatever the reward).
+/// The progress bar of a trading run: steps, the episode's score so far, the portfolio's
+/// 20-day Sharpe ratio and value (whatever the reward), and the day's reward where the reward
+/// is not that Sharpe ratio.
 struct Progress {
     bar: ProgressBar,
-    reward_label: &'static str,
+    /// What the day's reward is, where the status does not already show it.
+    reward_label: Option<&'static str>,
     last_episode: String,
 }
 
@@ -147,10 +149,11 @@ impl Progress {
             )
             .expect("the template is valid"),
         );
+        // The book's reward is the portfolio's 20-day Sharpe ratio, which the status shows.
         let reward_label = match reward {
-            Reward::RollingSharpe => "20-day Sharpe",
-            Reward::LogReturn => "log return",
-            Reward::DifferentialSharpe { .. } => "differential Sharpe",
+            Reward::RollingSharpe => None,
+            Reward::LogReturn => Some("log return"),
+            Reward::DifferentialSharpe { .. } => Some("differential Sharpe"),
         };
         Self {
             bar,
@@ -163,10 +166,12 @@ impl Progress {
         match event {
             run::Event::Progress(report) => {
                 self.bar.set_position(report.steps);
+                let reward = self
+                    .reward_label
+                    .map(|label| format!("{label} {:+8.3}  ", report.reward))
+                    .unwrap_or_default();
                 self.bar.set_message(format!(
-                    "{} {:+8.3}  episode score {:9.2}  {}{}",
-                    self.reward_label,
-                    report.reward,
+                    "{reward}episode score {:9.2}  {}{}",
                     report.episode_score,
                     report.status.as_deref().unwrap_or(""),
                     self.last_episode

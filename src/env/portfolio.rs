@@ -157,8 +157,8 @@ pub struct Portfolio {
     end: usize,
     account: Account,
     tracker: RewardTracker,
-    /// The portfolio's record this episode, for [`Env::status`].
-    record: EpisodeRecord,
+    /// The portfolio's Sharpe ratio and value this episode, for [`Env::status`].
+    status: PortfolioStatus,
     last_trade: Option<Trade>,
     done: bool,
 }
@@ -167,14 +167,14 @@ pub struct Portfolio {
 /// reward: the 20-day Sharpe ratio of the portfolio's net daily returns (the book's reward
 /// formula) and the value of one unit invested at the episode's start.
 #[derive(Debug, Clone, PartialEq)]
-struct EpisodeRecord {
+struct PortfolioStatus {
     sharpe: RewardTracker,
     last_sharpe: f64,
     days: usize,
     value: f64,
 }
 
-impl EpisodeRecord {
+impl PortfolioStatus {
     fn new() -> Self {
         Self {
             sharpe: RewardTracker::new(Reward::RollingSharpe),
@@ -200,7 +200,7 @@ impl EpisodeRecord {
             )
         } else {
             format!(
-                "portfolio 20-day Sharpe {:+.3}, value {:.3}",
+                "portfolio {SHARPE_WINDOW}-day Sharpe {:+.3}, value {:.3}",
                 self.last_sharpe, self.value
             )
         }
@@ -254,7 +254,7 @@ impl Portfolio {
             end: 0,
             account: Account::new(universe_size),
             tracker: RewardTracker::new(settings.reward),
-            record: EpisodeRecord::new(),
+            status: PortfolioStatus::new(),
             last_trade: None,
             done: false,
         };
@@ -318,7 +318,7 @@ impl Portfolio {
         self.end = start + length;
         self.account = Account::new(columns.len());
         self.tracker = RewardTracker::new(self.settings.reward);
-        self.record = EpisodeRecord::new();
+        self.status = PortfolioStatus::new();
         self.last_trade = None;
         self.done = false;
     }
@@ -380,7 +380,7 @@ impl Env for Portfolio {
         let scored = universe.row(self.window + LOOKBACK);
         let trade = self.account.trade(&target, scored, &self.settings.trading);
         let reward = self.tracker.push(trade.net_return);
-        self.record.push(trade.net_return);
+        self.status.push(trade.net_return);
         self.last_trade = Some(trade);
         self.window += 1;
         let terminated = self.window == self.windows();
@@ -396,7 +396,7 @@ impl Env for Portfolio {
 
     /// The portfolio's 20-day Sharpe ratio of net daily returns and its value this episode.
     fn status(&self) -> Option<String> {
-        Some(self.record.describe())
+        Some(self.status.describe())
     }
 }
 

@@ -44,8 +44,11 @@ pub struct OptimizerSettings {
     pub eps: f64,
 }
 
-/// A gradient or a parameter that became NaN or infinite; the update that met it was not
-/// applied. Carried inside [`candle_core::Error::WrappedContext`], so that callers can tell it
+/// A gradient or a parameter that became NaN or infinite. A non-finite gradient is found before
+/// the update changes anything; a non-finite new value (only an absurd learning rate makes
+/// one) is found once written, after the variables before it were updated, so the optimiser
+/// and its model are then to be thrown away (the training loops stop, and the run's last
+/// checkpoint is intact). Carried inside [`candle_core::Error::WrappedContext`], so that callers can tell it
 /// from other failures and name the step.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("non-finite {quantity}")]
@@ -191,9 +194,11 @@ impl Optimizer {
     /// Applies one update from `gradients` (one per variable, in order), each multiplied by
     /// `scale`. A variable without a gradient (it did not take part in the loss) is left
     /// unchanged, and so are its moments. If a gradient is not finite, nothing is changed and
-    /// the error is a [`NonFinite`]; so is it if a new value is not finite.
+    /// the error is a [`NonFinite`]; a new value that is not finite is a [`NonFinite`] too,
+    /// found after it was written (see there).
     ///
-    /// The new values are written in place, into each variable's own storage.
+    /// The new values are written in place, into each variable's own storage, which must be on
+    /// the CPU (as every kernel of this crate's own operations is).
     pub fn apply(&mut self, gradients: &[Option<Tensor>], scale: f64) -> Result<()> {
         if gradients.len() != self.vars.len() {
             return Err(candle_core::Error::Msg(format!(
@@ -223,10 +228,8 @@ impl Optimizer {
                 eps,
             },
         };
-        // Every gradient is read and checked before anything changes, so a non-finite one
-        // leaves the weights and moments as they were. (With finite gradients a new value can
-        // only overflow through an absurd learning rate; that is reported too, after the
-        // variables were updated: the run stops there, and its last checkpoint is intact.)
+        // Every gradient is read and checked before anything changes, so a non-finite one (or
+        // one of the wrong size) leaves the weights and moments as they were.
         let mut read = Vec::with_capacity(self.vars.len());
         for (k, (var, grad)) in self.vars.iter().zip(gradients).enumerate() {
             let Some(grad) = grad else {
@@ -242,6 +245,20 @@ impl Optimizer {
                     ));
                 }
             };
+            if values.len() != var.elem_count() {
+                return Err(candle_core::Error::Msg(format!(
+                    "optimizer: {} has {} values but its gradient {}",
+                    self.names[k],
+                    var.elem_count(),
+                    values.len()
+                )));
+            }
+            if !var.is_contiguous() {
+                return Err(candle_core::Error::Msg(format!(
+                    "optimizer: {} is not contiguous",
+                    self.names[k]
+                )));
+            }
             if !values.all_finite(scale) {
                 return Err(NonFinite::error(format!("gradient of {}", self.names[k])));
             }
@@ -262,9 +279,10 @@ impl Optimizer {
     }
 }
 
-/// One variable's update as a candle in-place operation, which writes the new values straight
-/// into the variable's storage (`Var::set` would copy in a whole new tensor: the trading
-/// agent's trunk has 156k values, updated by both of the book's optimisers every step).
+/// One variable's update as a candle in-place operation, which computes the new values where
+/// the variable keeps them: no copy of the values out, no new tensor, no copy back (what
+/// reading them and `Var::set` cost; the trading agent's trunk has 156k values, updated by
+/// both of the book's optimisers every step).
 struct InPlace<'a> {
     /// The variable's name, for errors.
     name: &'a str,
@@ -283,17 +301,10 @@ impl InplaceOp1 for InPlace<'_> {
     }
 
     fn cpu_fwd(&self, storage: &mut CpuStorage, layout: &Layout) -> Result<()> {
+        // `apply` checked the layout, the size and the type; these errors cannot happen.
         let (start, end) = layout.contiguous_offsets().ok_or_else(|| {
             candle_core::Error::Msg(format!("optimizer: {} is not contiguous", self.name))
         })?;
-        if end - start != self.grad.len() {
-            return Err(candle_core::Error::Msg(format!(
-                "optimizer: {} has {} values but its gradient {}",
-                self.name,
-                end - start,
-                self.grad.len()
-            )));
-        }
         let mut moments = self.moments.borrow_mut();
         let (m, v) = &mut *moments;
         let finite = match (storage, &self.grad) {
@@ -370,8 +381,10 @@ fn update<T: WithDType>(
     if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
         // SAFETY: the processor supports the features the function is compiled for.
         unsafe { update_avx2(rule, theta, grad, scale, m, v) };
-        return theta.iter().all(|t| t.to_f64().is_finite());
+    } else {
+        update_portable(rule, theta, grad, scale, m, v);
     }
+    #[cfg(not(target_arch = "x86_64"))]
     update_portable(rule, theta, grad, scale, m, v);
     theta.iter().all(|t| t.to_f64().is_finite())
 }
@@ -527,6 +540,9 @@ mod tests {
         let err = opt.apply(&grads, 1.0).unwrap_err();
         assert_eq!(NonFinite::find(&err).unwrap().quantity, "value of a");
         assert_eq!(opt.steps(), 0);
+        // Found once written (see `NonFinite`): the variable holds the overflowed value.
+        let values: Vec<f64> = a.to_vec1().unwrap();
+        assert!(values[0].is_infinite() && values[1].is_finite());
     }
 
     #[test]

@@ -467,12 +467,14 @@ fn run_pendulum(
         Start::Resumed(_, state) => state.board.evals.clone(),
     };
     let mut observer = |event: Event<'_>| -> Result<()> {
-        if let Event::Evaluation(record) = event {
-            evals.push(record.clone());
-            on_event(event);
+        let evaluation = match &event {
+            Event::Evaluation(record) => Some((*record).clone()),
+            _ => None,
+        };
+        on_event(event);
+        if let Some(record) = evaluation {
+            evals.push(record);
             files::write_atomic(&evals_path, evals_csv(&evals).as_bytes())?;
-        } else {
-            on_event(event);
         }
         Ok(())
     };

@@ -14,7 +14,8 @@
 //! Several independent accumulators hide the latency of the multiply-adds. (16-lane AVX-512
 //! versions of both kernels ran 0.76 times as long in isolation on this project's Skylake-SP
 //! Xeon, but the whole training step took 1.01 to 1.16 times as long with them, alternating
-//! the two in one process: the core lowers its clock for 512-bit multiply-adds.) The functions
+//! the two in one process; the likely cause is that this core lowers its clock while it runs
+//! 512-bit multiply-adds.) The functions
 //! return `false` (and do nothing) where the CPU lacks AVX2 or FMA, and the caller falls back
 //! to `gemm`.
 
