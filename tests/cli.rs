@@ -3,17 +3,17 @@
 
 mod common;
 
-use common::{a2c, scores_without_wall_time};
+use common::{a2c, scores_without_wall_time, text};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
+    text(&o.stdout)
 }
 
 fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+    text(&o.stderr)
 }
 
 /// Asserts the command failed as bad input: status 2, one line on stderr mentioning `needle`,

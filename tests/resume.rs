@@ -9,7 +9,7 @@ mod common;
 use a2c::config::Config;
 use a2c::env::{BoxSpace, Env, Pendulum, PendulumSettings, Step, TimeLimit};
 use a2c::run::{self, checkpoint, loops};
-use common::{a2c, scores_without_wall_time};
+use common::{a2c, scores_without_wall_time, text};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -77,11 +77,7 @@ fn check_resume_matches(name: &str, extra: &[&str], signal: &str) {
     let tmp = tempfile::tempdir().unwrap();
     let full = tmp.path().join(format!("{name}-full"));
     let out = a2c(&train_args(&full, extra));
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
 
     let cut = tmp.path().join(format!("{name}-cut"));
     let status = interrupt(&cut, extra, signal, name.len() as u64);
@@ -94,11 +90,7 @@ fn check_resume_matches(name: &str, extra: &[&str], signal: &str) {
     }
     assert_folder_complete(&cut);
     let out = a2c(&["resume", cut.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
     assert_folder_complete(&cut);
     assert_eq!(
         scores_without_wall_time(&full),
@@ -153,7 +145,7 @@ fn resume_refuses_a_folder_without_a_resume_file_and_a3c_runs() {
     let tmp = tempfile::tempdir().unwrap();
     let out = a2c(&["resume", tmp.path().to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("resume.safetensors"));
+    assert!(text(&out.stderr).contains("resume.safetensors"));
     let dir = tmp.path().join("a3c");
     let args = train_args(&dir, &["--preset", "a3c", "--max-steps", "2000"]);
     assert!(a2c(&args).status.success());

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{a2c, scores_without_wall_time};
+use common::{a2c, scores_without_wall_time, text};
 use std::path::Path;
 
 /// A small network and a short period keep the runs to seconds; the code paths are the
@@ -31,10 +31,6 @@ fn train(preset: &str, dir: &Path, extra: &[&str]) -> std::process::Output {
     args.extend(SMALL);
     args.extend(extra);
     a2c(&args)
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
 }
 
 #[test]

@@ -11,6 +11,11 @@ pub fn a2c(args: &[&str]) -> Output {
         .expect("the binary runs")
 }
 
+/// Bytes a command printed, as text.
+pub fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
 /// The lines of the run folder's `scores.csv` without their last field, `wall_seconds` (the
 /// one column that differs between identical runs).
 pub fn scores_without_wall_time(dir: &Path) -> Vec<String> {
