@@ -7,8 +7,7 @@
 //! micro-benchmarks with confidence intervals; this module exists for the multi-second
 //! throughput runs and for a single table a user can produce with the release binary.
 
-use crate::algo::shared::{NetworkOptimizers, TrunkUpdates};
-use crate::algo::{BookLearner, Transition};
+use crate::algo::{BookLearner, NetworkOptimizers, Transition, TrunkUpdates};
 use crate::config::Config;
 use crate::env::portfolio::LOOKBACK;
 use crate::env::Env;
@@ -61,7 +60,11 @@ fn time_calls(batches: usize, calls: usize, mut f: impl FnMut() -> Result<()>) -
 pub fn filled_book_learner() -> Result<(BookLearner, Vec<f64>)> {
     let config = Config::preset("book")?;
     let mut env = EnvSpec::pendulum_from(&config).make();
-    let mut learner = BookLearner::new(run::new_model(&env, &config)?, &config);
+    let mut learner = BookLearner::new(
+        run::new_model(&env, &config)?,
+        config.book_settings(),
+        &config.optimization(),
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut observation = env.reset(Some(0));
     for _ in 0..config.replay_capacity {
@@ -110,7 +113,7 @@ pub fn book_step_and_act() -> Result<Vec<BenchResult>> {
 /// transition of the game from that window.
 fn lstm_agent(stocks: usize) -> Result<(Config, LstmActorCritic, Transition)> {
     let config = Config::preset("trade-book")?;
-    let model = run::trade::new_model(&config, stocks)?;
+    let model = run::trading::new_model(&config, stocks)?;
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let mut window = || -> Vec<f64> {
         (0..LOOKBACK * stocks)
@@ -132,7 +135,8 @@ fn lstm_agent(stocks: usize) -> Result<(Config, LstmActorCritic, Transition)> {
 /// one backward pass of actor loss + critic loss, one Adam update of every weight.
 pub fn lstm_train_step(stocks: usize) -> Result<BenchResult> {
     let (config, model, transition) = lstm_agent(stocks)?;
-    let mut optimizers = NetworkOptimizers::new(&model, &config, TrunkUpdates::ActorOnly);
+    let mut optimizers =
+        NetworkOptimizers::new(&model, &config.optimization(), TrunkUpdates::ActorOnly);
     let input = model.prepare(&transition.observation)?;
     let us = time_calls(10, 20, || {
         let (mean, variance, value) = model.policy_and_value(&input)?;
@@ -161,7 +165,7 @@ pub fn lstm_train_step(stocks: usize) -> Result<BenchResult> {
 /// day of a book training episode, bar the game itself.
 pub fn lstm_book_update(stocks: usize) -> Result<BenchResult> {
     let (config, model, transition) = lstm_agent(stocks)?;
-    let mut learner = BookLearner::new(model, &config);
+    let mut learner = BookLearner::new(model, config.book_settings(), &config.optimization());
     let batch = [transition];
     let us = time_calls(10, 20, || {
         learner.train_on(&batch)?;
@@ -196,7 +200,7 @@ pub fn throughput(
         let start = Instant::now();
         let (_, outcome) = match config.algorithm {
             crate::config::Algorithm::A3c => {
-                crate::algo::a3c::train_a3c(|| spec.make(), model, &config, &mut |_| Ok(()))?
+                run::drive::train_a3c(|| spec.make(), model, &config, &mut |_| Ok(()))?
             }
             _ => run::train_a2c(|| spec.make(), model, &config, &mut |_| Ok(()))?,
         };

@@ -98,6 +98,24 @@ impl Error {
             source,
         }
     }
+
+    /// The error with the run folder `dir` named where it says where to resume from.
+    pub fn in_run_folder(self, dir: &Path) -> Self {
+        match self {
+            Error::NonFinite {
+                step,
+                quantity,
+                last_checkpoint_step,
+                ..
+            } => Error::NonFinite {
+                step,
+                quantity,
+                last_checkpoint_step,
+                run_dir: Some(dir.to_path_buf()),
+            },
+            other => other,
+        }
+    }
 }
 
 /// The crate's result type.

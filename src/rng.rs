@@ -1,9 +1,46 @@
-//! Saving and restoring the run's random generators, so that a resumed run draws exactly the
-//! numbers the uninterrupted run would have drawn.
+//! The run's random generators: one seeded stream per purpose, all derived from the run's
+//! seed, and their saved states, so that a resumed run draws exactly the numbers the
+//! uninterrupted run would have drawn.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+
+/// What a random stream of a run is used for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RngPurpose {
+    /// Initial weights.
+    Weights = 0,
+    /// Action noise and replay sampling (A3C: worker `k` uses stream `Learner + 16 k`).
+    Learner = 1,
+    /// Seeds of the training environments.
+    Environments = 2,
+    /// Seed of the evaluation environment.
+    Evaluation = 3,
+}
+
+/// The random generator of one named purpose in a run: every stream comes from the run's seed,
+/// so the same seed gives the same numbers, and the purposes draw independently.
+pub fn run_rng(seed: u64, purpose: RngPurpose) -> ChaCha8Rng {
+    stream_rng(seed, purpose as u64)
+}
+
+/// The action-noise generator of A3C's worker `worker` (stream `Learner + 16 worker`).
+pub fn worker_rng(seed: u64, worker: usize) -> ChaCha8Rng {
+    stream_rng(seed, RngPurpose::Learner as u64 + 16 * worker as u64)
+}
+
+fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(stream);
+    rng
+}
+
+/// The seed of the environments of a run, or of its evaluations.
+pub fn derived_seed(seed: u64, purpose: RngPurpose) -> u64 {
+    use rand::RngCore;
+    run_rng(seed, purpose).next_u64()
+}
 
 /// The complete state of a [`ChaCha8Rng`]: its seed, stream and position in the stream.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]

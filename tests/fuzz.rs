@@ -10,7 +10,8 @@
 use a2c::config::{Config, PRESETS};
 use a2c::market::file::{parse_iso_date, parse_prices};
 use a2c::market::{load_folder, DateRange, LoadOptions};
-use a2c::run::checkpoint::{self, METADATA_FILE, WEIGHTS_FILE};
+use a2c::run::checkpoint::{METADATA_FILE, WEIGHTS_FILE};
+use a2c::run::pendulum;
 use a2c::Error;
 use chrono::NaiveDate;
 use proptest::prelude::*;
@@ -508,7 +509,7 @@ fn valid_checkpoints() -> &'static [Valid; 2] {
                 metadata: read(METADATA_FILE),
                 weights: read(WEIGHTS_FILE),
             };
-            assert!(checkpoint::load(dir.path()).is_ok(), "the fixture loads");
+            assert!(pendulum::load(dir.path()).is_ok(), "the fixture loads");
             valid
         })
     })
@@ -531,7 +532,7 @@ fn load_checkpoint(metadata: Option<&[u8]>, weights: Option<&[u8]>) -> Result<()
         dir.path().join(WEIGHTS_FILE),
     ];
     for path in &paths {
-        if let Err(e) = checkpoint::load(path) {
+        if let Err(e) = pendulum::load(path) {
             check_bad_input(&e, &dir.path().display().to_string())?;
         }
     }
@@ -788,7 +789,7 @@ fn the_valid_checkpoints_load_by_folder_metadata_and_weights() {
             dir.path().join(METADATA_FILE),
             dir.path().join(WEIGHTS_FILE),
         ] {
-            let loaded = checkpoint::load(&path).unwrap();
+            let loaded = pendulum::load(&path).unwrap();
             assert_eq!(loaded.path, dir.path().join(METADATA_FILE));
         }
     }

@@ -253,7 +253,7 @@ fn one_book_update_moves_every_weight_by_the_first_adam_step() {
             finite_differences(&before_critic, |w| (critic_value(w, &s) - target).powi(2));
 
         let fresh = model(4);
-        let mut learner = BookLearner::new(fresh, &config);
+        let mut learner = BookLearner::new(fresh, config.book_settings(), &config.optimization());
         let transition = Transition {
             observation: s.clone(),
             action: vec![a],

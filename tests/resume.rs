@@ -8,7 +8,7 @@ mod common;
 
 use a2c::config::Config;
 use a2c::env::{BoxSpace, Env, Pendulum, PendulumSettings, Step, TimeLimit};
-use a2c::run::{self, checkpoint, loops};
+use a2c::run::{self, drive, pendulum};
 use common::{a2c, scores_without_wall_time, text};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
@@ -31,13 +31,13 @@ fn assert_folder_complete(dir: &Path) {
         .unwrap();
     let scores = std::fs::read_to_string(dir.join("scores.csv")).unwrap();
     let mut lines = scores.lines();
-    assert_eq!(lines.next(), Some(run::SCORES_HEADER));
+    assert_eq!(lines.next(), Some(a2c::records::SCORES_HEADER));
     for line in lines {
         let fields: Vec<&str> = line.split(',').collect();
         assert_eq!(fields.len(), 5, "incomplete line {line:?}");
         assert!(fields.iter().all(|f| f.parse::<f64>().is_ok()), "{line:?}");
     }
-    checkpoint::load(dir).unwrap();
+    pendulum::load(dir).unwrap();
     run::resume::load(&dir.join(run::resume::RESUME_FILE)).unwrap();
     for entry in std::fs::read_dir(dir).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().into_owned();
@@ -200,7 +200,7 @@ fn a_nan_stops_training_naming_the_step_and_keeps_the_last_checkpoint() {
     let model = run::new_model(&make_env(), &config).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let mut saved_steps = vec![];
-    let mut saver = |s: &loops::Snapshot<'_>| -> a2c::Result<()> {
+    let mut saver = |s: &drive::Snapshot<'_>| -> a2c::Result<()> {
         saved_steps.push(s.steps);
         run::resume::save(
             &tmp.path().join("resume.safetensors"),
@@ -208,7 +208,7 @@ fn a_nan_stops_training_naming_the_step_and_keeps_the_last_checkpoint() {
             s.resume.as_ref().unwrap(),
         )
     };
-    let result = loops::BookRun::new(make_env, model, &config).run(&mut |_| Ok(()), &mut saver);
+    let result = drive::BookRun::new(make_env, model, &config).run(&mut |_| Ok(()), &mut saver);
     let err = result.expect_err("training must stop");
     let text = err.to_string();
     match err {

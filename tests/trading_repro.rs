@@ -2,15 +2,16 @@
 //! one-step TD) trained on the portfolio game over the bundled prices gives identical records
 //! and weights for the same seed, and different ones for another seed.
 //!
-//! The network here is the book's MLP over the flattened 100-day window; the LSTM agent of
-//! SPEC.md section 3 is a separate piece of work.
+//! The network here is the book's MLP over the flattened 100-day window, so that the learner and
+//! the game are checked together on a small, fast model; the LSTM agent of SPEC.md section 3
+//! has its own same-seed test in `tests/trade.rs` (`the_same_seed_gives_the_same_a2c_run`).
 
 use a2c::config::Config;
 use a2c::env::portfolio::{Portfolio, PortfolioSettings};
 use a2c::env::TimeLimit;
 use a2c::market::{load_folder, LoadOptions};
 use a2c::policy::ActorCritic;
-use a2c::run::{self, loops};
+use a2c::run::{self, drive};
 use std::path::Path;
 
 /// Short runs: 3 episodes of 60 steps on a random 5-stock universe of the bundled data.
@@ -35,7 +36,7 @@ fn train(seed: u64) -> (Vec<(u64, f64)>, Vec<Vec<f32>>) {
         .unwrap();
     let make_env = || TimeLimit::new(game.clone(), 60);
     let model = run::new_model(&make_env(), &config).unwrap();
-    let (model, outcome) = loops::BookRun::new(make_env, model, &config)
+    let (model, outcome) = drive::BookRun::new(make_env, model, &config)
         .run(&mut |_| Ok(()), &mut |_| Ok(()))
         .unwrap();
     let records = outcome

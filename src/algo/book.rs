@@ -18,8 +18,9 @@
 //! disjoint weights, and one backward pass of the summed losses gives exactly the same
 //! update.
 
-use crate::algo::shared::{finite_value, Losses, NetworkOptimizers, TrunkUpdates};
-use crate::config::Config;
+use crate::algo::shared::{
+    finite_value, Losses, NetworkOptimizers, OptimizationSettings, TrunkUpdates,
+};
 use crate::policy::{actor_loss, critic_loss, values_of, ActorCritic, LogDensity, MlpActorCritic};
 use candle_core::{Result, Tensor};
 use rand::Rng;
@@ -94,7 +95,7 @@ impl ReplayBuffer {
     }
 }
 
-/// The settings of the book learner, taken from a [`Config`].
+/// The settings of the book learner (see [`crate::config::Config`] for each key).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BookSettings {
     /// Discount factor.
@@ -103,20 +104,10 @@ pub struct BookSettings {
     pub entropy_coef: f64,
     /// Transitions per update.
     pub batch_size: usize,
+    /// Transitions the replay deque keeps.
+    pub replay_capacity: usize,
     /// How the log-density is computed.
     pub log_density: LogDensity,
-}
-
-impl BookSettings {
-    /// The learner's settings in `config`.
-    pub fn from_config(config: &Config) -> Self {
-        Self {
-            gamma: config.gamma,
-            entropy_coef: config.entropy_coef,
-            batch_size: config.batch_size,
-            log_density: config.log_density,
-        }
-    }
 }
 
 /// One-step TD targets and advantages: `target = r + gamma * V(s')` (just `r` when done) and
@@ -151,12 +142,12 @@ pub struct BookLearner<M = MlpActorCritic> {
 }
 
 impl<M: ActorCritic> BookLearner<M> {
-    /// A learner for `model` with the optimiser and replay settings of `config`.
-    pub fn new(model: M, config: &Config) -> Self {
+    /// A learner for `model` with `settings` and optimisers with `optimization`.
+    pub fn new(model: M, settings: BookSettings, optimization: &OptimizationSettings) -> Self {
         Self {
-            optimizers: NetworkOptimizers::new(&model, config, TrunkUpdates::Both),
-            replay: ReplayBuffer::new(config.replay_capacity),
-            settings: BookSettings::from_config(config),
+            optimizers: NetworkOptimizers::new(&model, optimization, TrunkUpdates::Both),
+            replay: ReplayBuffer::new(settings.replay_capacity),
+            settings,
             model,
         }
     }
@@ -263,6 +254,7 @@ fn stacked<'a>(observations: impl Iterator<Item = &'a Vec<f64>>) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Config;
     use rand::SeedableRng;
 
     fn transition(tag: f64) -> Transition {
@@ -318,7 +310,7 @@ mod tests {
         let config = Config::preset("trade-book").unwrap();
         let (model, t) = tiny_shared_model();
         let (reference, _) = tiny_shared_model();
-        let mut learner = BookLearner::new(model, &config);
+        let mut learner = BookLearner::new(model, config.book_settings(), &config.optimization());
         learner.train_on(std::slice::from_ref(&t)).unwrap();
 
         // The same update written out step by step with two plain optimisers, one over trunk +
@@ -337,8 +329,7 @@ mod tests {
         );
         let mut critic_vars = m.trunk_named_vars();
         critic_vars.extend(m.critic_named_vars());
-        let mut critic_opt =
-            Optimizer::named(critic_vars, config.optimizer_settings(config.critic_lr));
+        let mut critic_opt = Optimizer::named(critic_vars, config.optimization().critic);
         let loss = critic_loss(&m.value(&s).unwrap(), &[target]).unwrap();
         critic_opt.step(&loss.backward().unwrap()).unwrap();
 
@@ -366,7 +357,7 @@ mod tests {
     ) {
         let mut vars = m.trunk_named_vars();
         vars.extend(m.actor_named_vars());
-        let mut opt = crate::nn::Optimizer::named(vars, config.optimizer_settings(config.actor_lr));
+        let mut opt = crate::nn::Optimizer::named(vars, config.optimization().actor);
         let (mean, variance) = m.policy(&m.prepare(&t.observation).unwrap()).unwrap();
         let loss = actor_loss(
             &mean,

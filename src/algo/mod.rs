@@ -1,10 +1,17 @@
-//! Learners: how experience becomes parameter updates. Each learner is one file that reads top
-//! to bottom, with its hyperparameters documented where they are used.
+//! Learners: update rules only. Each takes its own settings and a batch of experience (one
+//! replayed transition, one rollout) and turns it into gradients and an optimiser step, as
+//! Stable-Baselines3's `train()` is to its `learn()`; the loops that gather the experience
+//! are the training drivers of [`crate::run::drive`]. Each learner is one file that reads top
+//! to bottom.
 
 pub mod a2c;
-pub mod a3c;
 pub mod book;
+pub mod rollout;
 pub mod shared;
 
+pub use a2c::{compute_gradients, A2cLearner, A2cSettings};
 pub use book::{BookLearner, BookSettings, ReplayBuffer, Transition};
-pub use shared::{Gradients, Losses, NetworkOptimizers};
+pub use rollout::{gae, Rollout};
+pub use shared::{
+    Gradients, Losses, LrSchedule, NetworkOptimizers, OptimizationSettings, TrunkUpdates,
+};

@@ -1,10 +1,34 @@
 //! What every learner shares: the losses it reports, the gradients of both networks, and the
 //! two optimisers that apply them.
 
-use crate::config::{Config, LrSchedule};
-use crate::nn::{global_norm, NonFinite, Optimizer, OptimizerState};
+use crate::nn::{global_norm, NonFinite, Optimizer, OptimizerSettings, OptimizerState};
 use crate::policy::ActorCritic;
 use candle_core::{backprop::GradStore, DType, Result, Tensor, Var};
+use serde::{Deserialize, Serialize};
+
+/// How the learning rates change over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LrSchedule {
+    /// The configured rates throughout.
+    #[default]
+    Constant,
+    /// Linearly from the configured rates down to zero at the run's step limit.
+    Linear,
+}
+
+/// The settings of the two optimisers ([`NetworkOptimizers`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OptimizationSettings {
+    /// The actor's optimiser (its learning rate is the schedule's starting rate).
+    pub actor: OptimizerSettings,
+    /// The critic's optimiser.
+    pub critic: OptimizerSettings,
+    /// How both learning rates change over the run.
+    pub lr_schedule: LrSchedule,
+    /// Largest global gradient norm of an update; 0 turns clipping off.
+    pub max_grad_norm: f64,
+}
 
 /// The losses of one update.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,9 +104,13 @@ pub struct NetworkOptimizers {
 }
 
 impl NetworkOptimizers {
-    /// Optimisers for `model`'s actor and critic as `config` says; `trunk` says which of them
+    /// Optimisers for `model`'s actor and critic with `settings`; `trunk` says which of them
     /// also update the variables the two share (the trunk's come first in their lists).
-    pub fn new(model: &impl ActorCritic, config: &Config, trunk: TrunkUpdates) -> Self {
+    pub fn new(
+        model: &impl ActorCritic,
+        settings: &OptimizationSettings,
+        trunk: TrunkUpdates,
+    ) -> Self {
         let actor = actor_side(model);
         let mut critic = match trunk {
             TrunkUpdates::Both => model.trunk_named_vars(),
@@ -90,11 +118,11 @@ impl NetworkOptimizers {
         };
         critic.extend(model.critic_named_vars());
         Self {
-            actor: Optimizer::named(actor, config.optimizer_settings(config.actor_lr)),
-            critic: Optimizer::named(critic, config.optimizer_settings(config.critic_lr)),
-            base_rates: (config.actor_lr, config.critic_lr),
-            schedule: config.lr_schedule,
-            max_grad_norm: config.max_grad_norm,
+            actor: Optimizer::named(actor, settings.actor),
+            critic: Optimizer::named(critic, settings.critic),
+            base_rates: (settings.actor.lr, settings.critic.lr),
+            schedule: settings.lr_schedule,
+            max_grad_norm: settings.max_grad_norm,
         }
     }
 

@@ -4,7 +4,7 @@ use super::{AllocationPolicy, Decision};
 use crate::error::{Error, Result};
 use crate::market::trading::TradingRules;
 use crate::policy::{ActorCritic, LstmActorCritic};
-use crate::run::trade::TradeCheckpoint;
+use crate::run::trading::TradingCheckpoint;
 
 /// The deterministic policy of a trained agent: on each day, the mean of its Gaussian for the
 /// last [`LOOKBACK`](crate::env::portfolio::LOOKBACK) days of returns, clipped to `[-1, 1]`
@@ -19,14 +19,14 @@ pub struct AgentPolicy {
 
 impl AgentPolicy {
     /// The policy of a loaded checkpoint, named `name` in tables and plots.
-    pub fn new(checkpoint: TradeCheckpoint, name: &str) -> Self {
+    pub fn new(checkpoint: TradingCheckpoint, name: &str) -> Self {
         let rules = TradingRules {
             max_gross_exposure: checkpoint.metadata.config.max_gross_exposure,
             ..TradingRules::default()
         };
         Self {
             name: name.to_string(),
-            tickers: checkpoint.metadata.tickers,
+            tickers: checkpoint.metadata.details.tickers,
             model: checkpoint.model,
             rules,
         }

@@ -26,9 +26,9 @@ pub use weights_file::WeightsFile;
 
 use crate::env::portfolio::{Reward, RewardTracker, LOOKBACK};
 use crate::error::{Error, Result};
+use crate::files::write_atomic;
 use crate::market::trading::{Account, TradingRules};
 use crate::market::Market;
-use crate::run::files::write_atomic;
 use chrono::NaiveDate;
 use std::fmt::Write as _;
 use std::path::Path;

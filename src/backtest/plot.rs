@@ -3,8 +3,8 @@
 use super::metrics::drawdowns;
 use super::BacktestResult;
 use crate::error::{Error, Result};
+use crate::files::write_atomic_with;
 use crate::report::register_font;
-use crate::run::files::write_atomic_with;
 use chrono::{Datelike, NaiveDate};
 use plotters::prelude::*;
 use std::path::Path;

@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::market::file::parse_iso_date;
 use crate::market::trading::TradingRules;
 use crate::market::{load_folder, DateRange, LoadOptions, Skipped};
-use crate::run::trade;
+use crate::run::trading as trade;
 use chrono::NaiveDate;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fmt::Write as _;
@@ -89,7 +89,7 @@ fn parse_date(text: &str) -> std::result::Result<NaiveDate, String> {
 /// What POLICY names.
 enum Chosen {
     Baseline(Baseline),
-    Agent(Box<trade::TradeCheckpoint>),
+    Agent(Box<trade::TradingCheckpoint>),
     File(PathBuf),
 }
 
@@ -104,7 +104,7 @@ impl Chosen {
             .is_some_and(|e| e == "json" || e == "safetensors");
         if path.is_dir()
             || (path.is_file() && is_json_or_weights)
-            || trade::is_trade_checkpoint(&path)
+            || trade::is_trading_checkpoint(&path)
         {
             return Ok(Chosen::Agent(Box::new(trade::load(&path)?)));
         }
@@ -164,11 +164,11 @@ impl Report {
                 checkpoint.path.display(),
                 config.algorithm,
                 config.seed,
-                checkpoint.metadata.data_dir.display(),
+                checkpoint.metadata.details.data_dir.display(),
                 config.data_from,
                 checkpoint.metadata.progress.steps,
             ));
-            let trained = trade::date_range(config);
+            let trained = config.date_range();
             let starts_before_training_ends = trained.to.is_none_or(|end| args.from <= end);
             let ends_after_training_starts = match (args.to, trained.from) {
                 (Some(to), Some(start)) => to >= start,
@@ -176,8 +176,8 @@ impl Report {
             };
             let overlaps = starts_before_training_ends && ends_after_training_starts;
             let (universe, drawn_from) = (
-                checkpoint.metadata.tickers.len(),
-                checkpoint.metadata.market_stocks,
+                checkpoint.metadata.details.tickers.len(),
+                checkpoint.metadata.details.market_stocks,
             );
             if universe < drawn_from {
                 notes.push(format!(

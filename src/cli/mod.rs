@@ -9,7 +9,7 @@ use crate::env::{Env, Pendulum, PendulumSettings, PendulumVersion};
 use crate::error::{Error, Result};
 use crate::policy::ActorCritic;
 use crate::report::render::{render_gif, RenderSettings};
-use crate::run::{self, checkpoint, files};
+use crate::run::{self, folder, pendulum};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -256,8 +256,8 @@ pub fn run(cli: Cli) -> Result<()> {
             if episodes == 0 {
                 return Err(Error::Argument("--episodes must be at least 1".into()));
             }
-            let ckpt = checkpoint::load(&checkpoint)?;
-            let mut env = ckpt.metadata.env.make();
+            let ckpt = pendulum::load(&checkpoint)?;
+            let mut env = ckpt.metadata.details.env.make();
             let summary = run::evaluate(&ckpt.model, &mut env, episodes, !stochastic, seed)?;
             if json {
                 println!(
@@ -296,8 +296,8 @@ pub fn run(cli: Cli) -> Result<()> {
                 (model, env, "untrained policy".to_string())
             } else {
                 let path = checkpoint.expect("clap requires a checkpoint without --random");
-                let ckpt = checkpoint::load(&path)?;
-                let run::EnvSpec::Pendulum { settings, .. } = ckpt.metadata.env;
+                let ckpt = pendulum::load(&path)?;
+                let run::EnvSpec::Pendulum { settings, .. } = ckpt.metadata.details.env;
                 let progress = &ckpt.metadata.progress;
                 let name = ckpt.path.parent().and_then(|d| d.file_name()).map_or_else(
                     || path.display().to_string(),
@@ -357,7 +357,7 @@ pub fn run(cli: Cli) -> Result<()> {
 
 fn train_pendulum(config: &Config, preset: &str, out: Option<&Path>) -> Result<()> {
     let base = format!("pendulum-{preset}-seed{}", config.seed);
-    let dir = files::create_run_folder(out, &base)?;
+    let dir = folder::create_run_folder(out, &base)?;
     let mut progress = Progress::new(config);
     let result = run::train_pendulum(
         config,
@@ -370,7 +370,7 @@ fn train_pendulum(config: &Config, preset: &str, out: Option<&Path>) -> Result<(
 }
 
 fn resume(dir: &Path, max_steps: Option<u64>, episodes: Option<usize>) -> Result<()> {
-    if run::trade::is_trade_checkpoint(dir) {
+    if run::trading::is_trading_checkpoint(dir) {
         return Err(Error::Argument(format!(
             "{}: trading runs cannot be resumed yet (the game does not save its state); start a new run",
             dir.display()

@@ -5,7 +5,7 @@ use crate::config::Config;
 use crate::env::portfolio::{Reward, LOOKBACK};
 use crate::error::{Error, Result};
 use crate::policy::ActorCritic;
-use crate::run::{self, files, trade};
+use crate::run::{self, folder, trading as trade};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -94,7 +94,7 @@ pub fn train(config: &Config, preset: &str, data: &Path, out: Option<&Path>) -> 
     );
     let game = trade::prepare_game(config, loaded)?;
     let base = format!("trade-{preset}-seed{}", config.seed);
-    let dir = files::create_run_folder(out, &base)?;
+    let dir = folder::create_run_folder(out, &base)?;
     let total = if config.max_steps > 0 {
         config.max_steps
     } else {

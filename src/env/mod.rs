@@ -10,9 +10,11 @@
 
 pub mod pendulum;
 pub mod portfolio;
+pub mod spec;
 pub mod vector;
 
 pub use pendulum::{Pendulum, PendulumSettings, PendulumVersion};
+pub use spec::EnvSpec;
 pub use vector::{VecEnv, VecStep};
 
 /// A box-shaped space: every coordinate `i` lies in `[low[i], high[i]]`.

@@ -10,7 +10,7 @@ pub mod model;
 
 pub use gaussian::{actor_loss, critic_loss, entropy, log_density, LogDensity};
 pub use lstm::{LstmActorCritic, LstmShape};
-pub use model::ActorCritic;
+pub use model::{sample_gaussian, ActorCritic};
 
 use crate::nn::{summary, Activation, Dense, RunningMeanStd, SummaryRow};
 use candle_core::{DType, Device, Result, Tensor, Var};

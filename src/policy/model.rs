@@ -99,11 +99,7 @@ pub trait ActorCritic: Send {
         rng: &mut R,
     ) -> Result<(Vec<f64>, Vec<f64>)> {
         let (mean, variance) = self.distribution(observation)?;
-        let raw: Vec<f64> = mean
-            .iter()
-            .zip(&variance)
-            .map(|(m, v)| m + v.sqrt() * rng.sample::<f64, _>(StandardNormal))
-            .collect();
+        let raw = sample_gaussian(&mean, &variance, rng);
         let clipped = self.clip(&raw);
         Ok((raw, clipped))
     }
@@ -132,4 +128,14 @@ pub trait ActorCritic: Send {
 
     /// Keras-style summaries of the networks.
     fn summary(&self) -> String;
+}
+
+/// One draw of the Gaussian with `mean` and `variance` per coordinate:
+/// `mean + sqrt(variance) * eps`, with one `eps ~ N(0, 1)` drawn from `rng` per coordinate, in
+/// order.
+pub fn sample_gaussian<R: Rng + ?Sized>(mean: &[f64], variance: &[f64], rng: &mut R) -> Vec<f64> {
+    mean.iter()
+        .zip(variance)
+        .map(|(m, v)| m + v.sqrt() * rng.sample::<f64, _>(StandardNormal))
+        .collect()
 }

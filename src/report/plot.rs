@@ -1,9 +1,9 @@
 //! Learning-curve plots.
 
 use crate::error::{Error, Result};
+use crate::files::write_atomic_with;
+use crate::records::{EpisodeRecord, EvalRecord};
 use crate::report::register_font;
-use crate::run::files::write_atomic_with;
-use crate::run::{EpisodeRecord, EvalRecord};
 use plotters::prelude::*;
 use std::path::Path;
 

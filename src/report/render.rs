@@ -3,9 +3,9 @@
 
 use crate::env::{Env, Pendulum};
 use crate::error::{Error, Result};
+use crate::files::write_atomic_with;
 use crate::policy::{ActorCritic, MlpActorCritic};
 use crate::report::register_font;
-use crate::run::files::write_atomic_with;
 use plotters::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -1,26 +1,23 @@
-//! Checkpoints: the weights as safetensors plus a small JSON metadata file.
+//! Checkpoints: the weights as safetensors plus a JSON metadata file, the same for every game.
 //!
-//! The metadata says what the weights are for (format version, environment and its settings,
-//! observation and action sizes, the full config) and how far training got. Loading checks
-//! every part of it against the weights and fails with a message naming the file and the
-//! mismatch.
+//! The metadata ([`Metadata`]) has one header, the same for every game (format and version,
+//! the crate version, the weights file, the full config, how far training got), with a
+//! game-specific part ([`GameDetails`]: the environment and sizes for Pendulum, the data and
+//! stocks for trading) inlined between. Loading checks every part of it against the weights
+//! and fails with a message naming the file and the mismatch.
 
+use super::scoreboard::Scoreboard;
 use crate::config::Config;
-use crate::env::{Pendulum, PendulumSettings, TimeLimit};
 use crate::error::{Error, Result};
+use crate::files::{write_atomic, write_atomic_with};
 use crate::nn::RunningMeanStd;
-use crate::policy::{ActorCritic, MlpActorCritic};
-use crate::run::files::{write_atomic, write_atomic_with};
-use crate::run::model_shape;
+use crate::policy::ActorCritic;
 use candle_core::{DType, Device, Tensor};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-/// The `format` field every metadata file carries.
-pub const FORMAT: &str = "a2c-checkpoint";
 /// The metadata version this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
 /// File name of the weights inside a run folder.
@@ -28,46 +25,29 @@ pub const WEIGHTS_FILE: &str = "checkpoint.safetensors";
 /// File name of the metadata inside a run folder.
 pub const METADATA_FILE: &str = "checkpoint.json";
 
-/// The environment a checkpoint was trained on.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum EnvSpec {
-    /// Pendulum with the given physics and time limit.
-    Pendulum {
-        /// Physical settings.
-        settings: PendulumSettings,
-        /// Steps after which an episode is truncated.
-        max_episode_steps: usize,
-    },
-}
+/// The game-specific part of a checkpoint's metadata, and what it takes to rebuild the
+/// network from it.
+pub trait GameDetails: Serialize + DeserializeOwned + Clone + std::fmt::Debug {
+    /// The actor-critic the game's checkpoints hold.
+    type Model: ActorCritic;
+    /// The `format` field of the game's metadata files.
+    const FORMAT: &'static str;
+    /// Another game's `format`, and what to tell someone who gives such a file here.
+    const FOREIGN: (&'static str, &'static str);
 
-impl EnvSpec {
-    /// The Pendulum of a config.
-    pub fn pendulum_from(config: &Config) -> Self {
-        EnvSpec::Pendulum {
-            settings: PendulumSettings {
-                g: config.pendulum_g,
-                version: config.pendulum_version,
-            },
-            max_episode_steps: config.max_episode_steps,
-        }
-    }
+    /// Checks the details against each other and against `config`; the message names the
+    /// field that is wrong.
+    fn check(&self, config: &Config) -> std::result::Result<(), String>;
 
-    /// A new environment as described.
-    pub fn make(&self) -> TimeLimit<Pendulum> {
-        match self {
-            EnvSpec::Pendulum {
-                settings,
-                max_episode_steps,
-            } => TimeLimit::new(Pendulum::new(*settings), *max_episode_steps),
-        }
-    }
+    /// A network of the shape the details and `config` describe, for the saved weights (with
+    /// observation statistics to fill in if `config` normalises).
+    fn empty_model(&self, config: &Config) -> Result<Self::Model>;
 }
 
 /// How far training had come when the checkpoint was written.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Progress {
+pub struct TrainingProgress {
     /// Episodes completed.
     pub episodes: usize,
     /// Environment steps taken.
@@ -78,9 +58,9 @@ pub struct Progress {
     pub last_rolling_mean: Option<f64>,
 }
 
-impl Progress {
+impl TrainingProgress {
     /// The progress recorded on `board` after `steps` steps.
-    pub fn of(board: &crate::run::Scoreboard, steps: u64) -> Self {
+    pub fn of(board: &Scoreboard, steps: u64) -> Self {
         Self {
             episodes: board.records.len(),
             steps,
@@ -90,47 +70,55 @@ impl Progress {
     }
 }
 
-/// The metadata file of a checkpoint.
+/// The metadata file of a checkpoint: one header for every game, with the game's own part
+/// `D` inlined (its fields appear between `a2c_version` and `weights_file`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Metadata {
-    /// Always [`FORMAT`].
+pub struct Metadata<D> {
+    /// The game's [`GameDetails::FORMAT`].
     pub format: String,
     /// The metadata version, [`FORMAT_VERSION`].
     pub format_version: u32,
     /// The version of this crate that wrote it.
     pub a2c_version: String,
-    /// The environment id, e.g. `Pendulum-v1`.
-    pub env_id: String,
-    /// The environment and its settings.
-    pub env: EnvSpec,
-    /// Length of an observation.
-    pub observation_size: usize,
-    /// Number of action coordinates.
-    pub action_size: usize,
-    /// Bound of every action coordinate.
-    pub action_bound: f64,
-    /// The weights file, relative to the metadata file.
+    /// The game-specific part.
+    #[serde(flatten)]
+    pub details: D,
+    /// The weights file, a name beside the metadata file.
     pub weights_file: String,
     /// The full config of the run.
     pub config: Config,
     /// Training progress.
-    pub progress: Progress,
+    pub progress: TrainingProgress,
+}
+
+impl<D: GameDetails> Metadata<D> {
+    /// The metadata of a run of `config` with `details`, `progress` into training.
+    pub fn new(details: D, config: &Config, progress: TrainingProgress) -> Self {
+        Self {
+            format: D::FORMAT.into(),
+            format_version: FORMAT_VERSION,
+            a2c_version: env!("CARGO_PKG_VERSION").into(),
+            details,
+            weights_file: WEIGHTS_FILE.into(),
+            config: config.clone(),
+            progress,
+        }
+    }
 }
 
 /// A loaded checkpoint.
 #[derive(Debug)]
-pub struct Checkpoint {
+pub struct Checkpoint<D: GameDetails> {
     /// The trained actor-critic.
-    pub model: MlpActorCritic,
+    pub model: D::Model,
     /// Its metadata.
-    pub metadata: Metadata,
+    pub metadata: Metadata<D>,
     /// The metadata file it was read from.
     pub path: PathBuf,
 }
 
 /// Writes the weights of `model` and then `metadata` into `dir`, each atomically.
-pub fn save(dir: &Path, model: &MlpActorCritic, metadata: &Metadata) -> Result<()> {
+pub fn save<D: GameDetails>(dir: &Path, model: &D::Model, metadata: &Metadata<D>) -> Result<()> {
     save_weights(&dir.join(&metadata.weights_file), model)?;
     let json = serde_json::to_string_pretty(metadata).expect("metadata always serialises");
     write_atomic(&dir.join(METADATA_FILE), json.as_bytes())
@@ -175,8 +163,19 @@ pub fn metadata_path(path: &Path) -> PathBuf {
     }
 }
 
+/// Whether `path` (see [`metadata_path`]) holds metadata whose `format` is `format`.
+pub fn has_format(path: &Path, format: &str) -> bool {
+    std::fs::read(metadata_path(path)).is_ok_and(|bytes| format_of(&bytes) == Some(format.into()))
+}
+
+/// The `format` field of the JSON object in `bytes`, if there is one.
+fn format_of(bytes: &[u8]) -> Option<String> {
+    let value: serde_json::Value = serde_json::from_slice(bytes).ok()?;
+    Some(value.get("format")?.as_str()?.to_string())
+}
+
 /// Loads the checkpoint that `path` designates (see [`metadata_path`]), checking it whole.
-pub fn load(path: &Path) -> Result<Checkpoint> {
+pub fn load<D: GameDetails>(path: &Path) -> Result<Checkpoint<D>> {
     let meta_path = metadata_path(path);
     let text = std::fs::read(&meta_path).map_err(|e| {
         let hint = if path.is_dir() {
@@ -189,21 +188,22 @@ pub fn load(path: &Path) -> Result<Checkpoint> {
             format!("cannot read checkpoint metadata: {e}{hint}"),
         )
     })?;
-    if crate::run::trade::is_trade_metadata(&text) {
-        return Err(Error::bad_file(
-            &meta_path,
-            "this is a trading agent's checkpoint; `a2c backtest` plays it",
-        ));
+    let (foreign, hint) = D::FOREIGN;
+    if format_of(&text).as_deref() == Some(foreign) {
+        return Err(Error::bad_file(&meta_path, hint));
     }
-    let metadata: Metadata = serde_json::from_slice(&text).map_err(|e| {
+    let metadata = parse_metadata::<D>(&text).map_err(|e| {
         Error::bad_file(
             &meta_path,
             format!("not a valid checkpoint metadata file: {e}"),
         )
     })?;
     check_metadata(&metadata, &meta_path)?;
-    let weights_path = meta_path.with_file_name(&metadata.weights_file);
-    let model = load_weights(&weights_path, &metadata)?;
+    let mut model = metadata.details.empty_model(&metadata.config)?;
+    load_weights_into(
+        &meta_path.with_file_name(&metadata.weights_file),
+        &mut model,
+    )?;
     Ok(Checkpoint {
         model,
         metadata,
@@ -211,10 +211,32 @@ pub fn load(path: &Path) -> Result<Checkpoint> {
     })
 }
 
-fn check_metadata(meta: &Metadata, path: &Path) -> Result<()> {
+/// The metadata in `text`, refusing fields it does not have (serde's `deny_unknown_fields`
+/// does not work through the inlined game part, so the keys are compared here).
+fn parse_metadata<D: GameDetails>(text: &[u8]) -> std::result::Result<Metadata<D>, String> {
+    let value: serde_json::Value = serde_json::from_slice(text).map_err(|e| e.to_string())?;
+    let metadata: Metadata<D> = serde_json::from_value(value.clone()).map_err(|e| e.to_string())?;
+    let known = serde_json::to_value(&metadata).expect("metadata always serialises");
+    if let (Some(given), Some(known)) = (value.as_object(), known.as_object()) {
+        if let Some(extra) = given.keys().find(|k| !known.contains_key(*k)) {
+            let expected: Vec<String> = known.keys().map(|k| format!("`{k}`")).collect();
+            return Err(format!(
+                "unknown field `{extra}`, expected one of {}",
+                expected.join(", ")
+            ));
+        }
+    }
+    Ok(metadata)
+}
+
+fn check_metadata<D: GameDetails>(meta: &Metadata<D>, path: &Path) -> Result<()> {
     let bad = |message: String| Err(Error::bad_file(path, message));
-    if meta.format != FORMAT {
-        return bad(format!("format is `{}`, expected `{FORMAT}`", meta.format));
+    if meta.format != D::FORMAT {
+        return bad(format!(
+            "format is `{}`, expected `{}`",
+            meta.format,
+            D::FORMAT
+        ));
     }
     if meta.format_version != FORMAT_VERSION {
         return bad(format!(
@@ -222,35 +244,8 @@ fn check_metadata(meta: &Metadata, path: &Path) -> Result<()> {
             meta.format_version
         ));
     }
-    let env = meta.env.make();
-    use crate::env::Env;
-    if meta.env_id != env.id() {
-        return bad(format!(
-            "env_id `{}` does not match the environment settings (which describe `{}`)",
-            meta.env_id,
-            env.id()
-        ));
-    }
-    let (obs, act) = (env.observation_space().dim(), env.action_space().dim());
-    if (meta.observation_size, meta.action_size) != (obs, act) {
-        return bad(format!(
-            "observation/action sizes {}/{} do not match {} ({obs}/{act})",
-            meta.observation_size, meta.action_size, meta.env_id
-        ));
-    }
-    let bound = env.action_space().high[0];
-    if meta.action_bound != bound {
-        return bad(format!(
-            "action_bound {} does not match {} ({bound})",
-            meta.action_bound, meta.env_id
-        ));
-    }
-    if meta.env != EnvSpec::pendulum_from(&meta.config) {
-        return bad(format!(
-            "the environment settings {:?} do not match those of the config (`pendulum_g`, \
-             `pendulum_version`, `max_episode_steps`)",
-            meta.env
-        ));
+    if let Err(message) = meta.details.check(&meta.config) {
+        return bad(message);
     }
     if meta.weights_file.contains(['/', '\\']) {
         return bad(format!(
@@ -262,36 +257,19 @@ fn check_metadata(meta: &Metadata, path: &Path) -> Result<()> {
         .validate(&format!("{}, field config", path.display()))
 }
 
-fn load_weights(path: &Path, meta: &Metadata) -> Result<MlpActorCritic> {
-    let bytes = std::fs::read(path)
-        .map_err(|e| Error::bad_file(path, format!("cannot read the weights: {e}")))?;
-    let mut tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
-        .map_err(|e| Error::bad_file(path, format!("not a valid safetensors file: {e}")))?;
-    let shape = model_shape(
-        meta.observation_size,
-        meta.action_size,
-        meta.action_bound,
-        &meta.config,
-    );
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut model = MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu)?;
-    take_weights(&model, &mut tensors, path)?;
-    if meta.config.normalize_observations {
-        model.observation_clip = meta.config.observation_clip;
-        model.observation_normalizer = Some(load_normalizer(&mut tensors, path, meta)?);
-    }
-    no_other_tensors(&tensors, path)?;
-    Ok(model)
-}
-
-/// Reads the safetensors file `path` into `model`'s variables, checking that it holds exactly
-/// them, with their shapes and finite values.
-pub fn load_weights_into(path: &Path, model: &impl ActorCritic) -> Result<()> {
+/// Reads the safetensors file `path` into `model`'s variables (and its observation
+/// statistics, if it normalises), checking that it holds exactly them, with their shapes and
+/// finite values.
+pub fn load_weights_into(path: &Path, model: &mut impl ActorCritic) -> Result<()> {
     let bytes = std::fs::read(path)
         .map_err(|e| Error::bad_file(path, format!("cannot read the weights: {e}")))?;
     let mut tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
         .map_err(|e| Error::bad_file(path, format!("not a valid safetensors file: {e}")))?;
     take_weights(model, &mut tensors, path)?;
+    let size = model.observation_size();
+    if let Some(stats) = model.observation_normalizer_mut() {
+        *stats = load_normalizer(&mut tensors, path, size)?;
+    }
     no_other_tensors(&tensors, path)
 }
 
@@ -344,7 +322,7 @@ fn take_weights(
 fn load_normalizer(
     tensors: &mut HashMap<String, Tensor>,
     path: &Path,
-    meta: &Metadata,
+    size: usize,
 ) -> Result<RunningMeanStd> {
     let mut take = |name: &str, len: usize| -> Result<Vec<f64>> {
         let Some(t) = tensors.remove(name) else {
@@ -362,8 +340,8 @@ fn load_normalizer(
         }
         Ok(values)
     };
-    let mean = take(NORM_MEAN, meta.observation_size)?;
-    let var = take(NORM_VAR, meta.observation_size)?;
+    let mean = take(NORM_MEAN, size)?;
+    let var = take(NORM_VAR, size)?;
     let count = take(NORM_COUNT, 1)?[0];
     if var.iter().any(|v| *v < 0.0) || count <= 0.0 {
         return Err(Error::bad_file(

@@ -6,15 +6,15 @@
 //! replay deque. One file, written atomically, so a run killed at any moment leaves either the
 //! previous resume point or the new one, never a mixture.
 
-use crate::algo::a2c::CollectorState;
 use crate::algo::Transition;
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::files::write_atomic_with;
 use crate::nn::{OptimizerState, RunningMeanStd};
 use crate::policy::ActorCritic;
 use crate::rng::RngState;
-use crate::run::files::write_atomic_with;
-use crate::run::BoardState;
+use crate::run::drive::CollectorState;
+use crate::run::scoreboard::BoardState;
 use candle_core::{DType, Device, Tensor};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;

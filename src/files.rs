@@ -1,4 +1,4 @@
-//! Writing results without ever leaving a half-written file behind, and choosing run folders.
+//! Writing results without ever leaving a half-written file behind.
 
 use crate::error::{Error, Result};
 use std::io::Write;
@@ -55,36 +55,6 @@ pub fn write_atomic_with(
     Ok(())
 }
 
-/// Creates a fresh run folder. With `requested`, that exact folder (which must be empty or
-/// not exist yet); otherwise `runs/BASE`, or `runs/BASE-2`, `runs/BASE-3`, ... if taken.
-pub fn create_run_folder(requested: Option<&Path>, base: &str) -> Result<PathBuf> {
-    let dir = match requested {
-        Some(dir) => {
-            let taken = dir.is_file()
-                || std::fs::read_dir(dir).is_ok_and(|mut entries| entries.next().is_some());
-            if taken {
-                return Err(Error::Argument(format!(
-                    "--out {}: already exists and is not an empty folder; choose a new one",
-                    dir.display()
-                )));
-            }
-            dir.to_path_buf()
-        }
-        None => {
-            let root = Path::new("runs");
-            (1..)
-                .map(|i| match i {
-                    1 => root.join(base),
-                    i => root.join(format!("{base}-{i}")),
-                })
-                .find(|p| !p.exists())
-                .expect("some suffix is free")
-        }
-    };
-    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-    Ok(dir)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -108,15 +78,5 @@ mod tests {
         assert!(err.is_err());
         assert_eq!(std::fs::read(&path).unwrap(), b"old");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
-    }
-
-    #[test]
-    fn an_occupied_out_folder_is_refused() {
-        let dir = tempfile::tempdir().unwrap();
-        std::fs::write(dir.path().join("x"), "x").unwrap();
-        let e = create_run_folder(Some(dir.path()), "b").unwrap_err();
-        assert!(e.is_bad_input() && e.to_string().contains("already exists"));
-        let fresh = dir.path().join("new");
-        assert_eq!(create_run_folder(Some(&fresh), "b").unwrap(), fresh);
     }
 }

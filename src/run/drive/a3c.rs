@@ -13,17 +13,14 @@
 //! depends on thread scheduling, so two runs with the same seed differ (use the `a2c` preset
 //! for bit-identical runs).
 
-use crate::algo::a2c::{compute_gradients, A2cSettings, RolloutCollector};
-use crate::algo::shared::NetworkOptimizers;
-use crate::algo::shared::TrunkUpdates;
+use super::{stop_requested, Evaluator, Event, RolloutCollector, TrainingOutcome};
+use crate::algo::{compute_gradients, A2cSettings, NetworkOptimizers, TrunkUpdates};
 use crate::config::Config;
 use crate::env::{Env, VecEnv};
 use crate::error::{Error, Result};
 use crate::policy::MlpActorCritic;
-use crate::run::loops::Evaluator;
-use crate::run::{derived_seed, stop_requested, Event, RngPurpose, Scoreboard, TrainingOutcome};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
+use crate::rng::{derived_seed, worker_rng, RngPurpose};
+use crate::run::scoreboard::Scoreboard;
 use std::sync::mpsc;
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
@@ -62,8 +59,9 @@ pub fn train_a3c<E: Env + Send>(
     let mut board = Scoreboard::new(config);
     let mut evaluator = Evaluator::new(make_env(), config, 0);
     let mut interrupted = false;
+    let settings = config.a2c_settings();
     let shared = Mutex::new(Shared {
-        optimizers: NetworkOptimizers::new(&model, config, TrunkUpdates::ActorOnly),
+        optimizers: NetworkOptimizers::new(&model, &config.optimization(), TrunkUpdates::ActorOnly),
         model,
         steps: 0,
         stop: false,
@@ -75,7 +73,7 @@ pub fn train_a3c<E: Env + Send>(
             let tx = tx.clone();
             let (shared, make_env) = (&shared, &make_env);
             scope.spawn(move || {
-                if let Err(e) = run_worker(worker, make_env, shared, config, &tx) {
+                if let Err(e) = run_worker(worker, make_env, shared, config, settings, &tx) {
                     lock(shared).stop = true;
                     let _ = tx.send(Message::Failed(e));
                 }
@@ -126,14 +124,13 @@ fn run_worker<E: Env>(
     make_env: &(impl Fn() -> E + Sync),
     shared: &Mutex<Shared>,
     config: &Config,
+    settings: A2cSettings,
     tx: &mpsc::Sender<Message>,
 ) -> Result<()> {
-    let settings = A2cSettings::from_config(config);
     let mut local = lock(shared).model.deep_copy()?;
     let envs = VecEnv::new((0..config.n_envs).map(|_| make_env()).collect());
     let env_seed = derived_seed(config.seed, RngPurpose::Environments).wrapping_add(worker as u64);
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-    rng.set_stream(RngPurpose::Learner as u64 + 16 * worker as u64);
+    let rng = worker_rng(config.seed, worker);
     let mut collector = RolloutCollector::new(envs, env_seed, rng, settings);
     loop {
         {

@@ -1,0 +1,282 @@
+//! Rollout collection: the policy acting in a vectorised environment for `n_steps` steps, the
+//! rewards scaled (and normalised), truncated episodes bootstrapped, and the finished
+//! episodes reported (see step 1 of [`crate::algo::a2c`]).
+
+use crate::algo::{A2cSettings, Rollout};
+use crate::env::{Env, VecEnv, VecStep};
+use crate::nn::{NonFinite, RewardScaler};
+use crate::policy::{sample_gaussian, values_of, ActorCritic};
+use crate::rng::RngState;
+use candle_core::Result;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// An episode that ended during a rollout.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FinishedEpisode {
+    /// Sum of its rewards times `reward_scale` (before reward normalisation).
+    pub score: f64,
+    /// Steps collected by this collector, over all its environments, when it ended.
+    pub collector_steps: u64,
+}
+
+/// What a [`RolloutCollector`] needs to continue after a restart.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CollectorState {
+    /// Each environment's snapshot.
+    pub envs: Vec<serde_json::Value>,
+    /// The observations the environments are in.
+    pub observations: Vec<f64>,
+    /// The running score of each environment's current episode.
+    pub scores: Vec<f64>,
+    /// The reward scaler's statistics.
+    pub reward_scaler: Option<RewardScaler>,
+    /// The action-noise generator.
+    pub rng: RngState,
+    /// Steps collected so far.
+    pub steps: u64,
+}
+
+/// Runs the policy in a vectorised environment and records rollouts.
+#[derive(Debug)]
+pub struct RolloutCollector<E> {
+    envs: VecEnv<E>,
+    observations: Vec<f64>,
+    scores: Vec<f64>,
+    /// The first environment's last scaled reward (for progress displays).
+    last_reward: f64,
+    reward_scaler: Option<RewardScaler>,
+    rng: ChaCha8Rng,
+    steps: u64,
+    settings: A2cSettings,
+}
+
+impl<E: Env> RolloutCollector<E> {
+    /// A collector over `envs`, reset with `seed`; action noise is drawn from `rng`.
+    pub fn new(mut envs: VecEnv<E>, seed: u64, rng: ChaCha8Rng, settings: A2cSettings) -> Self {
+        let observations = envs.reset(seed);
+        let n = envs.len();
+        Self {
+            envs,
+            observations,
+            scores: vec![0.0; n],
+            last_reward: 0.0,
+            reward_scaler: settings
+                .normalize_rewards
+                .then(|| RewardScaler::new(n, settings.gamma)),
+            rng,
+            steps: 0,
+            settings,
+        }
+    }
+
+    /// Steps collected so far, over all environments.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Everything needed to continue collecting exactly where this collector is, or `None`
+    /// if an environment cannot be saved.
+    pub fn state(&self) -> Option<CollectorState> {
+        Some(CollectorState {
+            envs: self.envs.snapshot()?,
+            observations: self.observations.clone(),
+            scores: self.scores.clone(),
+            reward_scaler: self.reward_scaler.clone(),
+            rng: RngState::of(&self.rng),
+            steps: self.steps,
+        })
+    }
+
+    /// Continues from a saved `state` (for the same number of environments).
+    pub fn restore(&mut self, state: CollectorState) -> std::result::Result<(), String> {
+        let n = self.envs.len();
+        if state.scores.len() != n
+            || state.observations.len() != n * self.envs.observation_size()
+            || state.reward_scaler.is_some() != self.reward_scaler.is_some()
+        {
+            return Err("the saved collector does not match the config".into());
+        }
+        self.envs.restore(&state.envs)?;
+        self.rng = state.rng.restore()?;
+        self.observations = state.observations;
+        self.scores = state.scores;
+        self.reward_scaler = state.reward_scaler;
+        self.steps = state.steps;
+        Ok(())
+    }
+
+    /// The first environment's last reward (times `reward_scale`).
+    pub fn last_reward(&self) -> f64 {
+        self.last_reward
+    }
+
+    /// The first environment's score so far in its current episode.
+    pub fn running_score(&self) -> f64 {
+        self.scores[0]
+    }
+
+    /// The first environment's [`Env::status`].
+    pub fn status(&self) -> Option<String> {
+        self.envs.status()
+    }
+
+    /// Collects `settings.n_steps` steps of every environment with `model`, updating the
+    /// model's observation statistics (if it normalises) with every observation it sees.
+    pub fn collect(
+        &mut self,
+        model: &mut impl ActorCritic,
+    ) -> Result<(Rollout, Vec<FinishedEpisode>)> {
+        let n = self.envs.len();
+        let s = self.settings;
+        let capacity = s.n_steps * n;
+        let mut rollout = Rollout {
+            observations: Vec::with_capacity(capacity * self.envs.observation_size()),
+            raw_observations: Vec::with_capacity(capacity * self.envs.observation_size()),
+            actions: Vec::with_capacity(capacity),
+            rewards: Vec::with_capacity(capacity),
+            episode_ends: Vec::with_capacity(capacity),
+            values: Vec::with_capacity(capacity),
+            last_values: Vec::new(),
+            n_envs: n,
+        };
+        let mut finished = Vec::new();
+        let bound = model.action_bound();
+        for _ in 0..s.n_steps {
+            if let Some(stats) = model.observation_normalizer_mut() {
+                stats.update(&self.observations);
+            }
+            let observations = model.normalized(&self.observations);
+            let input = model.input_tensor(&observations)?;
+            let (mean, variance, values) = model.policy_and_value(&input)?;
+            let values = values_of(&values)?;
+            let (mean, variance) = (values_of(&mean)?, values_of(&variance)?);
+            let raw = sample_gaussian(&mean, &variance, &mut self.rng);
+            if let Some(bad) = raw.iter().find(|a| !a.is_finite()) {
+                return Err(NonFinite::error(format!("action ({bad})")));
+            }
+            let clipped: Vec<f64> = raw.iter().map(|a| a.clamp(-bound, bound)).collect();
+            let step = self.envs.step(&clipped);
+
+            let mut rewards: Vec<f64> = step.rewards.iter().map(|r| r * s.reward_scale).collect();
+            let ends: Vec<bool> = (0..n)
+                .map(|i| step.terminated[i] || step.truncated[i])
+                .collect();
+            self.last_reward = rewards[0];
+            for i in 0..n {
+                self.scores[i] += rewards[i];
+                if ends[i] {
+                    finished.push(FinishedEpisode {
+                        score: self.scores[i],
+                        collector_steps: self.steps + n as u64,
+                    });
+                    self.scores[i] = 0.0;
+                }
+            }
+            if let Some(scaler) = &mut self.reward_scaler {
+                scaler.scale(&mut rewards, &ends);
+            }
+            if !s.time_limit_is_terminal {
+                self.bootstrap_truncations(model, &step, &mut rewards)?;
+            }
+            rollout.observations.extend(observations);
+            rollout.raw_observations.extend(&self.observations);
+            rollout
+                .actions
+                .extend(if s.store_clipped_action { clipped } else { raw });
+            rollout.rewards.extend(rewards);
+            rollout.episode_ends.extend(ends);
+            rollout.values.extend(values);
+            self.observations = step.observations;
+            self.steps += n as u64;
+        }
+        rollout.last_values = values_of(&model.value(&model.prepare(&self.observations)?)?)?;
+        Ok((rollout, finished))
+    }
+
+    /// Adds `gamma * V(final observation)` to the reward of every truncated (and not
+    /// terminated) episode of `step`.
+    fn bootstrap_truncations(
+        &self,
+        model: &impl ActorCritic,
+        step: &VecStep,
+        rewards: &mut [f64],
+    ) -> Result<()> {
+        let truncated: Vec<usize> = (0..rewards.len())
+            .filter(|&i| step.truncated[i] && !step.terminated[i])
+            .collect();
+        if truncated.is_empty() {
+            return Ok(());
+        }
+        let finals: Vec<f64> = truncated
+            .iter()
+            .flat_map(|&i| step.final_observations[i].clone().unwrap_or_default())
+            .collect();
+        let values = values_of(&model.value(&model.prepare(&finals)?)?)?;
+        for (&i, v) in truncated.iter().zip(values) {
+            rewards[i] += self.settings.gamma * v;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use approx::assert_abs_diff_eq;
+
+    /// Collects two steps of one Pendulum whose time limit is 2 and recomputes them by hand.
+    fn truncated_rollout(time_limit_is_terminal: bool) -> (Rollout, Vec<f64>, f64) {
+        use crate::env::{Pendulum, PendulumSettings, TimeLimit};
+        use rand::{RngCore, SeedableRng};
+        let config = Config::preset("a2c").unwrap();
+        let make = || TimeLimit::new(Pendulum::new(PendulumSettings::default()), 2);
+        let settings = A2cSettings {
+            n_steps: 2,
+            normalize_rewards: false,
+            time_limit_is_terminal,
+            ..config.a2c_settings()
+        };
+        let mut model = crate::run::pendulum::new_model(&make(), &config).unwrap();
+        let rng = ChaCha8Rng::seed_from_u64(1);
+        let mut collector = RolloutCollector::new(VecEnv::new(vec![make()]), 9, rng, settings);
+        let (rollout, finished) = collector.collect(&mut model).unwrap();
+        assert_eq!(finished.len(), 1);
+        // Replay the same two steps on a twin environment.
+        let mut twin = make();
+        twin.reset(Some(ChaCha8Rng::seed_from_u64(9).next_u64()));
+        let mut raw_rewards = vec![];
+        let mut last = None;
+        for t in 0..2 {
+            let action = rollout.actions[t].clamp(-2.0, 2.0);
+            let step = twin.step(&[action]);
+            raw_rewards.push(step.reward);
+            last = Some(step.observation);
+        }
+        let final_value = model
+            .value(&model.prepare(&last.unwrap()).unwrap())
+            .unwrap();
+        let final_value = values_of(&final_value).unwrap()[0];
+        assert!((finished[0].score - raw_rewards.iter().sum::<f64>()).abs() < 1e-12);
+        (rollout, raw_rewards, final_value)
+    }
+
+    #[test]
+    fn truncation_bootstraps_from_the_true_final_observation() {
+        let (rollout, raw, final_value) = truncated_rollout(false);
+        assert_eq!(rollout.episode_ends, vec![false, true]);
+        assert_eq!(rollout.rewards[0], raw[0]);
+        assert_abs_diff_eq!(
+            rollout.rewards[1],
+            raw[1] + 0.9 * final_value,
+            epsilon = 1e-9
+        );
+    }
+
+    #[test]
+    fn the_book_quirk_never_bootstraps_at_the_time_limit() {
+        let (rollout, raw, _) = truncated_rollout(true);
+        assert_eq!(rollout.rewards, raw);
+    }
+}

@@ -1,0 +1,189 @@
+//! Pendulum runs: Gymnasium's Pendulum-v1 (or the settings' variant) with the Gaussian MLP
+//! actor-critic, as a [`Game`] of the run pipeline, and its checkpoints.
+
+use super::checkpoint::{self, Checkpoint, GameDetails};
+use super::drive::{self, Event, Observer, TrainingOutcome};
+use super::pipeline::{self, Game, RunFiles};
+use crate::config::Config;
+use crate::env::{Env, EnvSpec, Pendulum, TimeLimit};
+use crate::error::Result;
+use crate::nn::RunningMeanStd;
+use crate::policy::MlpActorCritic;
+use crate::rng::{run_rng, RngPurpose};
+use candle_core::{DType, Device};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The `format` field of a Pendulum checkpoint's metadata.
+pub const FORMAT: &str = "a2c-checkpoint";
+
+/// Pendulum as a game of the run pipeline.
+#[derive(Debug, Clone)]
+pub struct PendulumGame {
+    spec: EnvSpec,
+}
+
+impl PendulumGame {
+    /// The Pendulum that `config` describes.
+    pub fn new(config: &Config) -> Self {
+        Self {
+            spec: EnvSpec::pendulum_from(config),
+        }
+    }
+}
+
+impl Game for PendulumGame {
+    type Env = TimeLimit<Pendulum>;
+    type Model = MlpActorCritic;
+    type Details = PendulumDetails;
+    const COMMAND: &'static str = "pendulum";
+    const TITLE: &'static str = "Pendulum";
+
+    fn check(&self, _config: &Config) -> Result<()> {
+        Ok(())
+    }
+
+    fn make_env(&self) -> Self::Env {
+        self.spec.make()
+    }
+
+    fn new_model(&self, config: &Config) -> Result<MlpActorCritic> {
+        new_model(&self.make_env(), config)
+    }
+
+    fn details(&self) -> PendulumDetails {
+        PendulumDetails::of(&self.spec)
+    }
+
+    fn goals(&self, config: &Config) -> (Option<f64>, Option<f64>) {
+        (config.solve_threshold, config.target_eval_return)
+    }
+
+    fn train_a3c(
+        &self,
+        model: MlpActorCritic,
+        config: &Config,
+        observer: &mut Observer<'_>,
+    ) -> Result<(MlpActorCritic, TrainingOutcome)> {
+        drive::train_a3c(|| self.make_env(), model, config, observer)
+    }
+}
+
+/// A freshly initialised actor-critic for `env`, its weights drawn from the run's seed, with
+/// observation statistics if the config normalises observations.
+pub fn new_model(env: &impl Env, config: &Config) -> Result<MlpActorCritic> {
+    let action_space = env.action_space();
+    let obs_size = env.observation_space().dim();
+    let shape = config.mlp_shape(obs_size, action_space.dim(), action_space.high[0]);
+    let mut rng = run_rng(config.seed, RngPurpose::Weights);
+    let mut model = MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu)?;
+    if config.normalize_observations {
+        model.observation_normalizer = Some(RunningMeanStd::new(obs_size));
+        model.observation_clip = config.observation_clip;
+    }
+    Ok(model)
+}
+
+/// Trains on Pendulum with the learner `config.algorithm` names and writes the run folder
+/// `dir` (see [`pipeline::train`]).
+pub fn train_pendulum(
+    config: &Config,
+    dir: &Path,
+    on_event: impl FnMut(Event<'_>),
+    on_start: impl FnOnce(&MlpActorCritic),
+) -> Result<RunFiles> {
+    pipeline::train(&PendulumGame::new(config), config, dir, on_event, on_start)
+}
+
+/// Continues the Pendulum run in `dir` from its resume file, with the saved config as
+/// `edit_config` leaves it (a new step or episode limit).
+pub fn resume_pendulum(
+    dir: &Path,
+    edit_config: impl FnOnce(Config) -> Result<Config>,
+    on_event: impl FnMut(Event<'_>),
+) -> Result<RunFiles> {
+    let make_game = |config: &Config| Ok(PendulumGame::new(config));
+    pipeline::resume(dir, edit_config, make_game, on_event)
+}
+
+/// A loaded Pendulum checkpoint.
+pub type PendulumCheckpoint = Checkpoint<PendulumDetails>;
+
+/// Loads the Pendulum checkpoint at `path` (a run folder, or its `checkpoint.json` or
+/// `checkpoint.safetensors`), checking it whole.
+pub fn load(path: &Path) -> Result<PendulumCheckpoint> {
+    checkpoint::load(path)
+}
+
+/// The Pendulum part of a checkpoint's metadata.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PendulumDetails {
+    /// The environment id, e.g. `Pendulum-v1`.
+    pub env_id: String,
+    /// The environment and its settings.
+    pub env: EnvSpec,
+    /// Length of an observation.
+    pub observation_size: usize,
+    /// Number of action coordinates.
+    pub action_size: usize,
+    /// Bound of every action coordinate.
+    pub action_bound: f64,
+}
+
+impl PendulumDetails {
+    /// The details of the environment `spec` describes.
+    pub fn of(spec: &EnvSpec) -> Self {
+        let env = spec.make();
+        Self {
+            env_id: env.id().into(),
+            env: spec.clone(),
+            observation_size: env.observation_space().dim(),
+            action_size: env.action_space().dim(),
+            action_bound: env.action_space().high[0],
+        }
+    }
+}
+
+impl GameDetails for PendulumDetails {
+    type Model = MlpActorCritic;
+    const FORMAT: &'static str = FORMAT;
+    const FOREIGN: (&'static str, &'static str) = (
+        super::trading::FORMAT,
+        "this is a trading agent's checkpoint; `a2c backtest` plays it",
+    );
+
+    fn check(&self, config: &Config) -> std::result::Result<(), String> {
+        let actual = Self::of(&self.env);
+        if self.env_id != actual.env_id {
+            return Err(format!(
+                "env_id `{}` does not match the environment settings (which describe `{}`)",
+                self.env_id, actual.env_id
+            ));
+        }
+        let (obs, act) = (actual.observation_size, actual.action_size);
+        if (self.observation_size, self.action_size) != (obs, act) {
+            return Err(format!(
+                "observation/action sizes {}/{} do not match {} ({obs}/{act})",
+                self.observation_size, self.action_size, self.env_id
+            ));
+        }
+        if self.action_bound != actual.action_bound {
+            return Err(format!(
+                "action_bound {} does not match {} ({})",
+                self.action_bound, self.env_id, actual.action_bound
+            ));
+        }
+        if self.env != EnvSpec::pendulum_from(config) {
+            return Err(format!(
+                "the environment settings {:?} do not match those of the config (`pendulum_g`, \
+                 `pendulum_version`, `max_episode_steps`)",
+                self.env
+            ));
+        }
+        Ok(())
+    }
+
+    fn empty_model(&self, config: &Config) -> Result<MlpActorCritic> {
+        new_model(&self.env.make(), config)
+    }
+}

@@ -1,0 +1,247 @@
+//! One run pipeline for every game: the [`Game`] trait says how to make the game's
+//! environment and agent and what its checkpoints record; [`train`] and [`resume`] do the
+//! rest the same way for each (the run folder's files, the driver the config's algorithm
+//! names, checkpoints and resume points, the learning curve).
+
+use super::checkpoint::{self, GameDetails, Metadata, TrainingProgress};
+use super::drive::{self, Event, Observer, Saver, Snapshot, TrainingOutcome};
+use super::folder::write_run_config;
+use super::resume::{self, ResumeState};
+use crate::config::{Algorithm, Config};
+use crate::env::Env;
+use crate::error::{Error, Result};
+use crate::files::write_atomic;
+use crate::policy::ActorCritic;
+use crate::records::{evals_csv, scores_csv};
+use candle_core::Tensor;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// A game the pipeline can train: its environment, its agent and its checkpoints' part.
+pub trait Game: Sync {
+    /// The environment the drivers step.
+    type Env: Env + Send;
+    /// The agent it trains.
+    type Model: ActorCritic;
+    /// The game's part of the checkpoint metadata.
+    type Details: GameDetails<Model = Self::Model>;
+
+    /// The game's name in `a2c train NAME` (the run's `config.toml` says so).
+    const COMMAND: &'static str;
+    /// The game's name in titles.
+    const TITLE: &'static str;
+
+    /// Refuses settings this game cannot honour, before anything is written.
+    fn check(&self, config: &Config) -> Result<()>;
+
+    /// A fresh environment.
+    fn make_env(&self) -> Self::Env;
+
+    /// A freshly initialised agent, its weights drawn from the run's seed.
+    fn new_model(&self, config: &Config) -> Result<Self::Model>;
+
+    /// The checkpoint metadata's game part.
+    fn details(&self) -> Self::Details;
+
+    /// The solve threshold and the evaluation target to mark on the learning curve.
+    fn goals(&self, config: &Config) -> (Option<f64>, Option<f64>);
+
+    /// Trains `model` with A3C (see [`drive::a3c`]), where the game's agent supports it.
+    fn train_a3c(
+        &self,
+        model: Self::Model,
+        config: &Config,
+        observer: &mut Observer<'_>,
+    ) -> Result<(Self::Model, TrainingOutcome)>;
+}
+
+/// The files a finished run wrote.
+#[derive(Debug, Clone)]
+pub struct RunFiles {
+    /// The run folder.
+    pub dir: PathBuf,
+    /// The outcome of training.
+    pub outcome: TrainingOutcome,
+}
+
+/// Where a run starts from: scratch, or a resume point.
+enum Start<M> {
+    Fresh(M),
+    Resumed(M, Box<ResumeState>),
+}
+
+/// Trains a fresh agent on `game` with `config` and writes the run folder `dir`: config,
+/// scores and evaluations, checkpoints (every `checkpoint_every_steps` steps and at the end,
+/// with the resume file where the game can save its state) and the learning curve.
+/// `on_event` sees every record and progress report, `on_start` the initial model (for its
+/// summary).
+pub fn train<G: Game>(
+    game: &G,
+    config: &Config,
+    dir: &Path,
+    on_event: impl FnMut(Event<'_>),
+    on_start: impl FnOnce(&G::Model),
+) -> Result<RunFiles> {
+    game.check(config)?;
+    let model = game.new_model(config)?;
+    on_start(&model);
+    write_run_config(dir, config, G::COMMAND)?;
+    run(game, config, dir, Start::Fresh(model), on_event)
+}
+
+/// Continues the run in `dir` from its resume file: `make_game` builds the game from the
+/// saved config after `edit_config` has changed it (a new step or episode limit).
+pub fn resume<G: Game>(
+    dir: &Path,
+    edit_config: impl FnOnce(Config) -> Result<Config>,
+    make_game: impl FnOnce(&Config) -> Result<G>,
+    on_event: impl FnMut(Event<'_>),
+) -> Result<RunFiles> {
+    let path = dir.join(resume::RESUME_FILE);
+    let (tensors, mut state) = resume::load(&path)?;
+    let config = edit_config(state.config.clone())?;
+    if config.algorithm == Algorithm::A3c {
+        return Err(Error::Argument(format!(
+            "{}: A3C runs cannot be resumed (their workers are not reproducible); start a new run",
+            dir.display()
+        )));
+    }
+    state.config = config.clone();
+    let game = make_game(&config)?;
+    game.check(&config)?;
+    let model = restored_model(&game, &config, tensors, &state, &path)?;
+    run(
+        &game,
+        &config,
+        dir,
+        Start::Resumed(model, Box::new(state)),
+        on_event,
+    )
+}
+
+/// The game's agent with the weights and observation statistics of a resume point.
+fn restored_model<G: Game>(
+    game: &G,
+    config: &Config,
+    tensors: HashMap<String, Tensor>,
+    state: &ResumeState,
+    path: &Path,
+) -> Result<G::Model> {
+    let mut model = game.new_model(config)?;
+    resume::restore_weights(&mut model, tensors, path)?;
+    if let (Some(stats), Some(saved)) = (
+        model.observation_normalizer_mut(),
+        &state.observation_normalizer,
+    ) {
+        *stats = saved.clone();
+    }
+    Ok(model)
+}
+
+fn run<G: Game>(
+    game: &G,
+    config: &Config,
+    dir: &Path,
+    start: Start<G::Model>,
+    mut on_event: impl FnMut(Event<'_>),
+) -> Result<RunFiles> {
+    let evals_path = dir.join("evals.csv");
+    // Evaluations are few: evals.csv is rewritten after each. Episodes are many: scores.csv
+    // is rewritten at each checkpoint, from the scoreboard, which holds the only copy.
+    let mut evals = match &start {
+        Start::Fresh(_) => Vec::new(),
+        Start::Resumed(_, state) => state.board.evals.clone(),
+    };
+    let mut observer = |event: Event<'_>| -> Result<()> {
+        let evaluation = match &event {
+            Event::Evaluation(record) => Some((*record).clone()),
+            _ => None,
+        };
+        on_event(event);
+        if let Some(record) = evaluation {
+            evals.push(record);
+            write_atomic(&evals_path, evals_csv(&evals).as_bytes())?;
+        }
+        Ok(())
+    };
+    let details = game.details();
+    let mut saver = |snapshot: &Snapshot<'_, G::Model>| -> Result<()> {
+        // The resume file first: it is the point a restart continues from; the files a person
+        // reads follow it.
+        if let Some(state) = &snapshot.resume {
+            resume::save(&dir.join(resume::RESUME_FILE), snapshot.model, state)?;
+        }
+        let progress = TrainingProgress::of(snapshot.board, snapshot.steps);
+        let metadata = Metadata::new(details.clone(), config, progress);
+        checkpoint::save(dir, snapshot.model, &metadata)?;
+        let scores = scores_csv(&snapshot.board.records);
+        write_atomic(&dir.join("scores.csv"), scores.as_bytes())
+    };
+    let resume_error = |e: String| Error::bad_file(&dir.join(resume::RESUME_FILE), e);
+    let make_env = || game.make_env();
+    let trained = match (config.algorithm, start) {
+        (Algorithm::Book, Start::Fresh(model)) => {
+            drive::BookRun::new(make_env, model, config).run(&mut observer, &mut saver)
+        }
+        (Algorithm::A2c, Start::Fresh(model)) => {
+            drive::A2cRun::new(make_env, model, config).run(&mut observer, &mut saver)
+        }
+        (Algorithm::A3c, Start::Fresh(model)) => game
+            .train_a3c(model, config, &mut observer)
+            .and_then(|(model, outcome)| save_final(&mut saver, model, outcome)),
+        (Algorithm::Book, Start::Resumed(model, state)) => {
+            drive::BookRun::resumed(make_env, model, config, *state)
+                .map_err(resume_error)?
+                .run(&mut observer, &mut saver)
+        }
+        (_, Start::Resumed(model, state)) => {
+            drive::A2cRun::resumed(make_env, model, config, *state)
+                .map_err(resume_error)?
+                .run(&mut observer, &mut saver)
+        }
+    };
+    let (_, outcome) = trained.map_err(|e| e.in_run_folder(dir))?;
+    finish_run(dir, config, G::TITLE, game.goals(config), outcome)
+}
+
+/// Writes the checkpoint of a driver that does not write its own (A3C).
+fn save_final<M>(
+    saver: &mut Saver<'_, M>,
+    model: M,
+    outcome: TrainingOutcome,
+) -> Result<(M, TrainingOutcome)> {
+    saver(&Snapshot {
+        model: &model,
+        board: &outcome.scoreboard,
+        steps: outcome.steps,
+        resume: None,
+    })?;
+    Ok((model, outcome))
+}
+
+/// The end of every training run: draws the learning curve of `outcome` into `dir` and
+/// returns the run's files. `goals` are the solve threshold and the evaluation target to mark
+/// on the curve, where the game has them.
+fn finish_run(
+    dir: &Path,
+    config: &Config,
+    title: &str,
+    goals: (Option<f64>, Option<f64>),
+    outcome: TrainingOutcome,
+) -> Result<RunFiles> {
+    let board = &outcome.scoreboard;
+    let title = format!("{title}, {:?}, seed {}", config.algorithm, config.seed);
+    crate::report::plot::learning_curve(
+        &board.records,
+        &board.evals,
+        goals.0,
+        goals.1,
+        config.reward_scale,
+        &title,
+        &dir.join("learning_curve.png"),
+    )?;
+    Ok(RunFiles {
+        dir: dir.to_path_buf(),
+        outcome,
+    })
+}

@@ -1,0 +1,167 @@
+//! The scoreboard: the records of a run so far and its stopping rules.
+
+use super::eval::EvalSummary;
+use crate::config::Config;
+use crate::records::{EpisodeRecord, EvalRecord};
+use std::collections::VecDeque;
+use std::time::Instant;
+
+/// The records of a run so far and its stopping rules: stop when the rolling mean score
+/// exceeds `solve_threshold`, when an evaluation reaches `target_eval_return`, after
+/// `max_episodes` episodes, or after `max_steps` environment steps.
+#[derive(Debug, Clone)]
+pub struct Scoreboard {
+    window: VecDeque<f64>,
+    solve_window: usize,
+    solve_threshold: Option<f64>,
+    target_eval_return: Option<f64>,
+    max_episodes: usize,
+    max_steps: u64,
+    start: Instant,
+    /// Seconds run before this process took over (a resumed run).
+    earlier_seconds: f64,
+    /// One record per episode.
+    pub records: Vec<EpisodeRecord>,
+    /// One record per evaluation.
+    pub evals: Vec<EvalRecord>,
+    /// The episode at which the rolling mean first exceeded the threshold.
+    pub solved_at_episode: Option<usize>,
+    /// The training steps after which an evaluation first reached the target.
+    pub target_reached_at_step: Option<u64>,
+}
+
+impl Scoreboard {
+    /// An empty scoreboard with the stopping rules of `config`; the clock starts now.
+    pub fn new(config: &Config) -> Self {
+        Self {
+            window: VecDeque::with_capacity(config.solve_window.min(4096)),
+            solve_window: config.solve_window,
+            solve_threshold: config.solve_threshold,
+            target_eval_return: config.target_eval_return,
+            max_episodes: config.max_episodes,
+            max_steps: config.max_steps,
+            start: Instant::now(),
+            earlier_seconds: 0.0,
+            records: Vec::new(),
+            evals: Vec::new(),
+            solved_at_episode: None,
+            target_reached_at_step: None,
+        }
+    }
+
+    /// Seconds since the start of the run (over all its processes, for a resumed run).
+    pub fn elapsed(&self) -> f64 {
+        self.earlier_seconds + self.start.elapsed().as_secs_f64()
+    }
+
+    /// What a resumed run needs of the scoreboard.
+    pub fn state(&self) -> BoardState {
+        BoardState {
+            window: self.window.iter().copied().collect(),
+            records: self.records.clone(),
+            evals: self.evals.clone(),
+            solved_at_episode: self.solved_at_episode,
+            target_reached_at_step: self.target_reached_at_step,
+            elapsed_seconds: self.elapsed(),
+        }
+    }
+
+    /// A scoreboard with the rules of `config` that continues from `state`.
+    pub fn restored(config: &Config, state: BoardState) -> Self {
+        let mut board = Self::new(config);
+        board.window = state.window.into_iter().collect();
+        board.records = state.records;
+        board.evals = state.evals;
+        board.solved_at_episode = state.solved_at_episode;
+        board.target_reached_at_step = state.target_reached_at_step;
+        board.earlier_seconds = state.elapsed_seconds;
+        board
+    }
+
+    /// Records an episode that scored `score` and ended after `steps` steps of the run.
+    pub fn episode(&mut self, score: f64, steps: u64) -> &EpisodeRecord {
+        if self.window.len() == self.solve_window {
+            self.window.pop_front();
+        }
+        self.window.push_back(score);
+        let rolling_mean = self.window.iter().sum::<f64>() / self.window.len() as f64;
+        let episode = self.records.len() + 1;
+        if self.solved_at_episode.is_none()
+            && self.solve_threshold.is_some_and(|t| rolling_mean > t)
+        {
+            self.solved_at_episode = Some(episode);
+        }
+        self.records.push(EpisodeRecord {
+            episode,
+            steps,
+            score,
+            rolling_mean,
+            wall_seconds: self.elapsed(),
+        });
+        self.records.last().expect("just pushed")
+    }
+
+    /// Records an evaluation made after `steps` steps of training.
+    pub fn evaluation(&mut self, steps: u64, summary: &EvalSummary) -> &EvalRecord {
+        if self.target_reached_at_step.is_none()
+            && self
+                .target_eval_return
+                .is_some_and(|t| summary.mean_return >= t)
+        {
+            self.target_reached_at_step = Some(steps);
+        }
+        self.evals.push(EvalRecord {
+            steps,
+            mean_return: summary.mean_return,
+            std_return: summary.std_return,
+            wall_seconds: self.elapsed(),
+        });
+        self.evals.last().expect("just pushed")
+    }
+
+    /// Whether a stopping rule holds after `steps` steps.
+    pub fn should_stop(&self, steps: u64) -> bool {
+        self.solved_at_episode.is_some()
+            || self.target_reached_at_step.is_some()
+            || self.records.len() >= self.max_episodes
+            || (self.max_steps > 0 && steps >= self.max_steps)
+    }
+
+    /// Why the run stopped, in words.
+    pub fn stop_reason(&self, steps: u64) -> String {
+        if let Some(episode) = self.solved_at_episode {
+            format!(
+                "solved at episode {episode} (mean of the last {} scores above {})",
+                self.solve_window,
+                self.solve_threshold.unwrap_or_default()
+            )
+        } else if let Some(at) = self.target_reached_at_step {
+            format!(
+                "reached the target eval return {} after {at} steps",
+                self.target_eval_return.unwrap_or_default()
+            )
+        } else {
+            format!(
+                "not solved: stopped after {} episodes and {steps} steps",
+                self.records.len()
+            )
+        }
+    }
+}
+
+/// The part of a [`Scoreboard`] a resumed run needs.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BoardState {
+    /// The scores in the rolling window.
+    pub window: Vec<f64>,
+    /// Every episode so far.
+    pub records: Vec<EpisodeRecord>,
+    /// Every evaluation so far.
+    pub evals: Vec<EvalRecord>,
+    /// See [`Scoreboard::solved_at_episode`].
+    pub solved_at_episode: Option<usize>,
+    /// See [`Scoreboard::target_reached_at_step`].
+    pub target_reached_at_step: Option<u64>,
+    /// Seconds run so far.
+    pub elapsed_seconds: f64,
+}

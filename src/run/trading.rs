@@ -1,0 +1,192 @@
+//! Trading runs: the LSTM actor-critic of SPEC.md section 3 on the portfolio game, trained by
+//! the book learner or by A2C, as a [`Game`] of the run pipeline, and its checkpoints.
+//!
+//! The run folder holds what a Pendulum run's does (`config.toml`, `scores.csv`,
+//! `checkpoint.json` and `checkpoint.safetensors`, `learning_curve.png`); the checkpoint's
+//! game part names the data folder and the stocks in the order of the agent's actions, and
+//! [`load`] rebuilds the network from it and the config. The game cannot save its state, so a
+//! trading run has no resume file.
+
+use super::checkpoint::{self, Checkpoint, GameDetails};
+use super::drive::{Event, Observer, TrainingOutcome};
+use super::pipeline::{self, Game, RunFiles};
+use crate::config::{Algorithm, Config};
+use crate::env::portfolio::{Portfolio, LOOKBACK};
+use crate::env::Env;
+use crate::error::{Error, Result};
+use crate::market::{load_folder, LoadOptions, Loaded};
+use crate::policy::LstmActorCritic;
+use crate::rng::{run_rng, RngPurpose};
+use candle_core::{DType, Device};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The `format` field of a trading checkpoint's metadata.
+pub const FORMAT: &str = "a2c-trade-checkpoint";
+
+/// What A3C says when asked to train the trading agent.
+const NO_A3C: &str =
+    "algorithm \"a3c\" does not train the trading agent yet; use the book or a2c preset";
+
+/// Loads the price files of `data_dir` over the days `config` asks for.
+pub fn load_market(data_dir: &Path, config: &Config) -> Result<Loaded> {
+    let options = LoadOptions {
+        range: config.date_range(),
+        ..LoadOptions::default()
+    };
+    load_folder(data_dir, &options)
+}
+
+/// A freshly initialised trading agent for `stocks` stocks, its weights drawn from the run's
+/// seed.
+pub fn new_model(config: &Config, stocks: usize) -> Result<LstmActorCritic> {
+    let mut rng = run_rng(config.seed, RngPurpose::Weights);
+    Ok(LstmActorCritic::new(
+        config.lstm_shape(stocks, LOOKBACK),
+        &mut rng,
+        DType::F32,
+        &Device::Cpu,
+    )?)
+}
+
+/// The game of `config` on the market of `loaded`, after refusing the settings a trading run
+/// cannot honour.
+pub fn prepare_game(config: &Config, loaded: Loaded) -> Result<Portfolio> {
+    check_config(config)?;
+    Portfolio::new(loaded.market, config.portfolio_settings())
+}
+
+/// Refuses the settings a trading run cannot honour.
+fn check_config(config: &Config) -> Result<()> {
+    let refuse = |what: &str| Err(Error::Argument(what.to_string()));
+    match config.algorithm {
+        Algorithm::A3c => refuse(NO_A3C),
+        _ if config.normalize_observations => refuse(
+            "normalize_observations = true is not supported by the trading agent (input_scale \
+             scales its returns instead)",
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// The portfolio game on the prices of a data folder, as a game of the run pipeline.
+#[derive(Debug, Clone)]
+pub struct TradingGame {
+    game: Portfolio,
+    data_dir: PathBuf,
+}
+
+impl Game for TradingGame {
+    type Env = Portfolio;
+    type Model = LstmActorCritic;
+    type Details = TradingDetails;
+    const COMMAND: &'static str = "trade";
+    const TITLE: &'static str = "Trading game";
+
+    fn check(&self, config: &Config) -> Result<()> {
+        check_config(config)
+    }
+
+    fn make_env(&self) -> Portfolio {
+        self.game.clone()
+    }
+
+    fn new_model(&self, config: &Config) -> Result<LstmActorCritic> {
+        new_model(config, self.game.action_space().dim())
+    }
+
+    fn details(&self) -> TradingDetails {
+        let stocks = self.game.action_space().dim();
+        TradingDetails {
+            data_dir: self.data_dir.clone(),
+            tickers: self.game.market().tickers()[..stocks].to_vec(),
+            market_stocks: self.game.market().n_stocks(),
+            lookback: LOOKBACK,
+        }
+    }
+
+    fn goals(&self, _config: &Config) -> (Option<f64>, Option<f64>) {
+        (None, None)
+    }
+
+    fn train_a3c(
+        &self,
+        _model: LstmActorCritic,
+        _config: &Config,
+        _observer: &mut Observer<'_>,
+    ) -> Result<(LstmActorCritic, TrainingOutcome)> {
+        Err(Error::Argument(NO_A3C.into()))
+    }
+}
+
+/// Trains the trading agent on `game` (from [`prepare_game`], on the prices of `data_dir`)
+/// and writes the run folder `dir` (see [`pipeline::train`]).
+pub fn train_trade(
+    config: &Config,
+    data_dir: &Path,
+    game: Portfolio,
+    dir: &Path,
+    on_event: impl FnMut(Event<'_>),
+    on_start: impl FnOnce(&LstmActorCritic),
+) -> Result<RunFiles> {
+    let game = TradingGame {
+        game,
+        data_dir: data_dir.to_path_buf(),
+    };
+    pipeline::train(&game, config, dir, on_event, on_start)
+}
+
+/// The trading part of a checkpoint's metadata.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TradingDetails {
+    /// The data folder the agent was trained on.
+    pub data_dir: PathBuf,
+    /// The stocks of the agent's universe, in the order of its actions (when the config
+    /// draws fewer than all stocks, the first `universe_size` of the data, alphabetically).
+    pub tickers: Vec<String>,
+    /// The number of stocks of the data the universes were drawn from.
+    pub market_stocks: usize,
+    /// Days in one observation.
+    pub lookback: usize,
+}
+
+impl GameDetails for TradingDetails {
+    type Model = LstmActorCritic;
+    const FORMAT: &'static str = FORMAT;
+    const FOREIGN: (&'static str, &'static str) = (
+        super::pendulum::FORMAT,
+        "this is a Pendulum checkpoint; a backtest needs a run of `a2c train trade`",
+    );
+
+    fn check(&self, _config: &Config) -> std::result::Result<(), String> {
+        if self.lookback != LOOKBACK {
+            return Err(format!(
+                "lookback {} days: this build's game observes {LOOKBACK}",
+                self.lookback
+            ));
+        }
+        if self.tickers.is_empty() {
+            return Err("field `tickers` is empty".into());
+        }
+        Ok(())
+    }
+
+    fn empty_model(&self, config: &Config) -> Result<LstmActorCritic> {
+        new_model(config, self.tickers.len())
+    }
+}
+
+/// A loaded trading checkpoint.
+pub type TradingCheckpoint = Checkpoint<TradingDetails>;
+
+/// Whether `path` (a run folder, or its `checkpoint.json` or `checkpoint.safetensors`)
+/// holds a trading checkpoint's metadata.
+pub fn is_trading_checkpoint(path: &Path) -> bool {
+    checkpoint::has_format(path, FORMAT)
+}
+
+/// Loads the trading checkpoint at `path` (a run folder, or its `checkpoint.json` or
+/// `checkpoint.safetensors`), checking the metadata against the weights.
+pub fn load(path: &Path) -> Result<TradingCheckpoint> {
+    checkpoint::load(path)
+}
