@@ -2,8 +2,8 @@
 
 use super::metrics::drawdowns;
 use super::BacktestResult;
-use crate::error::{Error, Result};
-use crate::files::write_atomic_with;
+use crate::error::Result;
+use crate::report::plot::draw_png;
 use crate::report::register_font;
 use chrono::{Datelike, NaiveDate};
 use plotters::prelude::*;
@@ -40,73 +40,57 @@ pub fn equity_and_drawdowns(results: &[BacktestResult], title: &str, path: &Path
     let high = all().map(|p| p.1).fold(1.0, f64::max);
     let margin = ((high - low) * 0.05).max(0.01);
     let deepest = all().map(|p| p.2).fold(0.0, f64::min).min(-1.0);
-    let mut failure = None;
-    write_atomic_with(path, |tmp| {
-        let result = (|| -> std::result::Result<(), Box<dyn std::error::Error>> {
-            let root = BitMapBackend::new(tmp, (1000, 700)).into_drawing_area();
-            root.fill(&WHITE)?;
-            let root = root.titled(title, ("sans-serif", 22))?;
-            let (top, bottom) = root.split_vertically(430);
-            let mut equity = ChartBuilder::on(&top)
-                .margin(12)
-                .x_label_area_size(30)
-                .y_label_area_size(60)
-                .build_cartesian_2d(x0..x1, (low - margin)..(high + margin))?;
+    draw_png(path, (1000, 700), |root| {
+        root.fill(&WHITE)?;
+        let root = root.titled(title, ("sans-serif", 22))?;
+        let (top, bottom) = root.split_vertically(430);
+        let mut equity = ChartBuilder::on(&top)
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, (low - margin)..(high + margin))?;
+        equity
+            .configure_mesh()
+            .x_label_formatter(&|x| year_month(*x))
+            .y_desc("equity (start = 1)")
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        for (i, (r, s)) in results.iter().zip(&series).enumerate() {
+            let colour = COLOURS[i % COLOURS.len()];
             equity
-                .configure_mesh()
-                .x_label_formatter(&|x| year_month(*x))
-                .y_desc("equity (start = 1)")
-                .light_line_style(WHITE.mix(0.0))
-                .draw()?;
-            for (i, (r, s)) in results.iter().zip(&series).enumerate() {
-                let colour = COLOURS[i % COLOURS.len()];
-                equity
-                    .draw_series(LineSeries::new(
-                        s.iter().map(|p| (p.0, p.1)),
-                        colour.stroke_width(1),
-                    ))?
-                    .label(&r.name)
-                    .legend(move |(x, y)| {
-                        PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3))
-                    });
-            }
-            equity
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
-            let mut dd = ChartBuilder::on(&bottom)
-                .margin(12)
-                .x_label_area_size(30)
-                .y_label_area_size(60)
-                .build_cartesian_2d(x0..x1, (deepest * 1.05)..(-deepest * 0.02))?;
-            dd.configure_mesh()
-                .x_label_formatter(&|x| year_month(*x))
-                .y_desc("drawdown (%)")
-                .light_line_style(WHITE.mix(0.0))
-                .draw()?;
-            for (i, s) in series.iter().enumerate() {
-                let colour = COLOURS[i % COLOURS.len()];
-                dd.draw_series(LineSeries::new(
-                    s.iter().map(|p| (p.0, p.2)),
+                .draw_series(LineSeries::new(
+                    s.iter().map(|p| (p.0, p.1)),
                     colour.stroke_width(1),
-                ))?;
-            }
-            root.present()?;
-            Ok(())
-        })();
-        result.map_err(|e| {
-            failure = Some(e.to_string());
-            std::io::Error::other("drawing failed")
-        })
-    })
-    .map_err(|e| match failure.take() {
-        Some(message) => Error::Drawing {
-            path: path.to_path_buf(),
-            message,
-        },
-        None => e,
+                ))?
+                .label(&r.name)
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3))
+                });
+        }
+        equity
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+        let mut dd = ChartBuilder::on(&bottom)
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, (deepest * 1.05)..(-deepest * 0.02))?;
+        dd.configure_mesh()
+            .x_label_formatter(&|x| year_month(*x))
+            .y_desc("drawdown (%)")
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        for (i, s) in series.iter().enumerate() {
+            let colour = COLOURS[i % COLOURS.len()];
+            dd.draw_series(LineSeries::new(
+                s.iter().map(|p| (p.0, p.2)),
+                colour.stroke_width(1),
+            ))?;
+        }
+        Ok(())
     })
 }
 

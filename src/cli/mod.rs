@@ -451,7 +451,7 @@ impl Progress {
             run::Event::Evaluation(record) => {
                 self.last_eval = format!("  eval {:8.2}", record.mean_return);
             }
-            run::Event::Progress(_) => {}
+            run::Event::Step(_) => {}
         }
     }
 }

@@ -164,7 +164,7 @@ impl Progress {
 
     fn show(&mut self, event: run::Event<'_>) {
         match event {
-            run::Event::Progress(report) => {
+            run::Event::Step(report) => {
                 self.bar.set_position(report.steps);
                 let reward = self
                     .reward_label

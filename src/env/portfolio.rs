@@ -26,8 +26,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-/// Days of returns in one observation.
-pub const LOOKBACK: usize = 100;
+pub use crate::market::trading::LOOKBACK;
 /// The reference's universe size; the default universe is all stocks, up to this many.
 pub const BOOK_UNIVERSE: usize = 100;
 /// Days in the rolling Sharpe ratio of the book reward.

@@ -53,7 +53,7 @@ impl Default for LoadOptions {
             range: DateRange::default(),
             price_column: None,
             min_stocks: 1,
-            min_days: crate::env::portfolio::LOOKBACK + 2,
+            min_days: super::trading::LOOKBACK + 2,
         }
     }
 }

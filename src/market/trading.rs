@@ -1,5 +1,5 @@
-//! How a portfolio trades on a market: the rules (allocation bounds, exposure limit, costs)
-//! and the account that applies them day by day.
+//! How a portfolio trades on a market: the rules (allocation bounds, exposure limit, costs,
+//! the days of history a decision sees) and the account that applies them day by day.
 //!
 //! A portfolio is described by its *weights*: the value held in each stock as a fraction of
 //! the portfolio's value (negative for a short position); what is not invested is cash, which
@@ -17,6 +17,10 @@
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
+
+/// Days of returns a trading decision sees: one observation of the trading game, and the
+/// history a price file needs before its first scored day.
+pub const LOOKBACK: usize = 100;
 
 /// A basis point: one hundredth of a percent.
 pub const BASIS_POINT: f64 = 1e-4;

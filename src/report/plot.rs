@@ -4,6 +4,7 @@ use crate::error::{Error, Result};
 use crate::files::write_atomic_with;
 use crate::records::{EpisodeRecord, EvalRecord};
 use crate::report::register_font;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -51,79 +52,88 @@ pub fn learning_curve(
         .max()
         .unwrap_or(1)
         .max(2) as f64;
-    let mut failure = None;
-    write_atomic_with(path, |tmp| {
-        let result = (|| -> std::result::Result<(), Box<dyn std::error::Error>> {
-            let root = BitMapBackend::new(tmp, (900, 540)).into_drawing_area();
-            root.fill(&WHITE)?;
-            let mut chart = ChartBuilder::on(&root)
-                .caption(title, ("sans-serif", 22))
-                .margin(12)
-                .x_label_area_size(40)
-                .y_label_area_size(60)
-                // Extra room at the bottom for the legend.
-                .build_cartesian_2d(0f64..last_step, (lowest - 5.0 * margin)..(highest + margin))?;
-            chart
-                .configure_mesh()
-                .x_desc("environment steps")
-                .y_desc("score (sum of rewards x reward_scale)")
-                .x_label_formatter(&|x| format!("{x:.0}"))
-                .light_line_style(WHITE.mix(0.0))
-                .draw()?;
-            let light = RGBColor(120, 160, 220);
+    draw_png(path, (900, 540), |root| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            // Extra room at the bottom for the legend.
+            .build_cartesian_2d(0f64..last_step, (lowest - 5.0 * margin)..(highest + margin))?;
+        chart
+            .configure_mesh()
+            .x_desc("environment steps")
+            .y_desc("score (sum of rewards x reward_scale)")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        let light = RGBColor(120, 160, 220);
+        chart
+            .draw_series(
+                records
+                    .iter()
+                    .map(|r| Circle::new((r.steps as f64, r.score), 1, light.filled())),
+            )?
+            .label("episode score")
+            .legend(move |(x, y)| Circle::new((x + 10, y), 2, light.filled()));
+        // Parallel environments end episodes at the same step: keep the last record of
+        // each step, so the line does not run up and down on the spot.
+        let rolling = records
+            .iter()
+            .enumerate()
+            .filter(|(i, r)| records.get(i + 1).is_none_or(|next| next.steps != r.steps))
+            .map(|(_, r)| (r.steps as f64, r.rolling_mean));
+        chart
+            .draw_series(LineSeries::new(rolling, BLUE.stroke_width(3)))?
+            .label("rolling mean")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(3)));
+        if !eval_points.is_empty() {
+            let orange = RGBColor(230, 120, 0);
             chart
                 .draw_series(
-                    records
+                    eval_points
                         .iter()
-                        .map(|r| Circle::new((r.steps as f64, r.score), 1, light.filled())),
+                        .map(|&p| Circle::new(p, 4, orange.filled())),
                 )?
-                .label("episode score")
-                .legend(move |(x, y)| Circle::new((x + 10, y), 2, light.filled()));
-            // Parallel environments end episodes at the same step: keep the last record of
-            // each step, so the line does not run up and down on the spot.
-            let rolling = records
-                .iter()
-                .enumerate()
-                .filter(|(i, r)| records.get(i + 1).is_none_or(|next| next.steps != r.steps))
-                .map(|(_, r)| (r.steps as f64, r.rolling_mean));
+                .label("deterministic eval (mean return x reward_scale)")
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, orange.filled()));
+        }
+        for (label, y, color) in &lines {
+            let color = *color;
             chart
-                .draw_series(LineSeries::new(rolling, BLUE.stroke_width(3)))?
-                .label("rolling mean")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(3)));
-            if !eval_points.is_empty() {
-                let orange = RGBColor(230, 120, 0);
-                chart
-                    .draw_series(
-                        eval_points
-                            .iter()
-                            .map(|&p| Circle::new(p, 4, orange.filled())),
-                    )?
-                    .label("deterministic eval (mean return x reward_scale)")
-                    .legend(move |(x, y)| Circle::new((x + 10, y), 4, orange.filled()));
-            }
-            for (label, y, color) in &lines {
-                let color = *color;
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        [(0.0, *y), (last_step, *y)],
-                        8,
-                        6,
-                        color.stroke_width(2),
-                    ))?
-                    .label(label.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
-            }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
-            root.present()?;
-            Ok(())
-        })();
+                .draw_series(DashedLineSeries::new(
+                    [(0.0, *y), (last_step, *y)],
+                    8,
+                    6,
+                    color.stroke_width(2),
+                ))?
+                .label(label.as_str())
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+        Ok(())
+    })
+}
+
+/// Draws a PNG of `size` pixels with `draw` and writes it to `path` atomically; a drawing
+/// error becomes [`Error::Drawing`] naming the file.
+pub fn draw_png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> DrawResult,
+) -> Result<()> {
+    let mut failure = None;
+    write_atomic_with(path, |tmp| {
+        let root = BitMapBackend::new(tmp, size).into_drawing_area();
+        let result = draw(&root).and_then(|()| Ok(root.present()?));
         result.map_err(|e| {
             failure = Some(e.to_string());
             std::io::Error::other("drawing failed")
@@ -137,6 +147,9 @@ pub fn learning_curve(
         None => e,
     })
 }
+
+/// What a drawing function returns: plotters' errors are of several types.
+pub type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
 
 #[cfg(test)]
 mod tests {

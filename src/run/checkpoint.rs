@@ -25,15 +25,31 @@ pub const WEIGHTS_FILE: &str = "checkpoint.safetensors";
 /// File name of the metadata inside a run folder.
 pub const METADATA_FILE: &str = "checkpoint.json";
 
+/// The `format` field of a Pendulum checkpoint's metadata.
+pub const PENDULUM_FORMAT: &str = "a2c-checkpoint";
+/// The `format` field of a trading checkpoint's metadata.
+pub const TRADING_FORMAT: &str = "a2c-trade-checkpoint";
+
+/// Every game's format, and what to tell someone who gives such a file to a command of
+/// another game.
+const FORMATS: &[(&str, &str)] = &[
+    (
+        PENDULUM_FORMAT,
+        "this is a Pendulum checkpoint; a backtest needs a run of `a2c train trade`",
+    ),
+    (
+        TRADING_FORMAT,
+        "this is a trading agent's checkpoint; `a2c backtest` plays it",
+    ),
+];
+
 /// The game-specific part of a checkpoint's metadata, and what it takes to rebuild the
 /// network from it.
 pub trait GameDetails: Serialize + DeserializeOwned + Clone + std::fmt::Debug {
     /// The actor-critic the game's checkpoints hold.
     type Model: ActorCritic;
-    /// The `format` field of the game's metadata files.
+    /// The `format` field of the game's metadata files (one of [`FORMATS`]).
     const FORMAT: &'static str;
-    /// Another game's `format`, and what to tell someone who gives such a file here.
-    const FOREIGN: (&'static str, &'static str);
 
     /// Checks the details against each other and against `config`; the message names the
     /// field that is wrong.
@@ -188,9 +204,12 @@ pub fn load<D: GameDetails>(path: &Path) -> Result<Checkpoint<D>> {
             format!("cannot read checkpoint metadata: {e}{hint}"),
         )
     })?;
-    let (foreign, hint) = D::FOREIGN;
-    if format_of(&text).as_deref() == Some(foreign) {
-        return Err(Error::bad_file(&meta_path, hint));
+    let format = format_of(&text);
+    let other_game = FORMATS
+        .iter()
+        .find(|(f, _)| format.as_deref() == Some(*f) && *f != D::FORMAT);
+    if let Some((_, hint)) = other_game {
+        return Err(Error::bad_file(&meta_path, *hint));
     }
     let metadata = parse_metadata::<D>(&text).map_err(|e| {
         Error::bad_file(

@@ -14,9 +14,6 @@ use candle_core::{DType, Device};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// The `format` field of a Pendulum checkpoint's metadata.
-pub const FORMAT: &str = "a2c-checkpoint";
-
 /// Pendulum as a game of the run pipeline.
 #[derive(Debug, Clone)]
 pub struct PendulumGame {
@@ -146,11 +143,7 @@ impl PendulumDetails {
 
 impl GameDetails for PendulumDetails {
     type Model = MlpActorCritic;
-    const FORMAT: &'static str = FORMAT;
-    const FOREIGN: (&'static str, &'static str) = (
-        super::trading::FORMAT,
-        "this is a trading agent's checkpoint; `a2c backtest` plays it",
-    );
+    const FORMAT: &'static str = checkpoint::PENDULUM_FORMAT;
 
     fn check(&self, config: &Config) -> std::result::Result<(), String> {
         let actual = Self::of(&self.env);

@@ -4,9 +4,9 @@
 //! names, checkpoints and resume points, the learning curve).
 
 use super::checkpoint::{self, GameDetails, Metadata, TrainingProgress};
-use super::drive::{self, Event, Observer, Saver, Snapshot, TrainingOutcome};
+use super::drive::{self, Event, Observer, ResumeState, Saver, Snapshot, TrainingOutcome};
 use super::folder::write_run_config;
-use super::resume::{self, ResumeState};
+use super::resume;
 use crate::config::{Algorithm, Config};
 use crate::env::Env;
 use crate::error::{Error, Result};

@@ -6,65 +6,18 @@
 //! replay deque. One file, written atomically, so a run killed at any moment leaves either the
 //! previous resume point or the new one, never a mixture.
 
-use crate::algo::Transition;
-use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::write_atomic_with;
-use crate::nn::{OptimizerState, RunningMeanStd};
 use crate::policy::ActorCritic;
-use crate::rng::RngState;
-use crate::run::drive::CollectorState;
-use crate::run::scoreboard::BoardState;
+use crate::run::drive::{ResumeState, RESUME_FORMAT_VERSION};
 use candle_core::{DType, Device, Tensor};
-use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::Path;
 
 /// File name of the resume file inside a run folder.
 pub const RESUME_FILE: &str = "resume.safetensors";
-/// The version of [`ResumeState`] this build writes and reads.
-pub const RESUME_FORMAT_VERSION: u32 = 1;
 /// Name of the tensor holding the JSON state.
 const STATE_TENSOR: &str = "resume_state";
-
-/// The learner-specific part of a resume point.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum LearnerState {
-    /// The book learner, saved between episodes.
-    Book {
-        /// The environment's snapshot.
-        env: serde_json::Value,
-        /// The replay deque, oldest first.
-        replay: Vec<Transition>,
-    },
-    /// Synchronous A2C, saved between rollouts.
-    A2c {
-        /// The rollout collector.
-        collector: CollectorState,
-    },
-}
-
-/// Everything but the weights that a resumed run needs.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ResumeState {
-    /// [`RESUME_FORMAT_VERSION`].
-    pub format_version: u32,
-    /// The run's config.
-    pub config: Config,
-    /// Environment steps so far.
-    pub steps: u64,
-    /// Records and stopping-rule state.
-    pub board: BoardState,
-    /// The learner's generator (action noise, replay sampling).
-    pub learner_rng: RngState,
-    /// The actor's and the critic's optimiser states.
-    pub optimizers: Vec<OptimizerState>,
-    /// Observation statistics, if the model normalises.
-    pub observation_normalizer: Option<RunningMeanStd>,
-    /// The learner-specific state.
-    pub learner: LearnerState,
-}
 
 /// Writes `model`'s weights and `state` to `path` atomically.
 pub fn save(path: &Path, model: &impl ActorCritic, state: &ResumeState) -> Result<()> {

@@ -21,9 +21,6 @@ use candle_core::{DType, Device};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The `format` field of a trading checkpoint's metadata.
-pub const FORMAT: &str = "a2c-trade-checkpoint";
-
 /// What A3C says when asked to train the trading agent.
 const NO_A3C: &str =
     "algorithm \"a3c\" does not train the trading agent yet; use the book or a2c preset";
@@ -152,11 +149,7 @@ pub struct TradingDetails {
 
 impl GameDetails for TradingDetails {
     type Model = LstmActorCritic;
-    const FORMAT: &'static str = FORMAT;
-    const FOREIGN: (&'static str, &'static str) = (
-        super::pendulum::FORMAT,
-        "this is a Pendulum checkpoint; a backtest needs a run of `a2c train trade`",
-    );
+    const FORMAT: &'static str = checkpoint::TRADING_FORMAT;
 
     fn check(&self, _config: &Config) -> std::result::Result<(), String> {
         if self.lookback != LOOKBACK {
@@ -182,7 +175,7 @@ pub type TradingCheckpoint = Checkpoint<TradingDetails>;
 /// Whether `path` (a run folder, or its `checkpoint.json` or `checkpoint.safetensors`)
 /// holds a trading checkpoint's metadata.
 pub fn is_trading_checkpoint(path: &Path) -> bool {
-    checkpoint::has_format(path, FORMAT)
+    checkpoint::has_format(path, checkpoint::TRADING_FORMAT)
 }
 
 /// Loads the trading checkpoint at `path` (a run folder, or its `checkpoint.json` or

@@ -2,7 +2,7 @@
 //! together, one update per rollout.
 
 use super::{
-    stop_requested, Checkpoints, Evaluator, Event, Observer, RolloutCollector, Saver, Snapshot,
+    stop_requested, Event, LearnerState, Ledger, Observer, ResumeState, RolloutCollector, Saver,
     StepReport, TrainingOutcome,
 };
 use crate::algo::A2cLearner;
@@ -11,18 +11,13 @@ use crate::env::{Env, VecEnv};
 use crate::error::Result;
 use crate::policy::{ActorCritic, MlpActorCritic};
 use crate::rng::{derived_seed, run_rng, RngPurpose};
-use crate::run::resume::{LearnerState, ResumeState, RESUME_FORMAT_VERSION};
-use crate::run::scoreboard::Scoreboard;
 
 /// A synchronous A2C run (see [`crate::algo::a2c`]): `n_envs` environments, one update per
 /// rollout.
 pub struct A2cRun<E, M = MlpActorCritic> {
-    config: Config,
     collector: RolloutCollector<E>,
-    evaluator: Evaluator<E>,
     learner: A2cLearner<M>,
-    board: Scoreboard,
-    checkpoints: Checkpoints,
+    ledger: Ledger<E>,
 }
 
 impl<E: Env, M: ActorCritic> A2cRun<E, M> {
@@ -37,11 +32,8 @@ impl<E: Env, M: ActorCritic> A2cRun<E, M> {
                 run_rng(config.seed, RngPurpose::Learner),
                 settings,
             ),
-            evaluator: Evaluator::new(make_env(), config, 0),
             learner: A2cLearner::new(model, settings, &config.optimization()),
-            board: Scoreboard::new(config),
-            checkpoints: Checkpoints::new(config, 0, false),
-            config: config.clone(),
+            ledger: Ledger::new(make_env(), config),
         }
     }
 
@@ -59,9 +51,7 @@ impl<E: Env, M: ActorCritic> A2cRun<E, M> {
         let mut run = Self::new(&make_env, model, config);
         run.collector.restore(collector)?;
         run.learner.optimizers.restore(state.optimizers)?;
-        run.board = Scoreboard::restored(config, state.board);
-        run.evaluator = Evaluator::new(make_env(), config, steps);
-        run.checkpoints = Checkpoints::new(config, steps, true);
+        run.ledger = Ledger::resumed(make_env(), config, state.board, steps);
         Ok(run)
     }
 
@@ -69,16 +59,13 @@ impl<E: Env, M: ActorCritic> A2cRun<E, M> {
     /// rollouts.
     pub fn state(&self) -> Option<ResumeState> {
         let collector = self.collector.state()?;
-        Some(ResumeState {
-            format_version: RESUME_FORMAT_VERSION,
-            config: self.config.clone(),
-            steps: collector.steps,
-            board: self.board.state(),
-            learner_rng: collector.rng.clone(),
-            optimizers: self.learner.optimizers.states(),
-            observation_normalizer: self.learner.model.observation_normalizer().cloned(),
-            learner: LearnerState::A2c { collector },
-        })
+        Some(self.ledger.resume_state(
+            collector.steps,
+            &self.learner.model,
+            &self.learner.optimizers,
+            collector.rng.clone(),
+            LearnerState::A2c { collector },
+        ))
     }
 
     /// Trains until a stopping rule holds (or a stop is requested).
@@ -87,9 +74,9 @@ impl<E: Env, M: ActorCritic> A2cRun<E, M> {
         observer: &mut Observer<'_>,
         saver: &mut Saver<'_, M>,
     ) -> Result<(M, TrainingOutcome)> {
-        let config = self.config.clone();
+        let config = self.ledger.config.clone();
         let mut interrupted = false;
-        while !self.board.should_stop(self.collector.steps()) {
+        while !self.ledger.board.should_stop(self.collector.steps()) {
             let before = self.collector.steps();
             if config.max_steps > 0 {
                 let progress = self.collector.steps() as f64 / config.max_steps as f64;
@@ -98,53 +85,43 @@ impl<E: Env, M: ActorCritic> A2cRun<E, M> {
             let (rollout, finished) = self
                 .collector
                 .collect(&mut self.learner.model)
-                .map_err(|e| self.checkpoints.error(e, before))?;
+                .map_err(|e| self.ledger.checkpoints.error(e, before))?;
             for episode in finished {
-                observer(Event::Episode(
-                    self.board.episode(episode.score, episode.collector_steps),
-                ))?;
+                let record = self
+                    .ledger
+                    .board
+                    .episode(episode.score, episode.collector_steps);
+                observer(Event::Episode(record))?;
             }
             let steps = self.collector.steps();
             self.learner
                 .update(&rollout)
-                .map_err(|e| self.checkpoints.error(e, steps))?;
-            observer(Event::Progress(StepReport {
+                .map_err(|e| self.ledger.checkpoints.error(e, steps))?;
+            observer(Event::Step(StepReport {
                 steps,
                 reward: self.collector.last_reward(),
                 episode_score: self.collector.running_score(),
                 status: self.collector.status(),
             }))?;
-            if self.evaluator.due(steps) {
-                self.evaluator
-                    .run(&self.learner.model, steps, &mut self.board, observer)?;
-            }
+            self.ledger
+                .evaluate_if_due(&self.learner.model, steps, observer)?;
             if stop_requested() {
                 interrupted = true;
                 break;
             }
-            if self.checkpoints.due(steps) {
+            if self.ledger.checkpoints.due(steps) {
                 self.save(saver)?;
             }
         }
         self.save(saver)?;
-        let steps = self.collector.steps();
-        let outcome = TrainingOutcome {
-            scoreboard: self.board,
-            steps,
-            interrupted,
-        };
+        let outcome = self.ledger.outcome(self.collector.steps(), interrupted);
         Ok((self.learner.model, outcome))
     }
 
     fn save(&mut self, saver: &mut Saver<'_, M>) -> Result<()> {
-        saver(&Snapshot {
-            model: &self.learner.model,
-            board: &self.board,
-            steps: self.collector.steps(),
-            resume: self.state(),
-        })?;
-        self.checkpoints.written(self.collector.steps());
-        Ok(())
+        let resume = self.state();
+        let steps = self.collector.steps();
+        self.ledger.save(saver, &self.learner.model, steps, resume)
     }
 }
 

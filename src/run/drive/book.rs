@@ -2,7 +2,7 @@
 //! transition replayed from the deque.
 
 use super::{
-    stop_requested, Checkpoints, Evaluator, Event, Observer, Saver, Snapshot, StepReport,
+    stop_requested, Event, LearnerState, Ledger, Observer, ResumeState, Saver, StepReport,
     TrainingOutcome,
 };
 use crate::algo::{BookLearner, Transition};
@@ -12,20 +12,15 @@ use crate::error::Result;
 use crate::nn::NonFinite;
 use crate::policy::{ActorCritic, MlpActorCritic};
 use crate::rng::{run_rng, RngPurpose, RngState};
-use crate::run::resume::{LearnerState, ResumeState, RESUME_FORMAT_VERSION};
-use crate::run::scoreboard::Scoreboard;
 use rand_chacha::ChaCha8Rng;
 
 /// The book learner's run: one environment, one update per step (SPEC.md section 1).
 pub struct BookRun<E, M = MlpActorCritic> {
-    config: Config,
     env: E,
-    evaluator: Evaluator<E>,
     learner: BookLearner<M>,
     rng: ChaCha8Rng,
     steps: u64,
-    board: Scoreboard,
-    checkpoints: Checkpoints,
+    ledger: Ledger<E>,
 }
 
 impl<E: Env, M: ActorCritic> BookRun<E, M> {
@@ -33,13 +28,10 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
     pub fn new(make_env: impl Fn() -> E, model: M, config: &Config) -> Self {
         Self {
             env: make_env(),
-            evaluator: Evaluator::new(make_env(), config, 0),
             learner: BookLearner::new(model, config.book_settings(), &config.optimization()),
             rng: run_rng(config.seed, RngPurpose::Learner),
             steps: 0,
-            board: Scoreboard::new(config),
-            checkpoints: Checkpoints::new(config, 0, false),
-            config: config.clone(),
+            ledger: Ledger::new(make_env(), config),
         }
     }
 
@@ -61,28 +53,24 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
         }
         run.rng = state.learner_rng.restore()?;
         run.steps = state.steps;
-        run.board = Scoreboard::restored(config, state.board);
-        run.evaluator = Evaluator::new(make_env(), config, state.steps);
-        run.checkpoints = Checkpoints::new(config, state.steps, true);
+        run.ledger = Ledger::resumed(make_env(), config, state.board, state.steps);
         Ok(run)
     }
 
     /// The complete state, or `None` if the environment cannot be saved. Taken between
     /// episodes.
     pub fn state(&self) -> Option<ResumeState> {
-        Some(ResumeState {
-            format_version: RESUME_FORMAT_VERSION,
-            config: self.config.clone(),
-            steps: self.steps,
-            board: self.board.state(),
-            learner_rng: RngState::of(&self.rng),
-            optimizers: self.learner.optimizers.states(),
-            observation_normalizer: self.learner.model.observation_normalizer().cloned(),
-            learner: LearnerState::Book {
-                env: self.env.snapshot()?,
-                replay: self.learner.replay.transitions().cloned().collect(),
-            },
-        })
+        let learner = LearnerState::Book {
+            env: self.env.snapshot()?,
+            replay: self.learner.replay.transitions().cloned().collect(),
+        };
+        Some(self.ledger.resume_state(
+            self.steps,
+            &self.learner.model,
+            &self.learner.optimizers,
+            RngState::of(&self.rng),
+            learner,
+        ))
     }
 
     /// Trains until a stopping rule holds (or a stop is requested); the environment's first
@@ -92,17 +80,17 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
         observer: &mut Observer<'_>,
         saver: &mut Saver<'_, M>,
     ) -> Result<(M, TrainingOutcome)> {
-        let config = self.config.clone();
+        let config = self.ledger.config.clone();
         let mut interrupted = false;
-        while !self.board.should_stop(self.steps) {
-            let seed = self.board.records.is_empty().then_some(config.seed);
+        while !self.ledger.board.should_stop(self.steps) {
+            let seed = self.ledger.board.records.is_empty().then_some(config.seed);
             let mut observation = self.env.reset(seed);
             let mut score = 0.0;
             loop {
                 let (raw, clipped) = self.learner.model.sample(&observation, &mut self.rng)?;
                 if let Some(bad) = raw.iter().find(|a| !a.is_finite()) {
                     let e = NonFinite::error(format!("action ({bad})"));
-                    return Err(self.checkpoints.error(e, self.steps));
+                    return Err(self.ledger.checkpoints.error(e, self.steps));
                 }
                 let step = self.env.step(&clipped);
                 let reward = step.reward * config.reward_scale;
@@ -125,49 +113,37 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
                 let steps = self.steps;
                 self.learner
                     .observe_and_train(transition, &mut self.rng)
-                    .map_err(|e| self.checkpoints.error(e, steps))?;
-                observer(Event::Progress(StepReport {
+                    .map_err(|e| self.ledger.checkpoints.error(e, steps))?;
+                observer(Event::Step(StepReport {
                     steps,
                     reward,
                     episode_score: score,
                     status: self.env.status(),
                 }))?;
-                if self.evaluator.due(self.steps) {
-                    let model = &self.learner.model;
-                    self.evaluator
-                        .run(model, self.steps, &mut self.board, observer)?;
-                }
+                self.ledger
+                    .evaluate_if_due(&self.learner.model, self.steps, observer)?;
                 if ended || (config.max_steps > 0 && self.steps >= config.max_steps) {
                     break;
                 }
             }
-            observer(Event::Episode(self.board.episode(score, self.steps)))?;
+            observer(Event::Episode(self.ledger.board.episode(score, self.steps)))?;
             if stop_requested() {
                 interrupted = true;
                 break;
             }
-            if self.checkpoints.due(self.steps) {
+            if self.ledger.checkpoints.due(self.steps) {
                 self.save(saver)?;
             }
         }
         self.save(saver)?;
-        let outcome = TrainingOutcome {
-            scoreboard: self.board,
-            steps: self.steps,
-            interrupted,
-        };
+        let outcome = self.ledger.outcome(self.steps, interrupted);
         Ok((self.learner.model, outcome))
     }
 
     fn save(&mut self, saver: &mut Saver<'_, M>) -> Result<()> {
-        saver(&Snapshot {
-            model: &self.learner.model,
-            board: &self.board,
-            steps: self.steps,
-            resume: self.state(),
-        })?;
-        self.checkpoints.written(self.steps);
-        Ok(())
+        let resume = self.state();
+        self.ledger
+            .save(saver, &self.learner.model, self.steps, resume)
     }
 }
 

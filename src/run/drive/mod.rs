@@ -13,22 +13,24 @@ pub mod a2c;
 pub mod a3c;
 pub mod book;
 pub mod collect;
+pub mod state;
 
 pub use a2c::{train_a2c, A2cRun};
 pub use a3c::train_a3c;
 pub use book::{train_book, BookRun};
 pub use collect::{CollectorState, FinishedEpisode, RolloutCollector};
+pub use state::{LearnerState, ResumeState, RESUME_FORMAT_VERSION};
 
 use super::eval::evaluate;
-use super::resume::ResumeState;
-use super::scoreboard::Scoreboard;
+use super::scoreboard::{BoardState, Scoreboard};
+use crate::algo::NetworkOptimizers;
 use crate::config::Config;
 use crate::env::Env;
 use crate::error::{Error, Result};
 use crate::nn::NonFinite;
 use crate::policy::{ActorCritic, MlpActorCritic};
 use crate::records::{EpisodeRecord, EvalRecord};
-use crate::rng::{derived_seed, RngPurpose};
+use crate::rng::{derived_seed, RngPurpose, RngState};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Something a training loop reports as it happens.
@@ -40,7 +42,7 @@ pub enum Event<'a> {
     Evaluation(&'a EvalRecord),
     /// Training went on (after every step of the book learner, every rollout of A2C): for
     /// progress displays within long episodes.
-    Progress(StepReport),
+    Step(StepReport),
 }
 
 /// Where training stands within an episode.
@@ -168,6 +170,101 @@ impl Checkpoints {
                 run_dir: None,
             },
             None => Error::Tensor(e),
+        }
+    }
+}
+
+/// What every driver keeps beside its learner and its environments: the config, the
+/// evaluations, the records with their stopping rules, and the checkpoint schedule.
+pub(crate) struct Ledger<E> {
+    pub(crate) config: Config,
+    pub(crate) evaluator: Evaluator<E>,
+    pub(crate) board: Scoreboard,
+    pub(crate) checkpoints: Checkpoints,
+}
+
+impl<E: Env> Ledger<E> {
+    /// A fresh run's, evaluating on `eval_env`.
+    pub(crate) fn new(eval_env: E, config: &Config) -> Self {
+        Self {
+            config: config.clone(),
+            evaluator: Evaluator::new(eval_env, config, 0),
+            board: Scoreboard::new(config),
+            checkpoints: Checkpoints::new(config, 0, false),
+        }
+    }
+
+    /// A resumed run's, `steps` into it, with the records of `board`.
+    pub(crate) fn resumed(eval_env: E, config: &Config, board: BoardState, steps: u64) -> Self {
+        Self {
+            config: config.clone(),
+            evaluator: Evaluator::new(eval_env, config, steps),
+            board: Scoreboard::restored(config, board),
+            checkpoints: Checkpoints::new(config, steps, true),
+        }
+    }
+
+    /// Evaluates `model` if an evaluation is due after `steps` steps.
+    pub(crate) fn evaluate_if_due(
+        &mut self,
+        model: &impl ActorCritic,
+        steps: u64,
+        observer: &mut Observer<'_>,
+    ) -> Result<()> {
+        if self.evaluator.due(steps) {
+            self.evaluator
+                .run(model, steps, &mut self.board, observer)?;
+        }
+        Ok(())
+    }
+
+    /// The resume point of a driver `steps` into the run, whose learner has `model` and
+    /// `optimizers`, draws from `learner_rng`, and keeps `learner`.
+    pub(crate) fn resume_state(
+        &self,
+        steps: u64,
+        model: &impl ActorCritic,
+        optimizers: &NetworkOptimizers,
+        learner_rng: RngState,
+        learner: LearnerState,
+    ) -> ResumeState {
+        ResumeState {
+            format_version: RESUME_FORMAT_VERSION,
+            config: self.config.clone(),
+            steps,
+            board: self.board.state(),
+            learner_rng,
+            optimizers: optimizers.states(),
+            observation_normalizer: model.observation_normalizer().cloned(),
+            learner,
+        }
+    }
+
+    /// Hands `model`, the records and `resume` to `saver` as the checkpoint after `steps`
+    /// steps.
+    pub(crate) fn save<M>(
+        &mut self,
+        saver: &mut Saver<'_, M>,
+        model: &M,
+        steps: u64,
+        resume: Option<ResumeState>,
+    ) -> Result<()> {
+        saver(&Snapshot {
+            model,
+            board: &self.board,
+            steps,
+            resume,
+        })?;
+        self.checkpoints.written(steps);
+        Ok(())
+    }
+
+    /// The outcome of a run that stopped after `steps` steps.
+    pub(crate) fn outcome(self, steps: u64, interrupted: bool) -> TrainingOutcome {
+        TrainingOutcome {
+            scoreboard: self.board,
+            steps,
+            interrupted,
         }
     }
 }

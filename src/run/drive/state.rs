@@ -1,0 +1,51 @@
+//! The complete state of a training driver at a resume point: everything but the weights that
+//! a run needs to continue exactly where it stopped (written by [`crate::run::resume`]).
+
+use super::collect::CollectorState;
+use crate::algo::Transition;
+use crate::config::Config;
+use crate::nn::{OptimizerState, RunningMeanStd};
+use crate::rng::RngState;
+use crate::run::scoreboard::BoardState;
+use serde::{Deserialize, Serialize};
+
+/// The version of [`ResumeState`] this build writes and reads.
+pub const RESUME_FORMAT_VERSION: u32 = 1;
+/// The learner-specific part of a resume point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum LearnerState {
+    /// The book learner, saved between episodes.
+    Book {
+        /// The environment's snapshot.
+        env: serde_json::Value,
+        /// The replay deque, oldest first.
+        replay: Vec<Transition>,
+    },
+    /// Synchronous A2C, saved between rollouts.
+    A2c {
+        /// The rollout collector.
+        collector: CollectorState,
+    },
+}
+
+/// Everything but the weights that a resumed run needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResumeState {
+    /// [`RESUME_FORMAT_VERSION`].
+    pub format_version: u32,
+    /// The run's config.
+    pub config: Config,
+    /// Environment steps so far.
+    pub steps: u64,
+    /// Records and stopping-rule state.
+    pub board: BoardState,
+    /// The learner's generator (action noise, replay sampling).
+    pub learner_rng: RngState,
+    /// The actor's and the critic's optimiser states.
+    pub optimizers: Vec<OptimizerState>,
+    /// Observation statistics, if the model normalises.
+    pub observation_normalizer: Option<RunningMeanStd>,
+    /// The learner-specific state.
+    pub learner: LearnerState,
+}
