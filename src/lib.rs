@@ -1,10 +1,13 @@
 //! # a2c: advantage actor-critic for continuous actions
 //!
-//! The data path of every run goes one way: an **environment** ([`env`]) produces
+//! The data path of every run goes one way: an **environment** ([`mod@env`]) produces
 //! observations, a **policy** ([`policy`]) turns them into Gaussian action distributions, a
-//! **learner** ([`algo`]) turns the experience into losses, the **optimiser** ([`nn::Adam`])
-//! updates the parameters, and the **run** ([`run`]) records what happened: scores, checkpoints
-//! and plots ([`report`]). Settings come from presets and TOML files ([`config`]).
+//! **training driver** ([`run::drive`]) gathers the experience, a **learner** ([`algo`]) turns
+//! it into gradients, the **optimisers** ([`algo::NetworkOptimizers`] over [`nn::Optimizer`])
+//! update the parameters, and the **run** ([`run`]) records what happened: scores
+//! ([`records`]), checkpoints and plots ([`report`]). Settings come from presets and TOML files
+//! ([`config`]), which hands each component its own settings. `docs/architecture.md` says
+//! which module may use which.
 //!
 //! Train the reference agent for a few episodes and evaluate it:
 //!

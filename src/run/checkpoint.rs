@@ -48,7 +48,7 @@ const FORMATS: &[(&str, &str)] = &[
 pub trait GameDetails: Serialize + DeserializeOwned + Clone + std::fmt::Debug {
     /// The actor-critic the game's checkpoints hold.
     type Model: ActorCritic;
-    /// The `format` field of the game's metadata files (one of [`FORMATS`]).
+    /// The `format` field of the game's metadata files (`PENDULUM_FORMAT` or `TRADING_FORMAT`).
     const FORMAT: &'static str;
 
     /// Checks the details against each other and against `config`; the message names the

@@ -1,5 +1,5 @@
 //! One run pipeline for every game: the [`Game`] trait says how to make the game's
-//! environment and agent and what its checkpoints record; [`train`] and [`resume`] do the
+//! environment and agent and what its checkpoints record; [`train`] and [`resume()`] do the
 //! rest the same way for each (the run folder's files, the driver the config's algorithm
 //! names, checkpoints and resume points, the learning curve).
 
