@@ -12,23 +12,18 @@
 //! and a zero initial state.
 
 mod activation;
+mod element;
 mod gemv;
 mod matmul;
 mod op;
+mod output;
+
+pub use output::LstmOutput;
 
 use candle_core::{DType, Device, Error, Result, Tensor, Var};
 use op::{Dims, LstmOp};
 use rand::Rng;
 use rand_distr::StandardNormal;
-
-/// What [`Lstm::forward`] returns.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LstmOutput {
-    /// Every step's output: `(batch, time, units)` (Keras's `return_sequences=True`).
-    Sequence,
-    /// The last step's output: `(batch, units)`.
-    Last,
-}
 
 /// An LSTM layer with Keras's weight layout.
 #[derive(Debug, Clone)]

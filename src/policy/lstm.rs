@@ -12,7 +12,9 @@
 //! glorot_uniform. Both heads read the trunk's features, so both losses shape the LSTM layers
 //! (see [`ActorCritic`] for which optimiser updates them).
 
-use super::{named_vars_of, rows_tensor, ActorCritic, MIN_VARIANCE};
+use super::layers::{named_vars_of, MIN_VARIANCE};
+use super::model::ActorCritic;
+use super::tensors::rows_tensor;
 use crate::nn::{summary, Activation, Dense, Lstm, LstmOutput, SummaryRow};
 use candle_core::{DType, Device, Result, Tensor, Var};
 use rand::Rng;

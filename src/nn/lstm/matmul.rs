@@ -7,7 +7,14 @@
 //! strides and nothing is copied. `gemm::gemm` takes raw pointers; [`matmul`] checks every
 //! view against its slice first, which is what makes the call sound.
 
-use super::op::Element;
+use candle_core::WithDType;
+
+/// The element types [`matmul`] multiplies: f32 and f64, both of which `gemm` supports.
+pub(super) trait Scalar: WithDType {}
+
+impl Scalar for f32 {}
+
+impl Scalar for f64 {}
 
 /// A read-only `rows x cols` matrix whose element `(r, c)` is `data[r * row_stride + c *
 /// col_stride]`.
@@ -92,7 +99,7 @@ impl<'a, T> ViewMut<'a, T> {
 ///
 /// Panics if the shapes do not chain; the callers derive every shape from validated
 /// dimensions, so that would be a bug in this module.
-pub(super) fn matmul<T: Element>(
+pub(super) fn matmul<T: Scalar>(
     dst: ViewMut<'_, T>,
     lhs: View<'_, T>,
     rhs: View<'_, T>,
@@ -112,7 +119,7 @@ pub(super) fn matmul<T: Element>(
     let (alpha, beta) = (T::one(), T::one());
     // SAFETY: the three views were checked against their slices when built, so every element
     // gemm reads or writes is in bounds; `dst` is borrowed mutably, so it overlaps neither
-    // operand, and its elements are distinct (row stride >= columns). `T` is an `Element`, so f32 or
+    // operand, and its elements are distinct (row stride >= columns). `T` is a `Scalar`, so f32 or
     // f64, which gemm supports, and it runs on this thread only.
     unsafe {
         gemm::gemm(

@@ -51,94 +51,13 @@
 //! `db`. The layer builds `[W; b]` with one `cat` (a copy of the weights, a few microseconds);
 //! candle's backward of `cat` hands each part its rows of the gradient.
 
+use super::element::Element;
 use super::matmul::{matmul, View, ViewMut};
-use super::LstmOutput;
-use super::{activation, gemv};
+use super::output::LstmOutput;
 use candle_core::{
     CpuStorage, CustomOp3, Error, Layout, Result, Shape, Storage, Tensor, WithDType,
 };
 use std::sync::Mutex;
-
-/// The element types the kernels run on: f32 and f64.
-///
-/// For f32 the activations are the vectorisable approximations of the `activation` module,
-/// for f64 (the gradient checks) the standard library's functions. The batch-of-one recurrent
-/// products use the `gemv` kernels in f32 and `gemm` otherwise.
-pub(super) trait Element: WithDType {
-    /// The logistic function `1 / (1 + exp(-x))`.
-    fn sigmoid(self) -> Self;
-    /// The hyperbolic tangent.
-    fn tanh(self) -> Self;
-
-    /// `z += h R` for a row vector `h` (`n`), a row-major `R` (`n x G`) and `z` (`G`).
-    fn add_vec_mat(z: &mut [Self], h: &[Self], r: &[Self]) {
-        gemm_add_vec_mat(z, h, r);
-    }
-
-    /// `dh = dz R^T` for a row vector `dz` (`G`), a row-major `R` (`n x G`) and `dh` (`n`).
-    fn vec_mat_t(dh: &mut [Self], dz: &[Self], r: &[Self]) {
-        gemm_vec_mat_t(dh, dz, r);
-    }
-}
-
-/// [`Element::add_vec_mat`] with `gemm`.
-fn gemm_add_vec_mat<T: Element>(z: &mut [T], h: &[T], r: &[T]) {
-    let (n, g) = (h.len(), z.len());
-    matmul(
-        ViewMut::rows(z, 1, g, g),
-        View::rows(h, 1, n, n),
-        View::rows(r, n, g, g),
-        true,
-    );
-}
-
-/// [`Element::vec_mat_t`] with `gemm`.
-fn gemm_vec_mat_t<T: Element>(dh: &mut [T], dz: &[T], r: &[T]) {
-    let (n, g) = (dh.len(), dz.len());
-    matmul(
-        ViewMut::rows(dh, 1, n, n),
-        View::rows(dz, 1, g, g),
-        View::transposed(r, g, n, g),
-        false,
-    );
-}
-
-impl Element for f32 {
-    #[inline(always)]
-    fn sigmoid(self) -> Self {
-        activation::sigmoid(self)
-    }
-
-    #[inline(always)]
-    fn tanh(self) -> Self {
-        activation::tanh(self)
-    }
-
-    fn add_vec_mat(z: &mut [Self], h: &[Self], r: &[Self]) {
-        if !gemv::add_vec_mat(z, h, r) {
-            gemm_add_vec_mat(z, h, r);
-        }
-    }
-
-    fn vec_mat_t(dh: &mut [Self], dz: &[Self], r: &[Self]) {
-        if !gemv::vec_mat_t(dh, dz, r) {
-            gemm_vec_mat_t(dh, dz, r);
-        }
-    }
-}
-
-impl Element for f64 {
-    #[inline(always)]
-    fn sigmoid(self) -> Self {
-        // exp(-x) overflows to inf for very negative x, giving 1 / inf = 0: no NaN.
-        1.0 / (1.0 + (-self).exp())
-    }
-
-    #[inline(always)]
-    fn tanh(self) -> Self {
-        f64::tanh(self)
-    }
-}
 
 /// The sizes of one application of the layer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

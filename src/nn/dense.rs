@@ -1,0 +1,280 @@
+//! Dense (fully connected) layers with Keras-style initialisation ([`Dense`]), and the
+//! activations the reference uses after them ([`Activation`]), softplus among them as one
+//! candle operation with its own derivative.
+//!
+//! Weights are drawn from the run's own seeded generator (candle's CPU generator cannot be
+//! seeded), so the same seed gives the same initial network on every machine.
+
+use candle_core::{
+    backend::BackendStorage, CpuStorage, CustomOp1, DType, Device, Layout, Result, Shape, Tensor,
+    Var,
+};
+use rand::Rng;
+
+/// The activation applied after a dense layer's affine map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Activation {
+    /// The identity.
+    Linear,
+    /// `max(x, 0)`.
+    Relu,
+    /// `tanh(x)`.
+    Tanh,
+    /// `log(1 + exp(x))`, computed stably.
+    Softplus,
+}
+
+impl Activation {
+    /// The name Keras uses for it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Linear => "linear",
+            Activation::Relu => "relu",
+            Activation::Tanh => "tanh",
+            Activation::Softplus => "softplus",
+        }
+    }
+
+    /// Applies the activation to `x`.
+    pub fn apply(self, x: &Tensor) -> Result<Tensor> {
+        match self {
+            Activation::Linear => Ok(x.clone()),
+            Activation::Relu => x.relu(),
+            Activation::Tanh => x.tanh(),
+            Activation::Softplus => x.apply_op1(Softplus),
+        }
+    }
+}
+
+/// `softplus(x) = max(x, 0) + log(1 + exp(-|x|))` as one candle operation.
+///
+/// candle has no softplus; composing it from `relu`, `abs`, `exp` and `log` costs seven graph
+/// nodes per call, which dominates a batch-of-one training step. Its derivative is the
+/// logistic sigmoid.
+#[derive(Debug, Clone, Copy)]
+struct Softplus;
+
+fn softplus_f64(x: f64) -> f64 {
+    x.max(0.0) + (-x.abs()).exp().ln_1p()
+}
+
+impl CustomOp1 for Softplus {
+    fn name(&self) -> &'static str {
+        "softplus"
+    }
+
+    fn cpu_fwd(&self, storage: &CpuStorage, layout: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (start, end) = layout
+            .contiguous_offsets()
+            .ok_or_else(|| candle_core::Error::Msg("softplus needs a contiguous input".into()))?;
+        let out = match storage {
+            CpuStorage::F32(xs) => CpuStorage::F32(
+                xs[start..end]
+                    .iter()
+                    .map(|&x| softplus_f64(x as f64) as f32)
+                    .collect(),
+            ),
+            CpuStorage::F64(xs) => {
+                CpuStorage::F64(xs[start..end].iter().map(|&x| softplus_f64(x)).collect())
+            }
+            other => {
+                return Err(candle_core::Error::UnsupportedDTypeForOp(
+                    other.dtype(),
+                    "softplus",
+                ))
+            }
+        };
+        Ok((out, layout.shape().clone()))
+    }
+
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
+        let sigmoid = candle_nn::ops::sigmoid(&arg.detach())?;
+        Ok(Some(grad_res.mul(&sigmoid)?))
+    }
+}
+
+/// A fully connected layer `activation(x W + b)`, with `W` of shape `(inputs, outputs)` as in
+/// Keras.
+#[derive(Debug, Clone)]
+pub struct Dense {
+    /// The layer's name, used in summaries and checkpoints.
+    pub name: String,
+    /// The weight matrix, `(inputs, outputs)`.
+    pub weight: Var,
+    /// The bias vector, `(outputs,)`.
+    pub bias: Var,
+    /// The activation after the affine map.
+    pub activation: Activation,
+}
+
+impl Dense {
+    /// A layer initialised as Keras's `he_uniform`: weights uniform in
+    /// `[-sqrt(6 / inputs), sqrt(6 / inputs)]`, biases zero.
+    pub fn he_uniform(
+        name: &str,
+        inputs: usize,
+        outputs: usize,
+        activation: Activation,
+        rng: &mut impl Rng,
+        dtype: DType,
+        device: &Device,
+    ) -> Result<Self> {
+        let limit = (6.0 / inputs as f64).sqrt();
+        Self::uniform(
+            name,
+            (inputs, outputs),
+            limit,
+            activation,
+            rng,
+            dtype,
+            device,
+        )
+    }
+
+    /// A layer initialised as Keras's default `glorot_uniform`: weights uniform in
+    /// `[-sqrt(6 / (inputs + outputs)), sqrt(6 / (inputs + outputs))]`, biases zero.
+    pub fn glorot_uniform(
+        name: &str,
+        inputs: usize,
+        outputs: usize,
+        activation: Activation,
+        rng: &mut impl Rng,
+        dtype: DType,
+        device: &Device,
+    ) -> Result<Self> {
+        let limit = (6.0 / (inputs + outputs) as f64).sqrt();
+        Self::uniform(
+            name,
+            (inputs, outputs),
+            limit,
+            activation,
+            rng,
+            dtype,
+            device,
+        )
+    }
+
+    /// Weights uniform in `[-limit, limit)`, biases zero.
+    fn uniform(
+        name: &str,
+        (inputs, outputs): (usize, usize),
+        limit: f64,
+        activation: Activation,
+        rng: &mut impl Rng,
+        dtype: DType,
+        device: &Device,
+    ) -> Result<Self> {
+        let weights: Vec<f64> = (0..inputs * outputs)
+            .map(|_| rng.random_range(-limit..limit))
+            .collect();
+        let weight = Tensor::from_vec(weights, (inputs, outputs), device)?.to_dtype(dtype)?;
+        Ok(Self {
+            name: name.to_string(),
+            weight: Var::from_tensor(&weight)?,
+            bias: Var::zeros(outputs, dtype, device)?,
+            activation,
+        })
+    }
+
+    /// Number of inputs.
+    pub fn inputs(&self) -> usize {
+        self.weight.dims()[0]
+    }
+
+    /// Number of outputs.
+    pub fn outputs(&self) -> usize {
+        self.weight.dims()[1]
+    }
+
+    /// Number of trainable numbers.
+    pub fn parameter_count(&self) -> usize {
+        self.weight.elem_count() + self.bias.elem_count()
+    }
+
+    /// `activation(x W + b)` for a batch `x` of shape `(batch, inputs)`.
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let z = x
+            .matmul(self.weight.as_tensor())?
+            .broadcast_add(self.bias.as_tensor())?;
+        self.activation.apply(&z)
+    }
+
+    /// A copy with variables of its own.
+    pub fn deep_copy(&self) -> Result<Self> {
+        Ok(Self {
+            name: self.name.clone(),
+            weight: Var::from_tensor(&self.weight.as_tensor().copy()?)?,
+            bias: Var::from_tensor(&self.bias.as_tensor().copy()?)?,
+            activation: self.activation,
+        })
+    }
+
+    /// The layer's variables, weight first.
+    pub fn vars(&self) -> [&Var; 2] {
+        [&self.weight, &self.bias]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn he_uniform_respects_the_keras_limit_and_zero_bias() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let layer = Dense::he_uniform(
+            "h",
+            3,
+            400,
+            Activation::Relu,
+            &mut rng,
+            DType::F64,
+            &Device::Cpu,
+        )
+        .unwrap();
+        let w: Vec<f64> = layer.weight.flatten_all().unwrap().to_vec1().unwrap();
+        let limit = 2.0f64.sqrt();
+        assert!(w.iter().all(|x| x.abs() <= limit));
+        // Uniform on [-l, l] has variance l^2 / 3 = 2 / 3.
+        let var = w.iter().map(|x| x * x).sum::<f64>() / w.len() as f64;
+        assert!((var - 2.0 / 3.0).abs() < 0.06, "variance {var}");
+        let b: Vec<f64> = layer.bias.to_vec1().unwrap();
+        assert!(b.iter().all(|&x| x == 0.0));
+        assert_eq!(layer.parameter_count(), 1600);
+    }
+
+    #[test]
+    fn softplus_matches_its_definition_and_its_derivative_is_the_sigmoid() {
+        let xs = [-50.0, -3.0, -0.5, 0.0, 0.7, 4.0, 60.0];
+        let x = Var::new(&xs, &Device::Cpu).unwrap();
+        let y = Activation::Softplus.apply(x.as_tensor()).unwrap();
+        let ys: Vec<f64> = y.to_vec1().unwrap();
+        for (&x, &y) in xs.iter().zip(&ys) {
+            let naive = (1.0 + f64::exp(x)).ln();
+            assert_abs_diff_eq!(y, naive, epsilon = 1e-12);
+        }
+        let grads = y.sum_all().unwrap().backward().unwrap();
+        let g: Vec<f64> = grads.get(x.as_tensor()).unwrap().to_vec1().unwrap();
+        for (&x, &g) in xs.iter().zip(&g) {
+            assert_abs_diff_eq!(g, 1.0 / (1.0 + f64::exp(-x)), epsilon = 1e-12);
+        }
+    }
+
+    #[test]
+    fn dense_forward_is_x_times_w_plus_b() {
+        let w = Tensor::new(&[[1.0f64, -1.0], [2.0, 0.5]], &Device::Cpu).unwrap();
+        let layer = Dense {
+            name: "d".into(),
+            weight: Var::from_tensor(&w).unwrap(),
+            bias: Var::new(&[0.5f64, -4.0], &Device::Cpu).unwrap(),
+            activation: Activation::Relu,
+        };
+        let x = Tensor::new(&[[1.0f64, 1.0]], &Device::Cpu).unwrap();
+        let y: Vec<Vec<f64>> = layer.forward(&x).unwrap().to_vec2().unwrap();
+        // [1 + 2 + 0.5, -1 + 0.5 - 4] -> relu -> [3.5, 0]
+        assert_eq!(y, vec![vec![3.5, 0.0]]);
+    }
+}

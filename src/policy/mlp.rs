@@ -1,0 +1,533 @@
+//! The Gaussian MLP actor-critic of SPEC.md section 1 ([`MlpActorCritic`]): an actor of relu
+//! hidden layers under a mean head and a spread (a variance head or a learned log standard
+//! deviation, see [`Spread`]), a critic of its own relu hidden layers under a value head, and
+//! optional running statistics that normalise the observations both see.
+
+use super::layers::{named_vars_of, MIN_VARIANCE};
+use super::model::ActorCritic;
+use super::tensors::rows_tensor;
+use crate::nn::{summary, Activation, Dense, RunningMeanStd, SummaryRow};
+use candle_core::{DType, Device, Result, Tensor, Var};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// How the actor expresses the spread of its Gaussian.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Spread {
+    /// The reference: a second head `Dense(A, softplus) + 1e-4` outputs the variance, so the
+    /// spread depends on the state.
+    VarianceHead,
+    /// A learned, state-independent log standard deviation per action coordinate (variance
+    /// `exp(2 log_std)`), as Stable-Baselines3 and CleanRL use.
+    LogStd,
+}
+
+/// The shape of an [`MlpActorCritic`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct MlpShape {
+    /// Length of an observation.
+    pub observation_size: usize,
+    /// Number of action coordinates.
+    pub action_size: usize,
+    /// Units of each relu hidden layer, input side first, for the actor and for the critic.
+    pub hidden_layers: Vec<usize>,
+    /// Actions lie in `[-action_bound, action_bound]`; the mean is `tanh(...) * action_bound`.
+    pub action_bound: f64,
+    /// How the spread is expressed.
+    pub spread: Spread,
+    /// Initial log standard deviation, for [`Spread::LogStd`].
+    pub log_std_init: f64,
+    /// Factor on the he_uniform initial weights of the mean head (1: the reference; a small
+    /// value starts the policy near a zero mean, away from tanh's saturation).
+    pub mean_init_scale: f64,
+    /// The reference's `tanh(...) * action_bound` mean; `false` leaves the mean unbounded
+    /// (actions are clipped to the bounds either way), so it never saturates.
+    pub squash_mean: bool,
+}
+
+/// The actor's spread parameters.
+#[derive(Debug, Clone)]
+enum SpreadParams {
+    Head(Dense),
+    LogStd(Var),
+}
+
+/// Actor: `obs -> Dense(h, relu) x layers -> {mean: Dense(A, tanh) * bound,
+/// variance: Dense(A, softplus) + 1e-4, or exp(2 log_std)}`.
+#[derive(Debug, Clone)]
+pub struct MlpActor {
+    hidden: Vec<Dense>,
+    mean: Dense,
+    spread: SpreadParams,
+    action_bound: f64,
+}
+
+/// Critic: `obs -> Dense(h, relu) x layers -> Dense(1, linear)`.
+#[derive(Debug, Clone)]
+pub struct MlpCritic {
+    hidden: Vec<Dense>,
+    value: Dense,
+}
+
+/// The actor and the critic of SPEC.md section 1 (they share no weights), and optionally the
+/// running statistics that normalise observations before either sees them.
+#[derive(Debug, Clone)]
+pub struct MlpActorCritic {
+    /// The policy network.
+    pub actor: MlpActor,
+    /// The value network.
+    pub critic: MlpCritic,
+    /// Observation statistics; when present, every observation given to this model is
+    /// normalised with them (and clipped to `observation_clip`). Learners update them.
+    pub observation_normalizer: Option<RunningMeanStd>,
+    /// Bound of normalised observations.
+    pub observation_clip: f64,
+    shape: MlpShape,
+}
+
+fn through(layers: &[Dense], x: &Tensor) -> Result<Tensor> {
+    layers
+        .iter()
+        .try_fold(x.clone(), |h, layer| layer.forward(&h))
+}
+
+impl MlpActor {
+    /// Mean and variance, each `(batch, action_size)`, for a batch of (prepared) observations.
+    pub fn forward(&self, observations: &Tensor) -> Result<(Tensor, Tensor)> {
+        let h = through(&self.hidden, observations)?;
+        let mean = match self.mean.activation {
+            Activation::Tanh => self.mean.forward(&h)?.affine(self.action_bound, 0.0)?,
+            _ => self.mean.forward(&h)?,
+        };
+        let variance = match &self.spread {
+            SpreadParams::Head(head) => head.forward(&h)?.affine(1.0, MIN_VARIANCE)?,
+            SpreadParams::LogStd(log_std) => log_std
+                .as_tensor()
+                .affine(2.0, 0.0)?
+                .exp()?
+                .broadcast_as(mean.shape())?,
+        };
+        Ok((mean, variance))
+    }
+
+    /// The dense layers, input first.
+    pub fn layers(&self) -> Vec<&Dense> {
+        let mut layers: Vec<&Dense> = self.hidden.iter().collect();
+        layers.push(&self.mean);
+        if let SpreadParams::Head(head) = &self.spread {
+            layers.push(head);
+        }
+        layers
+    }
+
+    /// Every variable with its checkpoint name.
+    fn named_vars(&self) -> Vec<(String, Var)> {
+        let mut vars = named_vars_of(&self.layers());
+        if let SpreadParams::LogStd(log_std) = &self.spread {
+            vars.push(("actor.log_std".into(), log_std.clone()));
+        }
+        vars
+    }
+}
+
+impl MlpCritic {
+    /// State values `(batch, 1)` for a batch of (prepared) observations.
+    pub fn forward(&self, observations: &Tensor) -> Result<Tensor> {
+        self.value.forward(&through(&self.hidden, observations)?)
+    }
+
+    /// The layers, input first.
+    pub fn layers(&self) -> Vec<&Dense> {
+        self.hidden.iter().chain([&self.value]).collect()
+    }
+}
+
+/// The relu hidden layers `{net}.hidden.{i}` for inputs of `inputs` values; returns them and
+/// the width of the last one.
+fn hidden_stack(
+    net: &str,
+    inputs: usize,
+    units: &[usize],
+    rng: &mut impl Rng,
+    dtype: DType,
+    device: &Device,
+) -> Result<(Vec<Dense>, usize)> {
+    let mut width = inputs;
+    let mut layers = Vec::with_capacity(units.len());
+    for (i, &u) in units.iter().enumerate() {
+        let name = format!("{net}.hidden.{i}");
+        layers.push(Dense::he_uniform(
+            &name,
+            width,
+            u,
+            Activation::Relu,
+            rng,
+            dtype,
+            device,
+        )?);
+        width = u;
+    }
+    Ok((layers, width))
+}
+
+impl MlpActorCritic {
+    /// A freshly initialised (he_uniform) actor-critic, with weights drawn from `rng`.
+    pub fn new(shape: MlpShape, rng: &mut impl Rng, dtype: DType, device: &Device) -> Result<Self> {
+        let (obs, act) = (shape.observation_size, shape.action_size);
+        let (actor_hidden, width) =
+            hidden_stack("actor", obs, &shape.hidden_layers, rng, dtype, device)?;
+        let mut dense = |name: &str, i, o, a| Dense::he_uniform(name, i, o, a, rng, dtype, device);
+        let mean_activation = if shape.squash_mean {
+            Activation::Tanh
+        } else {
+            Activation::Linear
+        };
+        let mean = dense("actor.mean", width, act, mean_activation)?;
+        if shape.mean_init_scale != 1.0 {
+            let scaled = mean.weight.as_tensor().affine(shape.mean_init_scale, 0.0)?;
+            mean.weight.set(&scaled)?;
+        }
+        let spread = match shape.spread {
+            Spread::VarianceHead => {
+                SpreadParams::Head(dense("actor.variance", width, act, Activation::Softplus)?)
+            }
+            Spread::LogStd => SpreadParams::LogStd(Var::from_tensor(
+                &Tensor::full(shape.log_std_init, act, device)?.to_dtype(dtype)?,
+            )?),
+        };
+        let actor = MlpActor {
+            hidden: actor_hidden,
+            mean,
+            spread,
+            action_bound: shape.action_bound,
+        };
+        let (critic_hidden, width) =
+            hidden_stack("critic", obs, &shape.hidden_layers, rng, dtype, device)?;
+        let value = Dense::he_uniform(
+            "critic.value",
+            width,
+            1,
+            Activation::Linear,
+            rng,
+            dtype,
+            device,
+        )?;
+        let critic = MlpCritic {
+            hidden: critic_hidden,
+            value,
+        };
+        Ok(Self {
+            actor,
+            critic,
+            observation_normalizer: None,
+            observation_clip: 10.0,
+            shape,
+        })
+    }
+
+    /// An independent copy: same weights and statistics, its own memory (A3C's workers each
+    /// hold one).
+    pub fn deep_copy(&self) -> Result<Self> {
+        // `clone` would share the variables' storage.
+        let copy_all = |layers: &[Dense]| -> Result<Vec<Dense>> {
+            layers.iter().map(Dense::deep_copy).collect()
+        };
+        let spread = match &self.actor.spread {
+            SpreadParams::Head(head) => SpreadParams::Head(head.deep_copy()?),
+            SpreadParams::LogStd(v) => {
+                SpreadParams::LogStd(Var::from_tensor(&v.as_tensor().copy()?)?)
+            }
+        };
+        Ok(Self {
+            actor: MlpActor {
+                hidden: copy_all(&self.actor.hidden)?,
+                mean: self.actor.mean.deep_copy()?,
+                spread,
+                action_bound: self.actor.action_bound,
+            },
+            critic: MlpCritic {
+                hidden: copy_all(&self.critic.hidden)?,
+                value: self.critic.value.deep_copy()?,
+            },
+            observation_normalizer: self.observation_normalizer.clone(),
+            observation_clip: self.observation_clip,
+            shape: self.shape.clone(),
+        })
+    }
+
+    /// Overwrites this model's weights and observation statistics with `other`'s (which must
+    /// have the same shape).
+    pub fn copy_from(&mut self, other: &MlpActorCritic) -> Result<()> {
+        for ((_, mine), (_, theirs)) in self.named_vars().iter().zip(other.named_vars()) {
+            mine.set(theirs.as_tensor())?;
+        }
+        self.observation_normalizer
+            .clone_from(&other.observation_normalizer);
+        Ok(())
+    }
+
+    /// The shape it was built with.
+    pub fn shape(&self) -> &MlpShape {
+        &self.shape
+    }
+
+    /// The actor's variables (for its optimiser).
+    pub fn actor_vars(&self) -> Vec<Var> {
+        self.actor_named_vars()
+            .into_iter()
+            .map(|(_, v)| v)
+            .collect()
+    }
+
+    /// The critic's variables (for its optimiser).
+    pub fn critic_vars(&self) -> Vec<Var> {
+        self.critic_named_vars()
+            .into_iter()
+            .map(|(_, v)| v)
+            .collect()
+    }
+
+    /// The dtype of the weights.
+    pub fn dtype(&self) -> DType {
+        self.actor.mean.weight.dtype()
+    }
+
+    /// The device of the weights.
+    pub fn device(&self) -> &Device {
+        self.actor.mean.weight.device()
+    }
+}
+
+impl ActorCritic for MlpActorCritic {
+    fn observation_size(&self) -> usize {
+        self.shape.observation_size
+    }
+
+    fn action_size(&self) -> usize {
+        self.shape.action_size
+    }
+
+    fn action_bound(&self) -> f64 {
+        self.shape.action_bound
+    }
+
+    /// A `(rows, observation_size)` tensor.
+    fn input_tensor(&self, normalized: &[f64]) -> Result<Tensor> {
+        rows_tensor(
+            normalized,
+            self.shape.observation_size,
+            self.dtype(),
+            self.device(),
+        )
+    }
+
+    fn policy(&self, input: &Tensor) -> Result<(Tensor, Tensor)> {
+        self.actor.forward(input)
+    }
+
+    fn value(&self, input: &Tensor) -> Result<Tensor> {
+        self.critic.forward(input)
+    }
+
+    fn actor_named_vars(&self) -> Vec<(String, Var)> {
+        self.actor.named_vars()
+    }
+
+    fn critic_named_vars(&self) -> Vec<(String, Var)> {
+        named_vars_of(&self.critic.layers())
+    }
+
+    fn shares_weights(&self) -> bool {
+        false
+    }
+
+    fn observation_normalizer(&self) -> Option<&RunningMeanStd> {
+        self.observation_normalizer.as_ref()
+    }
+
+    fn observation_normalizer_mut(&mut self) -> Option<&mut RunningMeanStd> {
+        self.observation_normalizer.as_mut()
+    }
+
+    /// Normalised (and clipped to `observation_clip`) if this model normalises.
+    fn normalized(&self, observations: &[f64]) -> Vec<f64> {
+        let mut rows = observations.to_vec();
+        if let Some(stats) = &self.observation_normalizer {
+            for row in rows.chunks_mut(self.shape.observation_size) {
+                stats.normalize(row, self.observation_clip);
+            }
+        }
+        rows
+    }
+
+    fn prepare(&self, observations: &[f64]) -> Result<Tensor> {
+        match self.observation_normalizer {
+            None => self.input_tensor(observations),
+            Some(_) => self.input_tensor(&self.normalized(observations)),
+        }
+    }
+
+    fn summary(&self) -> String {
+        let row = |d: &Dense| {
+            let note = match d.activation {
+                Activation::Tanh => format!(", x {}", self.shape.action_bound),
+                Activation::Softplus => format!(", + {MIN_VARIANCE:e}"),
+                _ => String::new(),
+            };
+            SummaryRow {
+                layer: format!("{} (Dense, {}{note})", d.name, d.activation.name()),
+                output_shape: format!("(batch, {})", d.outputs()),
+                parameters: d.parameter_count(),
+            }
+        };
+        let input = SummaryRow {
+            layer: match self.observation_normalizer {
+                Some(_) => "input (normalised)".into(),
+                None => "input".into(),
+            },
+            output_shape: format!("(batch, {})", self.shape.observation_size),
+            parameters: 0,
+        };
+        let mut actor: Vec<SummaryRow> = std::iter::once(input.clone())
+            .chain(self.actor.layers().into_iter().map(row))
+            .collect();
+        if let SpreadParams::LogStd(log_std) = &self.actor.spread {
+            actor.push(SummaryRow {
+                layer: "actor.log_std (state-independent)".into(),
+                output_shape: format!("({})", self.shape.action_size),
+                parameters: log_std.elem_count(),
+            });
+        }
+        let critic: Vec<SummaryRow> = std::iter::once(input)
+            .chain(self.critic.layers().into_iter().map(row))
+            .collect();
+        format!(
+            "{}\n{}",
+            summary("actor", &actor),
+            summary("critic", &critic)
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn model(seed: u64) -> MlpActorCritic {
+        let shape = MlpShape {
+            observation_size: 3,
+            action_size: 1,
+            hidden_layers: vec![30],
+            action_bound: 2.0,
+            spread: Spread::VarianceHead,
+            log_std_init: 0.0,
+            mean_init_scale: 1.0,
+            squash_mean: true,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu).unwrap()
+    }
+
+    #[test]
+    fn parameter_counts_match_the_reference_architecture() {
+        let m = model(0);
+        let count = |vars: Vec<Var>| vars.iter().map(|v| v.elem_count()).sum::<usize>();
+        // actor: 3*30+30 + 30+1 + 30+1; critic: 3*30+30 + 30+1
+        assert_eq!(count(m.actor_vars()), 182);
+        assert_eq!(count(m.critic_vars()), 151);
+        let text = m.summary();
+        assert!(text.contains("Total params: 182") && text.contains("Total params: 151"));
+    }
+
+    #[test]
+    fn log_std_spread_is_state_independent_and_two_layers_stack() {
+        let shape = MlpShape {
+            observation_size: 3,
+            action_size: 2,
+            hidden_layers: vec![16, 8],
+            action_bound: 1.0,
+            spread: Spread::LogStd,
+            log_std_init: -0.5,
+            mean_init_scale: 0.01,
+            squash_mean: true,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let m = MlpActorCritic::new(shape, &mut rng, DType::F64, &Device::Cpu).unwrap();
+        let (_, v1) = m.distribution(&[1.0, 0.0, 2.0]).unwrap();
+        let (_, v2) = m.distribution(&[0.0, 1.0, -5.0]).unwrap();
+        assert_eq!(v1, v2);
+        assert!((v1[0] - (-1.0f64).exp()).abs() < 1e-12);
+        let names: Vec<String> = m.named_vars().into_iter().map(|(n, _)| n).collect();
+        assert!(names.contains(&"actor.hidden.1.weight".to_string()));
+        assert!(names.contains(&"actor.log_std".to_string()));
+        // actor: 3*16+16 + 16*8+8 + 8*2+2 + 2
+        let count: usize = m.actor_vars().iter().map(|v| v.elem_count()).sum();
+        assert_eq!(count, 64 + 136 + 18 + 2);
+    }
+
+    #[test]
+    fn normalised_observations_are_centred_and_clipped() {
+        let mut m = model(0);
+        let mut stats = RunningMeanStd::new(3);
+        stats.update(&[0.0, 0.0, 1.0, 2.0, 2.0, 3.0]);
+        m.observation_normalizer = Some(stats);
+        let t = m.prepare(&[1.0, 1.0, 2.0, 1e6, 1.0, 2.0]).unwrap();
+        let rows: Vec<Vec<f32>> = t.to_vec2().unwrap();
+        assert!(rows[0].iter().all(|x| x.abs() < 1e-3));
+        assert_eq!(rows[1][0], 10.0);
+    }
+
+    #[test]
+    fn a_deep_copy_is_independent_and_copy_from_brings_it_back() {
+        let original = model(0);
+        let mut copy = original.deep_copy().unwrap();
+        let first = |m: &MlpActorCritic| {
+            m.actor_vars()[0]
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap()
+        };
+        let before = first(&original);
+        copy.actor_vars()[0]
+            .set(&copy.actor_vars()[0].as_tensor().affine(0.0, 1.0).unwrap())
+            .unwrap();
+        assert_eq!(first(&original), before);
+        assert!(first(&copy).iter().all(|x| *x == 1.0));
+        copy.copy_from(&original).unwrap();
+        assert_eq!(first(&copy), before);
+    }
+
+    #[test]
+    fn mean_is_bounded_and_variance_is_above_the_floor() {
+        let m = model(3);
+        for obs in [[1.0, 0.0, 8.0], [-1.0, 0.0, -8.0], [0.0, 1.0, 100.0]] {
+            let (mean, var) = m.distribution(&obs).unwrap();
+            assert!(mean[0].abs() <= 2.0);
+            assert!(var[0] >= MIN_VARIANCE * 0.999);
+        }
+    }
+
+    #[test]
+    fn acting_is_seeded_clipped_and_deterministic_on_request() {
+        let m = model(5);
+        let obs = [0.3, -0.9, 1.5];
+        let mut a = ChaCha8Rng::seed_from_u64(9);
+        let mut b = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..20 {
+            let x = m.act(&obs, false, &mut a).unwrap();
+            assert_eq!(x, m.act(&obs, false, &mut b).unwrap());
+            assert!(x[0].abs() <= 2.0);
+        }
+        let (mean, _) = m.distribution(&obs).unwrap();
+        assert_eq!(m.act(&obs, true, &mut a).unwrap(), mean);
+        let (raw, clipped) = m.sample(&obs, &mut a).unwrap();
+        assert_eq!(clipped[0], raw[0].clamp(-2.0, 2.0));
+        let weights = |seed| model(seed).actor_vars()[0].to_vec2::<f32>().unwrap();
+        assert_eq!(weights(1), weights(1));
+        assert_ne!(weights(1), weights(2));
+    }
+}
