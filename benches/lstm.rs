@@ -9,7 +9,7 @@
 //!
 //! Run with `cargo bench --bench lstm`.
 
-use a2c::nn::{Activation, Dense, Lstm, LstmOutput, Optimizer, OptimizerKind, OptimizerSettings};
+use a2c::nn::{Activation, Dense, Lstm, LstmOutput, Optimizer, OptimizerSettings, UpdateRule};
 use a2c::policy::{actor_loss, critic_loss, LogDensity, MIN_VARIANCE};
 use candle_core::{DType, Device, Result, Tensor, Var};
 use candle_nn::rnn::{LSTMConfig, LSTM, RNN};
@@ -151,10 +151,11 @@ impl Setup {
         let optimizer = Optimizer::new(
             network.vars(),
             OptimizerSettings {
-                kind: OptimizerKind::Adam,
+                rule: UpdateRule::Adam {
+                    beta1: 0.9,
+                    beta2: 0.999,
+                },
                 lr: 1e-4,
-                beta1: 0.9,
-                beta2: 0.999,
                 eps: 1e-7,
             },
         );

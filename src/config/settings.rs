@@ -10,7 +10,7 @@ use crate::env::{EnvSpec, PendulumSettings};
 use crate::market::file::parse_iso_date;
 use crate::market::trading::TradingRules;
 use crate::market::DateRange;
-use crate::nn::{OptimizerKind, OptimizerSettings};
+use crate::nn::{OptimizerKind, OptimizerSettings, UpdateRule};
 use crate::policy::{LstmShape, MlpShape};
 
 impl Config {
@@ -56,17 +56,18 @@ impl Config {
     fn optimizer_settings(&self, lr: f64) -> OptimizerSettings {
         match self.optimizer {
             OptimizerKind::Adam => OptimizerSettings {
-                kind: OptimizerKind::Adam,
+                rule: UpdateRule::Adam {
+                    beta1: self.adam_beta1,
+                    beta2: self.adam_beta2,
+                },
                 lr,
-                beta1: self.adam_beta1,
-                beta2: self.adam_beta2,
                 eps: self.adam_eps,
             },
             OptimizerKind::Rmsprop => OptimizerSettings {
-                kind: OptimizerKind::Rmsprop,
+                rule: UpdateRule::Rmsprop {
+                    alpha: self.rmsprop_alpha,
+                },
                 lr,
-                beta1: 0.0,
-                beta2: self.rmsprop_alpha,
                 eps: self.rmsprop_eps,
             },
         }

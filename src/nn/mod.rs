@@ -20,6 +20,6 @@ pub use dense::{Activation, Dense};
 pub use lstm::{Lstm, LstmOutput};
 pub use normalize::{RewardScaler, RunningMeanStd};
 pub use optim::{
-    global_norm, NonFinite, Optimizer, OptimizerKind, OptimizerSettings, OptimizerState,
+    global_norm, NonFinite, Optimizer, OptimizerKind, OptimizerSettings, OptimizerState, UpdateRule,
 };
 pub use summary::{summary, SummaryRow};

@@ -28,18 +28,31 @@ pub enum OptimizerKind {
     Rmsprop,
 }
 
+/// An update rule with its decay rates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum UpdateRule {
+    /// Adam with Keras's epsilon placement.
+    Adam {
+        /// Decay of the first-moment estimate.
+        beta1: f64,
+        /// Decay of the second-moment estimate.
+        beta2: f64,
+    },
+    /// RMSprop as PyTorch computes it (no momentum, no centring).
+    Rmsprop {
+        /// Decay of the squared-gradient average (PyTorch's `alpha`).
+        alpha: f64,
+    },
+}
+
 /// An optimiser's hyperparameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OptimizerSettings {
-    /// The update rule.
-    pub kind: OptimizerKind,
+    /// The update rule and its decay rates.
+    pub rule: UpdateRule,
     /// Learning rate.
     pub lr: f64,
-    /// Adam: decay of the first-moment estimate.
-    pub beta1: f64,
-    /// Adam: decay of the second-moment estimate. RMSprop: decay of the squared-gradient
-    /// average (PyTorch's `alpha`).
-    pub beta2: f64,
     /// Added to the root of the second moment in the denominator.
     pub eps: f64,
 }
@@ -208,25 +221,15 @@ impl Optimizer {
             )));
         }
         let t = (self.steps + 1) as i32;
-        let OptimizerSettings {
-            kind,
-            lr,
-            beta1,
-            beta2,
-            eps,
-        } = self.settings;
-        let rule = match kind {
-            OptimizerKind::Adam => Rule::Adam {
+        let OptimizerSettings { rule, lr, eps } = self.settings;
+        let rule = match rule {
+            UpdateRule::Adam { beta1, beta2 } => Rule::Adam {
                 alpha: lr * (1.0 - beta2.powi(t)).sqrt() / (1.0 - beta1.powi(t)),
                 beta1,
                 beta2,
                 eps,
             },
-            OptimizerKind::Rmsprop => Rule::Rmsprop {
-                lr,
-                alpha: beta2,
-                eps,
-            },
+            UpdateRule::Rmsprop { alpha } => Rule::Rmsprop { lr, alpha, eps },
         };
         // Every gradient is read and checked before anything changes, so a non-finite one (or
         // one of the wrong size) leaves the weights and moments as they were.
@@ -461,10 +464,11 @@ mod tests {
 
     fn settings() -> OptimizerSettings {
         OptimizerSettings {
-            kind: OptimizerKind::Adam,
+            rule: UpdateRule::Adam {
+                beta1: 0.9,
+                beta2: 0.999,
+            },
             lr: 0.1,
-            beta1: 0.9,
-            beta2: 0.999,
             eps: 1e-7,
         }
     }
@@ -509,10 +513,8 @@ mod tests {
     fn rmsprop_matches_the_pytorch_formula_and_scale_multiplies_the_gradient() {
         let x = Var::new(&[2.0f64], &Device::Cpu).unwrap();
         let rms = OptimizerSettings {
-            kind: OptimizerKind::Rmsprop,
+            rule: UpdateRule::Rmsprop { alpha: 0.99 },
             lr: 0.01,
-            beta1: 0.0,
-            beta2: 0.99,
             eps: 1e-5,
         };
         let mut opt = Optimizer::new(vec![x.clone()], rms);

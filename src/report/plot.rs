@@ -54,7 +54,7 @@ pub fn learning_curve(
         .max(2) as f64;
     draw_png(path, (900, 540), |root| {
         root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 22))
             .margin(12)
             .x_label_area_size(40)
