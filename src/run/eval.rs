@@ -7,33 +7,66 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-/// Returns of an evaluation, in the environment's raw (unscaled) reward.
+/// Returns of an evaluation, in the environment's raw (unscaled) reward, and how precisely
+/// their mean estimates the policy's expected return.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EvalSummary {
     /// Episodes run.
     pub episodes: usize,
     /// Mean return.
     pub mean_return: f64,
-    /// Standard deviation of the returns (population, ddof 0).
+    /// Standard deviation of the returns (population, ddof 0: the spread of the episodes).
     pub std_return: f64,
+    /// Standard error of the mean: the sample standard deviation (ddof 1) over the square root
+    /// of the episodes; none for a single episode.
+    pub standard_error: Option<f64>,
+    /// The 95% confidence interval of the expected return, `mean +- t * standard_error` with
+    /// Student's t for `episodes - 1` degrees of freedom; none for a single episode.
+    pub ci95: Option<(f64, f64)>,
     /// Every episode's return.
     #[serde(skip)]
     pub returns: Vec<f64>,
 }
 
 impl EvalSummary {
-    /// Summarises the given returns.
+    /// Summarises the given returns (at least one).
     pub fn from_returns(returns: Vec<f64>) -> Self {
         let n = returns.len() as f64;
         let mean = returns.iter().sum::<f64>() / n;
-        let var = returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n;
+        let squares = returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>();
+        let standard_error = (returns.len() > 1).then(|| (squares / (n - 1.0) / n).sqrt());
+        let ci95 = standard_error.map(|se| {
+            let half = t_quantile_975(n - 1.0) * se;
+            (mean - half, mean + half)
+        });
         Self {
             episodes: returns.len(),
             mean_return: mean,
-            std_return: var.sqrt(),
+            std_return: (squares / n).sqrt(),
+            standard_error,
+            ci95,
             returns,
         }
     }
+
+    /// `mean +- standard error [95% interval]`, for people.
+    pub fn describe(&self) -> String {
+        match (self.standard_error, self.ci95) {
+            (Some(se), Some((low, high))) => format!(
+                "{:.1} +- {se:.1} (standard error; 95% interval {low:.1} to {high:.1})",
+                self.mean_return
+            ),
+            _ => format!("{:.1} (one episode: no standard error)", self.mean_return),
+        }
+    }
+}
+
+/// The 0.975 quantile of Student's t distribution with `degrees` degrees of freedom.
+fn t_quantile_975(degrees: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    StudentsT::new(0.0, 1.0, degrees)
+        .expect("one or more degrees of freedom")
+        .inverse_cdf(0.975)
 }
 
 /// Runs `episodes` episodes of `model` on `env` and sums each one's raw rewards. The first
@@ -75,5 +108,41 @@ mod tests {
         let s = EvalSummary::from_returns(vec![-100.0, -200.0, -300.0, -400.0]);
         assert_eq!(s.mean_return, -250.0);
         assert_abs_diff_eq!(s.std_return, 12500.0f64.sqrt(), epsilon = 1e-9);
+    }
+
+    #[test]
+    fn the_standard_error_and_interval_match_a_hand_computed_sample() {
+        // Deviations -150, -50, 50, 150 from the mean -250: sum of squares 50000, sample
+        // variance 50000 / 3, standard error sqrt(50000 / 3 / 4) = 64.5497...; Student's t for
+        // 3 degrees of freedom at 0.975 is 3.182446305284263 (tables).
+        let s = EvalSummary::from_returns(vec![-100.0, -200.0, -300.0, -400.0]);
+        let se = (50000.0f64 / 3.0 / 4.0).sqrt();
+        assert_abs_diff_eq!(s.standard_error.unwrap(), se, epsilon = 1e-12);
+        let (low, high) = s.ci95.unwrap();
+        assert_abs_diff_eq!(low, -250.0 - 3.182446305284263 * se, epsilon = 1e-9);
+        assert_abs_diff_eq!(high, -250.0 + 3.182446305284263 * se, epsilon = 1e-9);
+        assert!(s.describe().starts_with("-250.0 +- 64.5 (standard error"));
+    }
+
+    #[test]
+    fn a_large_sample_uses_nearly_the_normal_quantile() {
+        // 1000 returns alternating -100 and -300: mean -200, sample std 100.05..., and t for
+        // 999 degrees of freedom is 1.962341 (tables), close to the normal 1.959964.
+        let returns: Vec<f64> = (0..1000)
+            .map(|i| if i % 2 == 0 { -100.0 } else { -300.0 })
+            .collect();
+        let s = EvalSummary::from_returns(returns);
+        let se = (1000.0f64 * 100.0 * 100.0 / 999.0 / 1000.0).sqrt();
+        assert_abs_diff_eq!(s.standard_error.unwrap(), se, epsilon = 1e-12);
+        let (_, high) = s.ci95.unwrap();
+        assert_abs_diff_eq!((high + 200.0) / se, 1.962341, epsilon = 1e-5);
+    }
+
+    #[test]
+    fn one_episode_has_no_standard_error() {
+        let s = EvalSummary::from_returns(vec![-123.0]);
+        assert_eq!((s.standard_error, s.ci95), (None, None));
+        assert_eq!(s.std_return, 0.0);
+        assert!(s.describe().contains("one episode"));
     }
 }
