@@ -21,6 +21,7 @@ pub const DEFAULT_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/sp500"
 
 /// The arguments of `a2c backtest`.
 #[derive(Debug, Clone, clap::Args)]
+#[command(allow_negative_numbers = true)]
 #[command(after_help = "Examples:\n  \
     a2c backtest runs/trade-book-seed0 --from 2017-01-01 --cost-bps 10\n  \
     a2c backtest equal-weight\n  \

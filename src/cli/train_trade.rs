@@ -1,12 +1,14 @@
-//! `a2c train trade`: the LSTM actor-critic on the trading game.
+//! `a2c train trade`: the options only the trading game has, and the run of the LSTM
+//! actor-critic on that game.
 
 use super::backtest::DEFAULT_DATA;
+use super::outcome::{interrupted_is_an_error, print_outcome};
+use super::progress::TrainingBar;
 use crate::config::Config;
-use crate::env::portfolio::{Reward, LOOKBACK};
+use crate::env::portfolio::LOOKBACK;
 use crate::error::{Error, Result};
 use crate::policy::ActorCritic;
-use crate::run::{self, files, trade};
-use indicatif::{ProgressBar, ProgressStyle};
+use crate::run::{files, trade};
 use std::path::{Path, PathBuf};
 
 /// The options of `a2c train` that only the trading game has.
@@ -100,20 +102,20 @@ pub fn train(config: &Config, preset: &str, data: &Path, out: Option<&Path>) -> 
     } else {
         (config.max_episodes as u64).saturating_mul(episode_steps)
     };
-    let mut progress = Progress::new(total, config.reward);
+    let mut bar = TrainingBar::trading(total, config.reward);
     let result = trade::train_trade(
         config,
         data,
         game,
         &dir,
-        |event| progress.show(event),
+        |event| bar.show(event),
         |model| println!("{}", model.summary()),
     );
-    progress.bar.finish_and_clear();
+    bar.finish();
     let result = result?;
     let outcome = &result.outcome;
     let board = &outcome.scoreboard;
-    super::print_outcome(outcome, "trading runs cannot be resumed");
+    print_outcome(outcome, "trading runs cannot be resumed");
     println!(
         "{} steps in {:.1} s; wrote {}/{{config.toml, scores.csv, checkpoint.safetensors, checkpoint.json, learning_curve.png}}",
         outcome.steps,
@@ -124,64 +126,5 @@ pub fn train(config: &Config, preset: &str, data: &Path, out: Option<&Path>) -> 
         "backtest it: a2c backtest {} --from 2017-01-01 --cost-bps 10",
         result.dir.display()
     );
-    if outcome.interrupted {
-        return Err(Error::Interrupted);
-    }
-    Ok(())
-}
-
-/// The progress bar of a trading run: steps, the episode's score so far, the portfolio's
-/// 20-day Sharpe ratio and value (whatever the reward), and the day's reward where the reward
-/// is not that Sharpe ratio.
-struct Progress {
-    bar: ProgressBar,
-    /// What the day's reward is, where the status does not already show it.
-    reward_label: Option<&'static str>,
-    last_episode: String,
-}
-
-impl Progress {
-    fn new(total: u64, reward: Reward) -> Self {
-        let bar = ProgressBar::new(total);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} steps  {msg}  [{elapsed_precise}, eta {eta}]",
-            )
-            .expect("the template is valid"),
-        );
-        // The book's reward is the portfolio's 20-day Sharpe ratio, which the status shows.
-        let reward_label = match reward {
-            Reward::RollingSharpe => None,
-            Reward::LogReturn => Some("log return"),
-            Reward::DifferentialSharpe { .. } => Some("differential Sharpe"),
-        };
-        Self {
-            bar,
-            reward_label,
-            last_episode: String::new(),
-        }
-    }
-
-    fn show(&mut self, event: run::Event<'_>) {
-        match event {
-            run::Event::Progress(report) => {
-                self.bar.set_position(report.steps);
-                let reward = self
-                    .reward_label
-                    .map(|label| format!("{label} {:+8.3}  ", report.reward))
-                    .unwrap_or_default();
-                self.bar.set_message(format!(
-                    "{reward}episode score {:9.2}  {}{}",
-                    report.episode_score,
-                    report.status.as_deref().unwrap_or(""),
-                    self.last_episode
-                ));
-            }
-            run::Event::Episode(record) => {
-                self.last_episode =
-                    format!("  episode {} scored {:.2}", record.episode, record.score);
-            }
-            run::Event::Evaluation(_) => {}
-        }
-    }
+    interrupted_is_an_error(outcome)
 }

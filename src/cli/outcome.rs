@@ -1,0 +1,57 @@
+//! What `a2c train` and `a2c resume` print when a run ends: why it stopped, its last episode
+//! and evaluation, and the files it wrote.
+
+use crate::error::{Error, Result};
+use crate::run::{RunFiles, TrainingOutcome};
+
+/// Prints why a run stopped (`after_interrupt` follows the step count of an interrupted
+/// one) and its last episode.
+pub fn print_outcome(outcome: &TrainingOutcome, after_interrupt: &str) {
+    let board = &outcome.scoreboard;
+    if outcome.interrupted {
+        println!(
+            "interrupted after {} steps; checkpoint written; {after_interrupt}",
+            outcome.steps
+        );
+    } else {
+        println!("{}", board.stop_reason(outcome.steps));
+    }
+    if let Some(last) = board.records.last() {
+        println!(
+            "last episode {}: score {:.2}, rolling mean {:.2}",
+            last.episode, last.score, last.rolling_mean
+        );
+    }
+}
+
+/// Prints how a Pendulum run ended and where it wrote; an interrupted run is
+/// [`Error::Interrupted`].
+pub fn print_pendulum_run(result: &RunFiles) -> Result<()> {
+    let outcome = &result.outcome;
+    let board = &outcome.scoreboard;
+    let resume = format!("`a2c resume {}` continues", result.dir.display());
+    print_outcome(outcome, &resume);
+    if let Some(eval) = board.evals.last() {
+        println!(
+            "last evaluation after {} steps: mean return {:.2} ± {:.2}",
+            eval.steps, eval.mean_return, eval.std_return
+        );
+    }
+    println!(
+        "{} steps in {:.1} s; wrote {}/{{config.toml, scores.csv, {}checkpoint.safetensors, checkpoint.json, resume.safetensors, learning_curve.png}}",
+        outcome.steps,
+        board.elapsed(),
+        result.dir.display(),
+        if board.evals.is_empty() { "" } else { "evals.csv, " },
+    );
+    interrupted_is_an_error(outcome)
+}
+
+/// [`Error::Interrupted`] where the run was interrupted (so that the process exits with 130),
+/// else `Ok`.
+pub fn interrupted_is_an_error(outcome: &TrainingOutcome) -> Result<()> {
+    if outcome.interrupted {
+        return Err(Error::Interrupted);
+    }
+    Ok(())
+}

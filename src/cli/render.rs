@@ -1,0 +1,76 @@
+//! `a2c render`: an animated GIF of the pendulum under a trained or an untrained policy.
+
+use crate::config::Config;
+use crate::env::{Pendulum, PendulumSettings};
+use crate::error::Result;
+use crate::report::render::{render_gif, RenderSettings};
+use crate::run::{self, checkpoint};
+use std::path::PathBuf;
+
+/// The arguments of `a2c render`.
+#[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
+#[command(after_help = "Examples:\n  \
+    a2c render runs/pendulum-book-seed0 --out pendulum.gif\n  \
+    a2c render --random --out untrained.gif --steps 100")]
+pub struct RenderArgs {
+    /// A run folder or checkpoint (omit with --random).
+    #[arg(required_unless_present = "random", conflicts_with = "random")]
+    pub checkpoint: Option<PathBuf>,
+    /// Use a freshly initialised, untrained policy (the book network, seeded by --seed).
+    #[arg(long)]
+    pub random: bool,
+    /// The GIF to write.
+    #[arg(long, default_value = "pendulum.gif")]
+    pub out: PathBuf,
+    /// Steps to simulate (1 to 100000); one frame each, at real time (0.05 s).
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub steps: u32,
+    /// Seed of the initial state.
+    #[arg(long, default_value_t = 1000)]
+    pub seed: u64,
+    /// Sample actions instead of playing the mean action.
+    #[arg(long)]
+    pub stochastic: bool,
+}
+
+/// Runs `a2c render`.
+pub fn run(args: RenderArgs) -> Result<()> {
+    let RenderArgs {
+        checkpoint,
+        random,
+        out,
+        steps,
+        seed,
+        stochastic,
+    } = args;
+    let (model, env, label) = if random {
+        let cfg = Config::preset("book")?;
+        let env = Pendulum::new(PendulumSettings::default());
+        let model = run::new_model(&env, &cfg.apply_override(&format!("seed={seed}"))?)?;
+        (model, env, "untrained policy".to_string())
+    } else {
+        let path = checkpoint.expect("clap requires a checkpoint without --random");
+        let ckpt = checkpoint::load(&path)?;
+        let run::EnvSpec::Pendulum { settings, .. } = ckpt.metadata.env;
+        let progress = &ckpt.metadata.progress;
+        let name = ckpt.path.parent().and_then(|d| d.file_name()).map_or_else(
+            || path.display().to_string(),
+            |n| n.to_string_lossy().into(),
+        );
+        let label = format!(
+            "{name}: {:?}, {} training steps",
+            ckpt.metadata.config.algorithm, progress.steps
+        );
+        (ckpt.model, Pendulum::new(settings), label)
+    };
+    let settings = RenderSettings {
+        steps: steps as usize,
+        seed,
+        stochastic,
+        label,
+    };
+    let total = render_gif(&model, env, &settings, &out)?;
+    println!("wrote {} ({steps} steps, return {total:.1})", out.display());
+    Ok(())
+}

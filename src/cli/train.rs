@@ -1,0 +1,125 @@
+//! `a2c train`: the arguments, the config they make, and the Pendulum run (the trading run is
+//! in `train_trade`).
+
+use super::outcome;
+use super::progress::TrainingBar;
+use super::train_trade::{self, TradeArgs};
+use super::{toml_integer, EnvName};
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::policy::ActorCritic;
+use crate::run::{self, files};
+use std::path::{Path, PathBuf};
+
+/// The arguments of `a2c train`.
+#[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
+#[command(after_help = "Examples:\n  \
+    a2c train pendulum\n  \
+    a2c train pendulum --preset book --seed 3 --episodes 500 --out runs/book3\n  \
+    a2c train pendulum --preset a2c --max-steps 200000 --target -200\n  \
+    a2c train pendulum --set gamma=0.95 --set log_density=exact\n  \
+    a2c train trade --preset book --from 2005-01-01 --to 2016-12-31\n  \
+    a2c train trade --preset a2c --universe 10 --cost-bps 10 --data prices/")]
+pub struct TrainArgs {
+    /// The environment to train on.
+    pub env: EnvName,
+    /// The preset to start from: book, a2c or a3c (trade: book or a2c). Default: the preset
+    /// named by the config file's `algorithm` key, else book.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// A TOML file whose keys replace the preset's (it may set only some keys; a run's own
+    /// config.toml reads back exactly).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Replace one setting, e.g. `--set gamma=0.95` (repeatable; applied last).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Seed of the run (same as `--set seed=N`).
+    #[arg(long, value_parser = toml_integer())]
+    pub seed: Option<u64>,
+    /// Episodes to run at most (same as `--set max_episodes=N`).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Environment steps (over all environments) to run at most (same as
+    /// `--set max_steps=N`).
+    #[arg(long, value_name = "N", value_parser = toml_integer())]
+    pub max_steps: Option<u64>,
+    /// Stop when a deterministic evaluation during training reaches this mean return (same
+    /// as `--set target_eval_return=X`; needs `eval_every_steps`, which the a2c and a3c
+    /// presets set).
+    #[arg(long, value_name = "RETURN", allow_hyphen_values = true)]
+    pub target: Option<f64>,
+    /// The run folder (must be new or empty). Default: runs/ENV-PRESET-seedN.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// The trading game's options.
+    #[command(flatten)]
+    pub trade: TradeArgs,
+}
+
+impl TrainArgs {
+    /// The preset's name and the config: the preset (or config file) of the game, then the
+    /// trading options, then `--seed`, `--episodes`, `--max-steps`, `--target` and last every
+    /// `--set`.
+    fn config(&self) -> Result<(String, Config)> {
+        let (preset, mut cfg) = match self.env {
+            EnvName::Pendulum => {
+                if let Some(flag) = self.trade.first_given() {
+                    return Err(Error::Argument(format!(
+                        "{flag} applies to `a2c train trade` only"
+                    )));
+                }
+                Config::load(self.preset.as_deref(), self.config.as_deref())?
+            }
+            EnvName::Trade => Config::load_trade(self.preset.as_deref(), self.config.as_deref())?,
+        };
+        cfg = self.trade.apply(cfg)?;
+        if let Some(seed) = self.seed {
+            cfg = cfg.apply_override(&format!("seed={seed}"))?;
+        }
+        if let Some(episodes) = self.episodes {
+            cfg = cfg.apply_override(&format!("max_episodes={episodes}"))?;
+        }
+        if let Some(steps) = self.max_steps {
+            cfg = cfg.apply_override(&format!("max_steps={steps}"))?;
+        }
+        if let Some(target) = self.target {
+            if !target.is_finite() {
+                return Err(Error::Argument(format!(
+                    "--target {target} (target_eval_return): expected a finite mean return, e.g. -200"
+                )));
+            }
+            cfg = cfg.apply_override(&format!("target_eval_return={target:?}"))?;
+        }
+        for assignment in &self.overrides {
+            cfg = cfg.apply_override(assignment)?;
+        }
+        Ok((preset, cfg))
+    }
+}
+
+/// Runs `a2c train`.
+pub fn run(args: TrainArgs) -> Result<()> {
+    let (preset, config) = args.config()?;
+    let out = args.out.as_deref();
+    match args.env {
+        EnvName::Pendulum => train_pendulum(&config, &preset, out),
+        EnvName::Trade => train_trade::train(&config, &preset, &args.trade.data_dir(), out),
+    }
+}
+
+/// Trains on the Pendulum with `config` and writes the run folder.
+fn train_pendulum(config: &Config, preset: &str, out: Option<&Path>) -> Result<()> {
+    let base = format!("pendulum-{preset}-seed{}", config.seed);
+    let dir = files::create_run_folder(out, &base)?;
+    let mut bar = TrainingBar::pendulum(config);
+    let result = run::train_pendulum(
+        config,
+        &dir,
+        |event| bar.show(event),
+        |model| println!("{}", model.summary()),
+    );
+    bar.finish();
+    outcome::print_pendulum_run(&result?)
+}
