@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::market::file::parse_iso_date;
 use crate::market::trading::TradingRules;
 use crate::market::{load_folder, DateRange, LoadOptions, Skipped};
-use crate::run::trading as trade;
+use crate::run::trading;
 use chrono::NaiveDate;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fmt::Write as _;
@@ -21,6 +21,7 @@ pub const DEFAULT_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/sp500"
 
 /// The arguments of `a2c backtest`.
 #[derive(Debug, Clone, clap::Args)]
+#[command(allow_negative_numbers = true)]
 #[command(after_help = "Examples:\n  \
     a2c backtest runs/trade-book-seed0 --from 2017-01-01 --cost-bps 10\n  \
     a2c backtest equal-weight\n  \
@@ -89,7 +90,7 @@ fn parse_date(text: &str) -> std::result::Result<NaiveDate, String> {
 /// What POLICY names.
 enum Chosen {
     Baseline(Baseline),
-    Agent(Box<trade::TradingCheckpoint>),
+    Agent(Box<trading::TradingCheckpoint>),
     File(PathBuf),
 }
 
@@ -104,9 +105,9 @@ impl Chosen {
             .is_some_and(|e| e == "json" || e == "safetensors");
         if path.is_dir()
             || (path.is_file() && is_json_or_weights)
-            || trade::is_trading_checkpoint(&path)
+            || trading::is_trading_checkpoint(&path)
         {
-            return Ok(Chosen::Agent(Box::new(trade::load(&path)?)));
+            return Ok(Chosen::Agent(Box::new(trading::load(&path)?)));
         }
         if path.is_file() {
             return Ok(Chosen::File(path));
