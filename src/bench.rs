@@ -200,7 +200,9 @@ pub fn throughput(
         let start = Instant::now();
         let (_, outcome) = match config.algorithm {
             crate::config::Algorithm::A3c => {
-                run::drive::train_a3c(|| spec.make(), model, &config, &mut |_| Ok(()))?
+                run::drive::train_a3c(|| spec.make(), model, &config, &mut |_| Ok(()), &mut |_| {
+                    Ok(())
+                })?
             }
             _ => run::train_a2c(|| spec.make(), model, &config, &mut |_| Ok(()))?,
         };

@@ -5,7 +5,7 @@
 /// Header of `scores.csv`.
 pub const SCORES_HEADER: &str = "episode,steps,score,rolling_mean,wall_seconds";
 /// Header of `evals.csv`.
-pub const EVALS_HEADER: &str = "steps,mean_return,std_return,wall_seconds";
+pub const EVALS_HEADER: &str = "steps,episodes,mean_return,std_return,standard_error,wall_seconds";
 
 /// What the run records after each episode.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -41,6 +41,13 @@ pub struct EvalRecord {
     pub mean_return: f64,
     /// Standard deviation of the raw returns.
     pub std_return: f64,
+    /// Episodes it ran (0 in records of runs from before it was recorded).
+    #[serde(default)]
+    pub episodes: usize,
+    /// Standard error of the mean return (none for one episode, or for records of runs from
+    /// before it was recorded).
+    #[serde(default)]
+    pub standard_error: Option<f64>,
     /// Seconds since the start of the run.
     pub wall_seconds: f64,
 }
@@ -48,9 +55,12 @@ pub struct EvalRecord {
 impl EvalRecord {
     /// The record as an `evals.csv` row.
     pub fn csv_row(&self) -> String {
+        let standard_error = self
+            .standard_error
+            .map_or(String::new(), |se| se.to_string());
         format!(
-            "{},{},{},{:.3}",
-            self.steps, self.mean_return, self.std_return, self.wall_seconds
+            "{},{},{},{},{standard_error},{:.3}",
+            self.steps, self.episodes, self.mean_return, self.std_return, self.wall_seconds
         )
     }
 }

@@ -2,6 +2,7 @@
 //! and evaluation, and the files it wrote.
 
 use crate::error::{Error, Result};
+use crate::records::EvalRecord;
 use crate::run::{RunFiles, TrainingOutcome};
 
 /// Prints why a run stopped (`after_interrupt` follows the step count of an interrupted
@@ -32,9 +33,13 @@ pub fn print_pendulum_run(result: &RunFiles) -> Result<()> {
     let resume = format!("`a2c resume {}` continues", result.dir.display());
     print_outcome(outcome, &resume);
     if let Some(eval) = board.evals.last() {
+        println!("last evaluation {}", describe(eval));
+    }
+    if let Some(best) = board.best_evaluation() {
         println!(
-            "last evaluation after {} steps: mean return {:.2} ± {:.2}",
-            eval.steps, eval.mean_return, eval.std_return
+            "best evaluation {}; its weights: `a2c eval {} --best`",
+            describe(best),
+            result.dir.display()
         );
     }
     println!(
@@ -42,9 +47,24 @@ pub fn print_pendulum_run(result: &RunFiles) -> Result<()> {
         outcome.steps,
         board.elapsed(),
         result.dir.display(),
-        if board.evals.is_empty() { "" } else { "evals.csv, " },
+        if board.evals.is_empty() {
+            ""
+        } else {
+            "evals.csv, best.safetensors, best.json, "
+        },
     );
     interrupted_is_an_error(outcome)
+}
+
+/// An evaluation during training in words: when, how many episodes, mean and standard error.
+fn describe(eval: &EvalRecord) -> String {
+    let error = eval
+        .standard_error
+        .map_or(String::new(), |se| format!(" +- {se:.1} (standard error)"));
+    format!(
+        "after {} steps: mean return {:.1}{error} over {} episodes",
+        eval.steps, eval.mean_return, eval.episodes
+    )
 }
 
 /// [`Error::Interrupted`] where the run was interrupted (so that the process exits with 130),

@@ -4,7 +4,7 @@ use crate::config::Config;
 use crate::env::{Pendulum, PendulumSettings};
 use crate::error::Result;
 use crate::report::render::{render_gif, RenderSettings};
-use crate::run::{self, pendulum};
+use crate::run::{self, checkpoint, pendulum};
 use std::path::PathBuf;
 
 /// The arguments of `a2c render`.
@@ -17,6 +17,9 @@ pub struct RenderArgs {
     /// A run folder or checkpoint (omit with --random).
     #[arg(required_unless_present = "random", conflicts_with = "random")]
     pub checkpoint: Option<PathBuf>,
+    /// Play the run's best-evaluated weights (best.json) instead of its latest.
+    #[arg(long, conflicts_with = "random")]
+    pub best: bool,
     /// Use a freshly initialised, untrained policy (the book network, seeded by --seed).
     #[arg(long)]
     pub random: bool,
@@ -38,6 +41,7 @@ pub struct RenderArgs {
 pub fn run(args: RenderArgs) -> Result<()> {
     let RenderArgs {
         checkpoint,
+        best,
         random,
         out,
         steps,
@@ -51,7 +55,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         (model, env, "untrained policy".to_string())
     } else {
         let path = checkpoint.expect("clap requires a checkpoint without --random");
-        let ckpt = pendulum::load(&path)?;
+        let ckpt = pendulum::load(&checkpoint::chosen(&path, best)?)?;
         let run::EnvSpec::Pendulum { settings, .. } = ckpt.metadata.details.env;
         let progress = &ckpt.metadata.progress;
         let name = ckpt.path.parent().and_then(|d| d.file_name()).map_or_else(

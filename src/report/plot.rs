@@ -172,6 +172,8 @@ mod tests {
             steps: 3000,
             mean_return: -1200.0,
             std_return: 50.0,
+            episodes: 10,
+            standard_error: Some(16.7),
             wall_seconds: 1.0,
         }];
         learning_curve(

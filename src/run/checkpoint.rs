@@ -25,6 +25,28 @@ pub const WEIGHTS_FILE: &str = "checkpoint.safetensors";
 /// File name of the metadata inside a run folder.
 pub const METADATA_FILE: &str = "checkpoint.json";
 
+/// The two files of one checkpoint of a run folder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CheckpointFiles {
+    /// The weights (safetensors).
+    pub weights: &'static str,
+    /// The metadata (JSON).
+    pub metadata: &'static str,
+}
+
+/// The latest checkpoint: the weights at the last checkpoint step (the end of a finished run).
+pub const LATEST: CheckpointFiles = CheckpointFiles {
+    weights: WEIGHTS_FILE,
+    metadata: METADATA_FILE,
+};
+
+/// The best checkpoint: the weights that scored the highest mean return of the evaluations
+/// during training (written only by runs that evaluate).
+pub const BEST: CheckpointFiles = CheckpointFiles {
+    weights: "best.safetensors",
+    metadata: "best.json",
+};
+
 /// The `format` field of a Pendulum checkpoint's metadata.
 pub const PENDULUM_FORMAT: &str = "a2c-checkpoint";
 /// The `format` field of a trading checkpoint's metadata.
@@ -133,11 +155,21 @@ pub struct Checkpoint<D: GameDetails> {
     pub path: PathBuf,
 }
 
-/// Writes the weights of `model` and then `metadata` into `dir`, each atomically.
-pub fn save<D: GameDetails>(dir: &Path, model: &D::Model, metadata: &Metadata<D>) -> Result<()> {
-    save_weights(&dir.join(&metadata.weights_file), model)?;
-    let json = serde_json::to_string_pretty(metadata).expect("metadata always serialises");
-    write_atomic(&dir.join(METADATA_FILE), json.as_bytes())
+/// Writes the weights of `model` and then `metadata` into `dir` as the checkpoint `files`,
+/// each atomically.
+pub fn save<D: GameDetails>(
+    dir: &Path,
+    files: CheckpointFiles,
+    model: &D::Model,
+    metadata: &Metadata<D>,
+) -> Result<()> {
+    let metadata = Metadata {
+        weights_file: files.weights.into(),
+        ..metadata.clone()
+    };
+    save_weights(&dir.join(files.weights), model)?;
+    let json = serde_json::to_string_pretty(&metadata).expect("metadata always serialises");
+    write_atomic(&dir.join(files.metadata), json.as_bytes())
 }
 
 /// Writes the weights of `model` (and its observation statistics, if it normalises) to the
@@ -167,16 +199,42 @@ const NORM_MEAN: &str = "observation_normalizer.mean";
 const NORM_VAR: &str = "observation_normalizer.var";
 const NORM_COUNT: &str = "observation_normalizer.count";
 
-/// The metadata file that `path` designates: a run folder, a metadata file, or a weights file
-/// (whose metadata is `checkpoint.json` beside it).
+/// The metadata file that `path` designates: a run folder (its latest checkpoint), a metadata
+/// file, or a weights file (whose metadata is `best.json` beside `best.safetensors`, and
+/// `checkpoint.json` beside any other).
 pub fn metadata_path(path: &Path) -> PathBuf {
     if path.is_dir() {
         path.join(METADATA_FILE)
+    } else if path.file_name().is_some_and(|n| n == BEST.weights) {
+        path.with_file_name(BEST.metadata)
     } else if path.extension().is_some_and(|e| e == "safetensors") {
         path.with_file_name(METADATA_FILE)
     } else {
         path.to_path_buf()
     }
+}
+
+/// The metadata file of the checkpoint a user chose: the one `path` designates (see
+/// [`metadata_path`]), or with `best` the best-evaluated checkpoint of the run folder `path`.
+pub fn chosen(path: &Path, best: bool) -> Result<PathBuf> {
+    if !best {
+        return Ok(metadata_path(path));
+    }
+    if !path.is_dir() {
+        return Err(Error::Argument(format!(
+            "{}: --best takes a run folder",
+            path.display()
+        )));
+    }
+    let best = path.join(BEST.metadata);
+    if !best.exists() {
+        return Err(Error::bad_file(
+            &best,
+            "does not exist: only runs that evaluate during training (eval_every_steps > 0) \
+             keep their best-evaluated weights",
+        ));
+    }
+    Ok(best)
 }
 
 /// Whether `path` (see [`metadata_path`]) holds metadata whose `format` is `format`.

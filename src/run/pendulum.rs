@@ -2,7 +2,7 @@
 //! actor-critic, as a [`Game`] of the run pipeline, and its checkpoints.
 
 use super::checkpoint::{self, Checkpoint, GameDetails};
-use super::drive::{self, Event, Observer, TrainingOutcome};
+use super::drive::{self, Event, Observer, Saver, TrainingOutcome};
 use super::pipeline::{self, Game, RunFiles};
 use crate::config::Config;
 use crate::env::{Env, EnvSpec, Pendulum, TimeLimit};
@@ -61,8 +61,9 @@ impl Game for PendulumGame {
         model: MlpActorCritic,
         config: &Config,
         observer: &mut Observer<'_>,
+        saver: &mut Saver<'_>,
     ) -> Result<(MlpActorCritic, TrainingOutcome)> {
-        drive::train_a3c(|| self.make_env(), model, config, observer)
+        drive::train_a3c(|| self.make_env(), model, config, observer, saver)
     }
 }
 

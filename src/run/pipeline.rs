@@ -4,7 +4,9 @@
 //! names, checkpoints and resume points, the learning curve).
 
 use super::checkpoint::{self, GameDetails, Metadata, TrainingProgress};
-use super::drive::{self, Event, Observer, ResumeState, Saver, Snapshot, TrainingOutcome};
+use super::drive::{
+    self, Event, Observer, ResumeState, Saver, Snapshot, SnapshotKind, TrainingOutcome,
+};
 use super::folder::write_run_config;
 use super::resume;
 use crate::config::{Algorithm, Config};
@@ -52,6 +54,7 @@ pub trait Game: Sync {
         model: Self::Model,
         config: &Config,
         observer: &mut Observer<'_>,
+        saver: &mut Saver<'_, Self::Model>,
     ) -> Result<(Self::Model, TrainingOutcome)>;
 }
 
@@ -166,14 +169,17 @@ fn run<G: Game>(
     };
     let details = game.details();
     let mut saver = |snapshot: &Snapshot<'_, G::Model>| -> Result<()> {
+        let progress = TrainingProgress::of(snapshot.board, snapshot.steps);
+        let metadata = Metadata::new(details.clone(), config, progress);
+        if snapshot.kind == SnapshotKind::BestEvaluation {
+            return checkpoint::save(dir, checkpoint::BEST, snapshot.model, &metadata);
+        }
         // The resume file first: it is the point a restart continues from; the files a person
         // reads follow it.
         if let Some(state) = &snapshot.resume {
             resume::save(&dir.join(resume::RESUME_FILE), snapshot.model, state)?;
         }
-        let progress = TrainingProgress::of(snapshot.board, snapshot.steps);
-        let metadata = Metadata::new(details.clone(), config, progress);
-        checkpoint::save(dir, snapshot.model, &metadata)?;
+        checkpoint::save(dir, checkpoint::LATEST, snapshot.model, &metadata)?;
         let scores = scores_csv(&snapshot.board.records);
         write_atomic(&dir.join("scores.csv"), scores.as_bytes())
     };
@@ -187,7 +193,7 @@ fn run<G: Game>(
             drive::A2cRun::new(make_env, model, config).run(&mut observer, &mut saver)
         }
         (Algorithm::A3c, Start::Fresh(model)) => game
-            .train_a3c(model, config, &mut observer)
+            .train_a3c(model, config, &mut observer, &mut saver)
             .and_then(|(model, outcome)| save_final(&mut saver, model, outcome)),
         (Algorithm::Book, Start::Resumed(model, state)) => {
             drive::BookRun::resumed(make_env, model, config, *state)
@@ -211,6 +217,7 @@ fn save_final<M>(
     outcome: TrainingOutcome,
 ) -> Result<(M, TrainingOutcome)> {
     saver(&Snapshot {
+        kind: SnapshotKind::Checkpoint,
         model: &model,
         board: &outcome.scoreboard,
         steps: outcome.steps,

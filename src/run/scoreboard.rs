@@ -101,6 +101,23 @@ impl Scoreboard {
         self.records.last().expect("just pushed")
     }
 
+    /// The evaluation with the highest mean return so far (the earliest of equals).
+    pub fn best_evaluation(&self) -> Option<&EvalRecord> {
+        self.evals
+            .iter()
+            .fold(None, |best: Option<&EvalRecord>, e| match best {
+                Some(b) if b.mean_return >= e.mean_return => Some(b),
+                _ => Some(e),
+            })
+    }
+
+    /// Whether `summary` would be the best evaluation so far (higher than every earlier mean
+    /// return).
+    pub fn is_best_evaluation(&self, summary: &EvalSummary) -> bool {
+        self.best_evaluation()
+            .is_none_or(|best| summary.mean_return > best.mean_return)
+    }
+
     /// Records an evaluation made after `steps` steps of training.
     pub fn evaluation(&mut self, steps: u64, summary: &EvalSummary) -> &EvalRecord {
         if self.target_reached_at_step.is_none()
@@ -114,6 +131,8 @@ impl Scoreboard {
             steps,
             mean_return: summary.mean_return,
             std_return: summary.std_return,
+            episodes: summary.episodes,
+            standard_error: summary.standard_error,
             wall_seconds: self.elapsed(),
         });
         self.evals.last().expect("just pushed")
@@ -164,4 +183,49 @@ pub struct BoardState {
     pub target_reached_at_step: Option<u64>,
     /// Seconds run so far.
     pub elapsed_seconds: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_best_evaluation_is_the_highest_mean_and_the_earliest_of_equals() {
+        let mut board = Scoreboard::new(&Config::preset("a2c").unwrap());
+        let mut bests = Vec::new();
+        for (steps, mean) in [
+            (10, -300.0),
+            (20, -200.0),
+            (30, -250.0),
+            (40, -200.0),
+            (50, -150.0),
+        ] {
+            let summary = EvalSummary::from_returns(vec![mean - 1.0, mean + 1.0]);
+            bests.push(board.is_best_evaluation(&summary));
+            board.evaluation(steps, &summary);
+        }
+        // A tie is no improvement: the earlier weights stay the best.
+        assert_eq!(bests, [true, true, false, false, true]);
+        assert_eq!(board.best_evaluation().unwrap().steps, 50);
+        board.evals.pop();
+        assert_eq!(board.best_evaluation().unwrap().steps, 20);
+    }
+
+    #[test]
+    fn the_target_is_reached_only_by_an_evaluation() {
+        let config = Config::preset("a2c")
+            .unwrap()
+            .apply_override("target_eval_return=-200")
+            .unwrap();
+        let mut board = Scoreboard::new(&config);
+        // Episodes far above the target do not stop the run; an evaluation below it neither.
+        for _ in 0..20 {
+            board.episode(-10.0, 200);
+        }
+        board.evaluation(1000, &EvalSummary::from_returns(vec![-250.0, -210.0]));
+        assert!(!board.should_stop(1000));
+        board.evaluation(2000, &EvalSummary::from_returns(vec![-190.0, -200.0]));
+        assert!(board.should_stop(2000));
+        assert_eq!(board.target_reached_at_step, Some(2000));
+    }
 }

@@ -8,7 +8,7 @@
 //! trading run has no resume file.
 
 use super::checkpoint::{self, Checkpoint, GameDetails};
-use super::drive::{Event, Observer, TrainingOutcome};
+use super::drive::{Event, Observer, Saver, TrainingOutcome};
 use super::pipeline::{self, Game, RunFiles};
 use crate::config::{Algorithm, Config};
 use crate::env::portfolio::{Portfolio, LOOKBACK};
@@ -111,6 +111,7 @@ impl Game for TradingGame {
         _model: LstmActorCritic,
         _config: &Config,
         _observer: &mut Observer<'_>,
+        _saver: &mut Saver<'_, LstmActorCritic>,
     ) -> Result<(LstmActorCritic, TrainingOutcome)> {
         Err(Error::Argument(NO_A3C.into()))
     }

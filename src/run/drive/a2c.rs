@@ -104,7 +104,7 @@ impl<E: Env, M: ActorCritic> A2cRun<E, M> {
                 status: self.collector.status(),
             }))?;
             self.ledger
-                .evaluate_if_due(&self.learner.model, steps, observer)?;
+                .evaluate_if_due(&self.learner.model, steps, observer, saver)?;
             if stop_requested() {
                 interrupted = true;
                 break;

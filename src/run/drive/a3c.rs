@@ -13,7 +13,7 @@
 //! depends on thread scheduling, so two runs with the same seed differ (use the `a2c` preset
 //! for bit-identical runs).
 
-use super::{stop_requested, Evaluator, Event, RolloutCollector, TrainingOutcome};
+use super::{stop_requested, Evaluator, Event, Observer, RolloutCollector, Saver, TrainingOutcome};
 use crate::algo::{compute_gradients, A2cSettings, NetworkOptimizers, TrunkUpdates};
 use crate::config::Config;
 use crate::env::{Env, VecEnv};
@@ -49,12 +49,14 @@ enum Message {
     Failed(Error),
 }
 
-/// Trains with A3C until a stopping rule of the config holds, and returns the shared model.
+/// Trains with A3C until a stopping rule of the config holds, and returns the shared model;
+/// `saver` sees the best-evaluated weights (the caller writes the final checkpoint).
 pub fn train_a3c<E: Env + Send>(
     make_env: impl Fn() -> E + Sync,
     model: MlpActorCritic,
     config: &Config,
-    observer: &mut dyn FnMut(Event<'_>) -> Result<()>,
+    observer: &mut Observer<'_>,
+    saver: &mut Saver<'_>,
 ) -> Result<(MlpActorCritic, TrainingOutcome)> {
     let mut board = Scoreboard::new(config);
     let mut evaluator = Evaluator::new(make_env(), config, 0);
@@ -89,7 +91,7 @@ pub fn train_a3c<E: Env + Send>(
                     let snapshot = lock(&shared).model.deep_copy();
                     snapshot
                         .map_err(Error::from)
-                        .and_then(|m| evaluator.run(&m, steps, &mut board, observer))
+                        .and_then(|m| evaluator.run(&m, steps, &mut board, observer, saver))
                 }
                 Message::Updated { .. } => Ok(()),
                 Message::Failed(e) => Err(e),

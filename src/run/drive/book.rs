@@ -121,7 +121,7 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
                     status: self.env.status(),
                 }))?;
                 self.ledger
-                    .evaluate_if_due(&self.learner.model, self.steps, observer)?;
+                    .evaluate_if_due(&self.learner.model, self.steps, observer, saver)?;
                 if ended || (config.max_steps > 0 && self.steps >= config.max_steps) {
                     break;
                 }

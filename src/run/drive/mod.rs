@@ -74,8 +74,21 @@ pub type Observer<'a> = dyn FnMut(Event<'_>) -> Result<()> + 'a;
 /// Writes a checkpoint.
 pub type Saver<'a, M = MlpActorCritic> = dyn FnMut(&Snapshot<'_, M>) -> Result<()> + 'a;
 
+/// Why a driver hands its model to the checkpoint writer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SnapshotKind {
+    /// The regular checkpoint (every `checkpoint_every_steps` and at the end), with the resume
+    /// point.
+    Checkpoint,
+    /// An evaluation during training has just scored better than every earlier one: the
+    /// weights it evaluated.
+    BestEvaluation,
+}
+
 /// What a loop hands to the checkpoint writer.
 pub struct Snapshot<'a, M = MlpActorCritic> {
+    /// Why it is handed over.
+    pub kind: SnapshotKind,
     /// The model being trained.
     pub model: &'a M,
     /// The records so far.
@@ -114,19 +127,32 @@ impl<E: Env> Evaluator<E> {
         self.every > 0 && steps >= self.next
     }
 
-    /// Evaluates `model` deterministically, records the result and reports it.
-    pub(crate) fn run(
+    /// Evaluates `model` deterministically, records the result, reports it, and hands the
+    /// model to `saver` as the best so far if it scored better than every earlier evaluation.
+    pub(crate) fn run<M: ActorCritic>(
         &mut self,
-        model: &impl ActorCritic,
+        model: &M,
         steps: u64,
         board: &mut Scoreboard,
         observer: &mut Observer<'_>,
+        saver: &mut Saver<'_, M>,
     ) -> Result<()> {
         while self.next <= steps {
             self.next += self.every;
         }
         let summary = evaluate(model, &mut self.env, self.episodes, true, self.seed)?;
-        observer(Event::Evaluation(board.evaluation(steps, &summary)))
+        let best = board.is_best_evaluation(&summary);
+        observer(Event::Evaluation(board.evaluation(steps, &summary)))?;
+        if best {
+            saver(&Snapshot {
+                kind: SnapshotKind::BestEvaluation,
+                model,
+                board,
+                steps,
+                resume: None,
+            })?;
+        }
+        Ok(())
     }
 }
 
@@ -204,16 +230,18 @@ impl<E: Env> Ledger<E> {
         }
     }
 
-    /// Evaluates `model` if an evaluation is due after `steps` steps.
-    pub(crate) fn evaluate_if_due(
+    /// Evaluates `model` if an evaluation is due after `steps` steps (see
+    /// [`Evaluator::run`]).
+    pub(crate) fn evaluate_if_due<M: ActorCritic>(
         &mut self,
-        model: &impl ActorCritic,
+        model: &M,
         steps: u64,
         observer: &mut Observer<'_>,
+        saver: &mut Saver<'_, M>,
     ) -> Result<()> {
         if self.evaluator.due(steps) {
-            self.evaluator
-                .run(model, steps, &mut self.board, observer)?;
+            let board = &mut self.board;
+            self.evaluator.run(model, steps, board, observer, saver)?;
         }
         Ok(())
     }
@@ -250,6 +278,7 @@ impl<E: Env> Ledger<E> {
         resume: Option<ResumeState>,
     ) -> Result<()> {
         saver(&Snapshot {
+            kind: SnapshotKind::Checkpoint,
             model,
             board: &self.board,
             steps,
