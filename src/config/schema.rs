@@ -32,7 +32,7 @@ pub enum Algorithm {
 }
 
 /// Defaults of the keys that the book preset does not set (so older config files and
-/// checkpoints still load). Their meaning is documented in `presets/a2c.toml`.
+/// checkpoints still load). Each key, and its default, is documented on its field of `Config`.
 mod defaults {
     use crate::nn::OptimizerKind;
     use crate::policy::Spread;
@@ -89,159 +89,233 @@ mod defaults {
     }
 }
 
-/// Every setting of a training run. The meaning of each key is documented in
-/// `presets/book.toml`.
+/// Every setting of a training run: one flat key each, documented here and only here (its
+/// meaning, range, the learners and games that use it, and its default). The presets in
+/// `presets/` set every key they need and comment only why they chose each value; a file or
+/// `--set KEY=VALUE` replaces single values on top of a preset. "Default" below is the value
+/// when a preset (or an older config or checkpoint) leaves the key out; a key without one must
+/// be set by every preset.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
-    /// The learner.
+    /// The learner: `"book"` (one update per environment step on transitions replayed from a
+    /// deque), `"a2c"` (rollouts on `n_envs` environments, one batched update per rollout) or
+    /// `"a3c"` (`workers` threads of A2C on shared parameters; Pendulum only, not resumable).
+    /// In a config file given without `--preset`, it also names the preset laid under it.
     pub algorithm: Algorithm,
-    /// Seed of every random draw of the run.
+    /// Seed of every random draw of the run: initial weights, action noise and replay sampling,
+    /// training environments (trading: universes and starts) and the evaluation environment.
     pub seed: u64,
-    /// Episodes to run at most.
+    /// Episodes after which the run stops, at least 1 (whichever stopping rule holds first:
+    /// this, `max_steps`, `solve_threshold` or `target_eval_return`).
     pub max_episodes: usize,
-    /// Steps after which an episode is truncated.
+    /// Steps (trading: days) after which an episode is truncated, at least 1;
+    /// `time_limit_is_terminal` says whether the learners bootstrap there.
     pub max_episode_steps: usize,
-    /// Discount factor.
+    /// Discount factor, in (0, 1]: of the book's one-step TD target `r + gamma * V(s')`, of
+    /// A2C's n-step returns and GAE, and of the return that `normalize_rewards` tracks.
     pub gamma: f64,
-    /// Actor learning rate.
+    /// Learning rate of the actor (> 0; trading: of the shared LSTM trunk too); with
+    /// `lr_schedule = "linear"`, the starting rate.
     pub actor_lr: f64,
-    /// Critic learning rate.
+    /// Learning rate of the critic (> 0; trading with the book learner: of the shared LSTM
+    /// trunk too, with the critic's own loss); with `lr_schedule = "linear"`, the starting rate.
     pub critic_lr: f64,
-    /// Adam's first-moment decay.
+    /// Adam's first-moment decay, in [0, 1) (Keras's default 0.9); used with
+    /// `optimizer = "adam"` only.
     pub adam_beta1: f64,
-    /// Adam's second-moment decay.
+    /// Adam's second-moment decay, in [0, 1) (Keras's default 0.999); used with
+    /// `optimizer = "adam"` only.
     pub adam_beta2: f64,
-    /// Adam's epsilon.
+    /// Adam's epsilon (> 0), added outside the bias correction as Keras does (Keras's default
+    /// 1e-7); used with `optimizer = "adam"` only.
     pub adam_eps: f64,
-    /// Weight of the entropy bonus.
+    /// Weight of the entropy bonus, >= 0 (0: none): the book's actor loss is
+    /// `-sum(log_prob * advantage + entropy_coef * entropy)`; A2C's policy loss subtracts
+    /// `entropy_coef * mean(entropy)`. Every learner.
     pub entropy_coef: f64,
-    /// Units of each hidden layer of the actor and of the critic.
+    /// Units of each relu hidden layer of the Pendulum actor and of the Pendulum critic (each
+    /// has its own layers), e.g. `[64, 64]`: 1 to 16 layers of 1 to 65536 units. Unused by the
+    /// trading agent (see `lstm_units`).
     pub hidden_layers: Vec<usize>,
-    /// Capacity of the replay deque.
+    /// Book learner only: transitions kept in the replay deque (the oldest is dropped when it
+    /// is full), 1 to 100000000.
     pub replay_capacity: usize,
-    /// Transitions per update.
+    /// Book learner only: transitions drawn uniformly from the deque for each update (one
+    /// update per environment step), 1 to `replay_capacity`.
     pub batch_size: usize,
-    /// Factor applied to rewards before training and scoring.
+    /// Factor (> 0) on every reward before training and scoring, so the scores of
+    /// `scores.csv` are sums of scaled rewards; applied before `normalize_rewards`.
     pub reward_scale: f64,
-    /// Whether the time limit counts as termination (no bootstrap).
+    /// Whether a truncation by `max_episode_steps` counts as the end of the task: true never
+    /// bootstraps there (the book's quirk); false bootstraps from the true final state, the
+    /// correct treatment. A real end (the trading data's last window) never bootstraps.
     pub time_limit_is_terminal: bool,
-    /// Whether the clipped action (rather than the raw sample) is stored for training.
+    /// Whether the action clipped to the action space (the book's choice) rather than the raw
+    /// Gaussian sample is stored for training; false trains on the sample, whose log-density
+    /// is the one the policy assigned. Every learner.
     pub store_clipped_action: bool,
-    /// How the log-density is computed.
+    /// How every learner computes the policy's log-density: `"pdf_plus_epsilon"` is the book's
+    /// `log(pdf + 1e-7)`, which saturates for unlikely actions and flattens their gradient;
+    /// `"exact"` is the stable Gaussian log-density.
     pub log_density: LogDensity,
-    /// Rolling-mean score above which the run stops as solved.
+    /// The run stops as solved once the mean score of the last `solve_window` episodes exceeds
+    /// this (scores are sums of scaled rewards: with `reward_scale = 0.1`, -20 is a raw return
+    /// of -200). Default: none, no such rule.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub solve_threshold: Option<f64>,
-    /// Episodes in that rolling mean.
+    /// Episodes in the rolling mean of `scores.csv` and of `solve_threshold`'s rule (fewer at
+    /// the start of the run), at least 1.
     pub solve_window: usize,
-    /// Pendulum's gravity.
+    /// Pendulum's gravitational acceleration, 0 to 1e6 (Gymnasium's is 10). Unused by the
+    /// trading game.
     pub pendulum_g: f64,
-    /// Pendulum's dynamics version.
+    /// Pendulum's dynamics: `"v1"` (Gymnasium's `Pendulum-v1`: the speed is clipped, then the
+    /// angle moves) or `"v0"` (old Gym: the speed is clipped after the angle moves). Unused by
+    /// the trading game.
     pub pendulum_version: PendulumVersion,
-    /// How the actor expresses its spread.
+    /// How the Pendulum actor expresses its spread: `"variance_head"` (the book's
+    /// state-dependent `Dense(A, softplus) + 1e-4` variance) or `"log_std"` (a learned,
+    /// state-independent log standard deviation). Default: `"variance_head"`. Unused by the
+    /// trading agent (see `initial_variance`).
     #[serde(default = "defaults::spread")]
     pub policy_spread: Spread,
-    /// Initial log standard deviation (for `policy_spread = "log_std"`).
+    /// Initial log standard deviation of the actor's spread (-0.5: a standard deviation of
+    /// about 0.6); used with `policy_spread = "log_std"` only. Default: 0.
     #[serde(default)]
     pub log_std_init: f64,
-    /// Factor on the initial weights of the actor's mean head.
+    /// Factor (> 0) on the initial weights of the actor's mean head (Pendulum and trading
+    /// agents); a small one starts near a zero mean. Default: 1, the book's initialisation.
     #[serde(default = "defaults::one_f64")]
     pub mean_init_scale: f64,
-    /// Bound the mean with `tanh(...) * action_bound` (the reference); false: unbounded.
+    /// Whether the Pendulum actor bounds its mean with `tanh(...) * action_bound` (the book);
+    /// false: an unbounded mean (actions are still clipped). Default: true.
     #[serde(default = "defaults::yes")]
     pub squash_mean: bool,
-    /// Environments stepped together (A2C, and per worker in A3C).
+    /// A2C and A3C: environments stepped together (per worker in A3C), 1 to 10000; each update
+    /// learns from `n_envs * n_steps` transitions. The book learner steps one. Default: 1.
     #[serde(default = "defaults::one")]
     pub n_envs: usize,
-    /// Steps per environment in each rollout.
+    /// A2C and A3C: steps per environment in each rollout, 1 to 100000. Default: 5.
     #[serde(default = "defaults::n_steps")]
     pub n_steps: usize,
-    /// GAE's lambda; 1 gives plain n-step returns.
+    /// A2C and A3C: GAE's lambda, in [0, 1]; 1 gives plain n-step returns. Default: 1.
     #[serde(default = "defaults::gae_lambda")]
     pub gae_lambda: f64,
-    /// Normalise advantages within each rollout.
+    /// A2C and A3C: standardise the advantages within each rollout. Default: false.
     #[serde(default)]
     pub normalize_advantage: bool,
-    /// Weight of the critic's loss in the combined loss.
+    /// A2C and A3C: weight (>= 0) of the critic's loss in the combined loss
+    /// `policy_loss + value_loss_coef * value_loss`. Default: 0.5.
     #[serde(default = "defaults::value_loss_coef")]
     pub value_loss_coef: f64,
-    /// Largest global gradient norm; 0 turns clipping off.
+    /// Largest global gradient norm of an update, >= 0 (0 turns clipping off); every learner.
+    /// Default: 0.
     #[serde(default)]
     pub max_grad_norm: f64,
-    /// The optimiser of both networks.
+    /// The optimiser of both networks, every learner: `"adam"` (Keras's epsilon placement,
+    /// `adam_*`) or `"rmsprop"` (PyTorch's, `rmsprop_*`). Default: `"adam"`.
     #[serde(default = "defaults::optimizer")]
     pub optimizer: OptimizerKind,
-    /// RMSprop's squared-gradient decay.
+    /// RMSprop's squared-gradient decay, in [0, 1); used with `optimizer = "rmsprop"` only.
+    /// Default: 0.99.
     #[serde(default = "defaults::rmsprop_alpha")]
     pub rmsprop_alpha: f64,
-    /// RMSprop's epsilon.
+    /// RMSprop's epsilon (> 0); used with `optimizer = "rmsprop"` only. Default: 1e-5.
     #[serde(default = "defaults::rmsprop_eps")]
     pub rmsprop_eps: f64,
-    /// How the learning rates change over the run.
+    /// How the learning rates change: `"constant"`, or `"linear"` from `actor_lr` and
+    /// `critic_lr` down to 0 at `max_steps` (A2C and A3C with `max_steps > 0` only).
+    /// Default: `"constant"`.
     #[serde(default)]
     pub lr_schedule: LrSchedule,
-    /// Normalise observations with running statistics (saved with the model).
+    /// A2C and A3C on Pendulum: normalise observations with running statistics (saved with
+    /// the model, frozen at evaluation). Refused by the book learner and the trading agent.
+    /// Default: false.
     #[serde(default)]
     pub normalize_observations: bool,
-    /// Bound of normalised observations.
+    /// Bound (> 0) of normalised observations; used with `normalize_observations` only.
+    /// Default: 10.
     #[serde(default = "defaults::observation_clip")]
     pub observation_clip: f64,
-    /// Scale rewards by the running std of the discounted return (after `reward_scale`).
+    /// A2C and A3C: divide rewards (after `reward_scale`) by the running standard deviation of
+    /// the discounted return. Refused by the book learner. Default: false.
     #[serde(default)]
     pub normalize_rewards: bool,
-    /// Environment steps (over all environments) after which the run stops; 0: no limit.
+    /// Environment steps (over all environments and workers) after which the run stops; 0: no
+    /// limit (`max_episodes` stops it). Also the end of `lr_schedule = "linear"`. Default: 0.
     #[serde(default)]
     pub max_steps: u64,
-    /// Environment steps between deterministic evaluations; 0: no evaluation.
+    /// Environment steps between deterministic evaluations (mean actions, on an environment of
+    /// their own, in `evals.csv`); 0: no evaluation. Every learner. Default: 0.
     #[serde(default)]
     pub eval_every_steps: u64,
-    /// Episodes of each evaluation.
+    /// Episodes of each evaluation, 1 to 100000. Default: 10.
     #[serde(default = "defaults::eval_episodes")]
     pub eval_episodes: usize,
-    /// The run stops when an evaluation's mean return reaches this; `inf`: never.
+    /// The run stops once an evaluation's mean return reaches this (a finite number).
+    /// Default: none, no such rule.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_eval_return: Option<f64>,
-    /// Environment steps between checkpoints (with the resume file); 0: only at the end.
+    /// Environment steps between checkpoints (with the resume file); 0: only at the end. A3C
+    /// writes only the final one. Default: 50000.
     #[serde(default = "defaults::checkpoint_every_steps")]
     pub checkpoint_every_steps: u64,
-    /// A3C worker threads.
+    /// A3C only: worker threads, each with its own environments and model copy, 1 to 256.
+    /// Default: 1.
     #[serde(default = "defaults::one")]
     pub workers: usize,
-    /// Trading game: stocks drawn at each reset; none: all stocks of the data, up to 100.
+    /// Trading game: stocks drawn at each reset, 1 to 10000 (at most the stocks of the data;
+    /// `--universe` sets it). Default: none, all stocks of the data up to 100 (the book).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub universe_size: Option<usize>,
-    /// Trading game: the first day of data (ISO date).
+    /// Trading game: the first day of data, `"YYYY-MM-DD"` (`--from` sets it).
+    /// Default: `"2005-01-01"`.
     #[serde(default = "defaults::data_from")]
     pub data_from: String,
-    /// Trading game: the last day of data (ISO date); none: the end of the data.
+    /// Trading game: the last day of data, `"YYYY-MM-DD"`, not before `data_from` (`--to` sets
+    /// it). Default: none, the end of the data.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub data_to: Option<String>,
-    /// Trading game: costs in basis points of the value traded.
+    /// Trading game: costs in basis points of the value traded (the turnover), 0 to 10000
+    /// (`--cost-bps` sets it). Default: 0, the book's.
     #[serde(default)]
     pub cost_bps: f64,
-    /// Trading game: the largest gross exposure `sum |w|`; none: no limit (the book).
+    /// Trading game: the largest gross exposure `sum |w|`, in (0, 10000]; larger allocations
+    /// are scaled down to it. Default: none, no limit (the book).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_gross_exposure: Option<f64>,
-    /// Trading game: how a day's portfolio return becomes a reward.
+    /// Trading game: how a day's portfolio return (net of costs) becomes a reward:
+    /// `"rolling_sharpe"` (the book's mean / (std + 1e-4) of the last 20 daily returns),
+    /// `"log_return"` (`ln(1 + return)`) or `{ differential_sharpe = { eta = 0.01 } }` (Moody
+    /// and Saffell's, `eta` in (0, 1]). Default: `"rolling_sharpe"`.
     #[serde(default)]
     pub reward: Reward,
-    /// Trading game: start each episode at a random window.
+    /// Trading game: start each episode at a random window (such that a full
+    /// `max_episode_steps` episode fits); false: at the first window, as the book does.
+    /// Default: false.
     #[serde(default)]
     pub random_start: bool,
-    /// Trading agent: units of the LSTM layers of the shared trunk.
+    /// Trading agent: units of the LSTM layers of the shared trunk, 1 to 4 layers of 1 to 1024
+    /// (each but the last outputs every day, the last only the last day). Default: the book's
+    /// `[120, 100]`.
     #[serde(default = "defaults::lstm_units")]
     pub lstm_units: Vec<usize>,
-    /// Trading agent: units of the actor's relu layer.
+    /// Trading agent: units of the actor's relu layer, before the tanh mean and softplus
+    /// variance heads, 1 to 4096. Default: the book's 100.
     #[serde(default = "defaults::actor_hidden_units")]
     pub actor_hidden_units: usize,
-    /// Trading agent: units of the critic's relu layer.
+    /// Trading agent: units of the critic's relu layer, before the linear value, 1 to 4096.
+    /// Default: the book's 30.
     #[serde(default = "defaults::critic_hidden_units")]
     pub critic_hidden_units: usize,
-    /// Trading agent: the policy's initial variance; none: the book's zero-bias head.
+    /// Trading agent: the policy's initial variance per weight, in (0.0002, 100] (set through
+    /// the variance head's bias). Default: none, the book's zero-bias head (a standard
+    /// deviation near 0.83).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial_variance: Option<f64>,
-    /// Trading agent: factor on the returns before the LSTM sees them.
+    /// Trading agent: factor (> 0) on the daily returns before the LSTM sees them.
+    /// Default: 1, the book's (none).
     #[serde(default = "defaults::one_f64")]
     pub input_scale: f64,
 }
