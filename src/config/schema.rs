@@ -73,7 +73,7 @@ mod defaults {
         50_000
     }
     pub fn eval_episodes() -> usize {
-        10
+        100
     }
     pub fn lstm_units() -> Vec<usize> {
         vec![120, 100]
@@ -250,7 +250,9 @@ pub struct Config {
     /// their own, in `evals.csv`); 0: no evaluation. Every learner. Default: 0.
     #[serde(default)]
     pub eval_every_steps: u64,
-    /// Episodes of each evaluation, 1 to 100000. Default: 10.
+    /// Episodes of each evaluation, 1 to 100000: every evaluation of a run plays the same start
+    /// states (its environment is seeded once from the run's seed), so successive evaluations
+    /// differ only by the policy. Default: 100.
     #[serde(default = "defaults::eval_episodes")]
     pub eval_episodes: usize,
     /// The run stops once an evaluation's mean return reaches this (a finite number).
