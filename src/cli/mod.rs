@@ -14,6 +14,7 @@ mod progress;
 mod render;
 mod replay;
 mod resume;
+mod seeds;
 mod train;
 mod train_trade;
 

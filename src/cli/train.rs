@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
     a2c train pendulum\n  \
     a2c train pendulum --preset book --seed 3 --episodes 500 --out runs/book3\n  \
     a2c train pendulum --preset a2c --max-steps 200000 --target -200\n  \
+    a2c train pendulum --preset a2c --seeds 0-19 --out runs/a2c-seeds\n  \
     a2c train pendulum --set gamma=0.95 --set log_density=exact\n  \
     a2c train trade --preset book --from 2005-01-01 --to 2016-12-31\n  \
     a2c train trade --preset a2c --universe 10 --cost-bps 10 --data prices/")]
@@ -38,6 +39,13 @@ pub struct TrainArgs {
     /// Seed of the run (same as `--set seed=N`).
     #[arg(long, value_parser = toml_integer())]
     pub seed: Option<u64>,
+    /// Train one run per seed (`0-19`, `0,3,7` or a mix), as many at a time as the machine
+    /// has cores, each in `OUT/seedN`; then evaluate each seed's latest and best-evaluated
+    /// weights over 1000 episodes (as `a2c eval` does) and write `OUT/seeds.csv`,
+    /// `OUT/seeds.md` and `OUT/seeds.png` (every seed's evaluations, their mean and a band).
+    /// Pendulum only.
+    #[arg(long, value_name = "SEEDS", conflicts_with = "seed", value_parser = parse_seed_list)]
+    pub seeds: Option<SeedList>,
     /// Episodes to run at most (same as `--set max_episodes=N`).
     #[arg(long)]
     pub episodes: Option<usize>,
@@ -103,10 +111,23 @@ impl TrainArgs {
 pub fn run(args: TrainArgs) -> Result<()> {
     let (preset, config) = args.config()?;
     let out = args.out.as_deref();
-    match args.env {
-        EnvName::Pendulum => train_pendulum(&config, &preset, out),
-        EnvName::Trade => train_trade::train(&config, &preset, &args.trade.data_dir(), out),
+    match (args.env, &args.seeds) {
+        (EnvName::Pendulum, Some(seeds)) => super::seeds::train(&config, &preset, &seeds.0, out),
+        (EnvName::Trade, Some(_)) => Err(Error::Argument(
+            "--seeds trains Pendulum only for now; run `a2c train trade --seed N` per seed".into(),
+        )),
+        (EnvName::Pendulum, None) => train_pendulum(&config, &preset, out),
+        (EnvName::Trade, None) => train_trade::train(&config, &preset, &args.trade.data_dir(), out),
     }
+}
+
+/// The seeds of `--seeds`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SeedList(pub Vec<u64>);
+
+/// Reads `--seeds`.
+fn parse_seed_list(text: &str) -> std::result::Result<SeedList, String> {
+    run::seeds::parse_seeds(text).map(SeedList)
 }
 
 /// Trains on the Pendulum with `config` and writes the run folder.

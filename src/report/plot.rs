@@ -123,6 +123,111 @@ pub fn learning_curve(
     })
 }
 
+/// Draws every seed's evaluations during training (thin), their mean over seeds (thick) and a
+/// band of one standard error across seeds around it, against environment steps, as a PNG at
+/// `path`. `curves` holds one list of (steps, mean return) per seed; the band and the mean use
+/// the evaluations that every seed made at the same step.
+pub fn seed_curves(curves: &[Vec<(u64, f64)>], title: &str, path: &Path) -> Result<()> {
+    register_font();
+    let common: Vec<(f64, f64, f64)> = curves
+        .first()
+        .map(|first| {
+            first
+                .iter()
+                .filter_map(|&(step, _)| {
+                    let at: Vec<f64> = curves
+                        .iter()
+                        .filter_map(|c| c.iter().find(|p| p.0 == step).map(|p| p.1))
+                        .collect();
+                    (at.len() == curves.len()).then(|| {
+                        let n = at.len() as f64;
+                        let mean = at.iter().sum::<f64>() / n;
+                        let var =
+                            at.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+                        (step as f64, mean, (var / n).sqrt())
+                    })
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let ys = || curves.iter().flatten().map(|p| p.1);
+    let (lowest, highest) = (
+        ys().fold(f64::INFINITY, f64::min),
+        ys().fold(f64::NEG_INFINITY, f64::max),
+    );
+    let (lowest, highest) = if lowest.is_finite() {
+        (lowest, highest)
+    } else {
+        (-1.0, 0.0)
+    };
+    let margin = ((highest - lowest) * 0.05).max(1e-3);
+    let last_step = curves
+        .iter()
+        .flatten()
+        .map(|p| p.0)
+        .max()
+        .unwrap_or(1)
+        .max(2) as f64;
+    draw_png(path, (900, 540), |root| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(
+                0f64..last_step * 1.02,
+                (lowest - 4.0 * margin)..(highest + margin),
+            )?;
+        chart
+            .configure_mesh()
+            .x_desc("environment steps")
+            .y_desc("deterministic eval: mean return")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        let light = RGBColor(170, 190, 225);
+        for (i, curve) in curves.iter().enumerate() {
+            let series = chart.draw_series(LineSeries::new(
+                curve.iter().map(|&(s, m)| (s as f64, m)),
+                light.stroke_width(1),
+            ))?;
+            if i == 0 {
+                series
+                    .label("each seed")
+                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], light));
+            }
+        }
+        let band: Vec<(f64, f64)> = common
+            .iter()
+            .map(|&(s, m, se)| (s, m + se))
+            .chain(common.iter().rev().map(|&(s, m, se)| (s, m - se)))
+            .collect();
+        if band.len() > 2 {
+            chart
+                .draw_series(std::iter::once(Polygon::new(band, BLUE.mix(0.2).filled())))?
+                .label("mean +- standard error across seeds")
+                .legend(|(x, y)| {
+                    Rectangle::new([(x, y - 4), (x + 20, y + 4)], BLUE.mix(0.2).filled())
+                });
+        }
+        chart
+            .draw_series(LineSeries::new(
+                common.iter().map(|&(s, m, _)| (s, m)),
+                BLUE.stroke_width(3),
+            ))?
+            .label("mean over seeds")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(3)));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+        Ok(())
+    })
+}
+
 /// Draws a PNG of `size` pixels with `draw` and writes it to `path` atomically; a drawing
 /// error becomes [`Error::Drawing`] naming the file.
 pub fn draw_png(

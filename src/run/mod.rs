@@ -16,6 +16,7 @@ pub mod pendulum;
 pub mod pipeline;
 pub mod resume;
 pub mod scoreboard;
+pub mod seeds;
 pub mod trading;
 
 pub use crate::env::EnvSpec;

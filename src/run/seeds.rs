@@ -1,0 +1,313 @@
+//! Many seeds in one command: the same Pendulum config trained once per seed, the seeds run
+//! concurrently over the machine's cores, each in a run folder of its own, and each scored
+//! at the end by one long deterministic evaluation of its latest and of its best-evaluated
+//! weights on the same start states, so that the seeds can be compared and summarised.
+
+use super::checkpoint::{self, BEST};
+use super::drive::Event;
+use super::eval::{evaluate, EvalSummary};
+use super::pendulum::{self, train_pendulum};
+use crate::config::Config;
+use crate::env::EnvSpec;
+use crate::error::{Error, Result};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// How the seeds' final evaluations are made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FinalEvaluation {
+    /// Episodes of each final evaluation.
+    pub episodes: usize,
+    /// Seed of its first reset (the `a2c eval` default, 1000, differs from every training
+    /// seed's evaluation start states).
+    pub seed: u64,
+}
+
+/// One seed's run and its final evaluations.
+#[derive(Debug, Clone)]
+pub struct SeedResult {
+    /// The seed.
+    pub seed: u64,
+    /// Its run folder.
+    pub dir: PathBuf,
+    /// Environment steps it trained.
+    pub steps: u64,
+    /// Seconds it trained (its final evaluations excluded).
+    pub wall_seconds: f64,
+    /// The latest weights, evaluated.
+    pub latest: EvalSummary,
+    /// The best-evaluated weights, evaluated, where the run evaluates during training.
+    pub best: Option<EvalSummary>,
+    /// The run's evaluations during training: (steps, mean return).
+    pub curve: Vec<(u64, f64)>,
+}
+
+/// Trains `config` once for each of `seeds` into `root/seedN`, `threads` seeds at a time, and
+/// evaluates each as `evaluation` says. `on_done` sees each seed's result as it finishes
+/// (from the thread that ran it); the results come back in the order of `seeds`.
+pub fn train_seeds(
+    config: &Config,
+    seeds: &[u64],
+    root: &Path,
+    threads: usize,
+    evaluation: FinalEvaluation,
+    on_done: impl Fn(&SeedResult) + Sync,
+) -> Result<Vec<SeedResult>> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<SeedResult>>>> =
+        Mutex::new((0..seeds.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..threads.clamp(1, seeds.len().max(1)) {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                let Some(&seed) = seeds.get(i) else {
+                    return;
+                };
+                let result = train_one(config, seed, root, evaluation);
+                if let Ok(done) = &result {
+                    on_done(done);
+                }
+                let failed = result.is_err();
+                results.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(result);
+                if failed {
+                    // Leave the seeds not yet started: the first failure is reported.
+                    next.store(seeds.len(), Ordering::SeqCst);
+                }
+            });
+        }
+    });
+    let results = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    let mut done = Vec::with_capacity(seeds.len());
+    for (result, seed) in results.into_iter().zip(seeds) {
+        match result {
+            Some(Ok(r)) => done.push(r),
+            Some(Err(e)) => return Err(e),
+            None => {
+                return Err(Error::Argument(format!(
+                    "seed {seed} was not run: an earlier seed failed"
+                )))
+            }
+        }
+    }
+    Ok(done)
+}
+
+/// Trains and evaluates one seed.
+fn train_one(
+    config: &Config,
+    seed: u64,
+    root: &Path,
+    evaluation: FinalEvaluation,
+) -> Result<SeedResult> {
+    let config = config.apply_override(&format!("seed={seed}"))?;
+    let dir = root.join(format!("seed{seed}"));
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    let start = Instant::now();
+    let run = train_pendulum(&config, &dir, |_: Event<'_>| {}, |_| {})?;
+    let wall_seconds = start.elapsed().as_secs_f64();
+    let final_evaluation = |metadata: &Path| -> Result<EvalSummary> {
+        let ckpt = pendulum::load(metadata)?;
+        let mut env = EnvSpec::pendulum_from(&config).make();
+        evaluate(
+            &ckpt.model,
+            &mut env,
+            evaluation.episodes,
+            true,
+            evaluation.seed,
+        )
+    };
+    let latest = final_evaluation(&dir.join(checkpoint::METADATA_FILE))?;
+    let best_path = dir.join(BEST.metadata);
+    let best = if best_path.exists() {
+        Some(final_evaluation(&best_path)?)
+    } else {
+        None
+    };
+    let board = &run.outcome.scoreboard;
+    Ok(SeedResult {
+        seed,
+        dir,
+        steps: run.outcome.steps,
+        wall_seconds,
+        latest,
+        best,
+        curve: board
+            .evals
+            .iter()
+            .map(|e| (e.steps, e.mean_return))
+            .collect(),
+    })
+}
+
+/// Reads a list of seeds: `A-B` (both included), `A,B,C`, or a mix (`0-4,9`).
+pub fn parse_seeds(text: &str) -> std::result::Result<Vec<u64>, String> {
+    let mut seeds = Vec::new();
+    for part in text.split(',').map(str::trim) {
+        let number = |s: &str| {
+            s.trim()
+                .parse::<u64>()
+                .map_err(|_| format!("`{s}` is not a seed (a whole number >= 0)"))
+        };
+        match part.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (number(a)?, number(b)?);
+                if a > b {
+                    return Err(format!("`{part}`: the first seed is above the last"));
+                }
+                if b - a >= 10_000 {
+                    return Err(format!("`{part}`: at most 10000 seeds"));
+                }
+                seeds.extend(a..=b);
+            }
+            None => seeds.push(number(part)?),
+        }
+    }
+    let mut sorted = seeds.clone();
+    sorted.sort_unstable();
+    if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+        return Err(format!("seed {} is listed twice", w[0]));
+    }
+    if seeds.len() > 10_000 {
+        return Err("at most 10000 seeds".into());
+    }
+    Ok(seeds)
+}
+
+/// The mean over seeds of one number per seed, with the standard error across seeds.
+fn across_seeds(values: &[f64]) -> EvalSummary {
+    EvalSummary::from_returns(values.to_vec())
+}
+
+/// `seeds.csv`: one row per seed.
+pub fn seeds_csv(results: &[SeedResult]) -> String {
+    let mut out = String::from(
+        "seed,steps,wall_seconds,eval_episodes,eval_mean,eval_standard_error,best_eval_mean,best_eval_standard_error\n",
+    );
+    let number = |x: Option<f64>| x.map_or(String::new(), |x| x.to_string());
+    for r in results {
+        out.push_str(&format!(
+            "{},{},{:.3},{},{},{},{},{}\n",
+            r.seed,
+            r.steps,
+            r.wall_seconds,
+            r.latest.episodes,
+            r.latest.mean_return,
+            number(r.latest.standard_error),
+            number(r.best.as_ref().map(|b| b.mean_return)),
+            number(r.best.as_ref().and_then(|b| b.standard_error)),
+        ));
+    }
+    out
+}
+
+/// `seeds.md`: the table of `seeds.csv` for people, and the summary over seeds.
+pub fn seeds_markdown(results: &[SeedResult], title: &str) -> String {
+    let episodes = results.first().map_or(0, |r| r.latest.episodes);
+    let mut out = format!(
+        "# {title}\n\n| seed | steps | wall s | eval mean +- s.e. ({episodes} ep.) | best-checkpoint eval mean +- s.e. |\n|---:|---:|---:|---:|---:|\n"
+    );
+    let cell = |s: &EvalSummary| match s.standard_error {
+        Some(se) => format!("{:.1} +- {se:.1}", s.mean_return),
+        None => format!("{:.1}", s.mean_return),
+    };
+    for r in results {
+        out.push_str(&format!(
+            "| {} | {} | {:.1} | {} | {} |\n",
+            r.seed,
+            r.steps,
+            r.wall_seconds,
+            cell(&r.latest),
+            r.best.as_ref().map_or("-".into(), cell)
+        ));
+    }
+    out.push('\n');
+    out.push_str(&summary_line("latest weights", results, |r| {
+        Some(&r.latest)
+    }));
+    if results.iter().all(|r| r.best.is_some()) {
+        out.push_str(&summary_line("best-evaluated weights", results, |r| {
+            r.best.as_ref()
+        }));
+    }
+    out
+}
+
+/// One line: the mean over seeds of their evaluations, its standard error across seeds, and
+/// the worst seed.
+pub fn summary_line(
+    what: &str,
+    results: &[SeedResult],
+    pick: impl Fn(&SeedResult) -> Option<&EvalSummary>,
+) -> String {
+    let values: Vec<(u64, f64)> = results
+        .iter()
+        .filter_map(|r| pick(r).map(|s| (r.seed, s.mean_return)))
+        .collect();
+    let Some(&(worst_seed, worst)) = values.iter().min_by(|a, b| a.1.total_cmp(&b.1)) else {
+        return String::new();
+    };
+    let means: Vec<f64> = values.iter().map(|v| v.1).collect();
+    let summary = across_seeds(&means);
+    let error = summary.standard_error.map_or(String::new(), |se| {
+        format!(" +- {se:.1} (standard error across seeds)")
+    });
+    format!(
+        "{what}: mean over {} seeds {:.1}{error}; worst seed {worst_seed}: {worst:.1}\n",
+        values.len(),
+        summary.mean_return
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seed_lists_read_ranges_and_lists() {
+        assert_eq!(parse_seeds("0-3").unwrap(), vec![0, 1, 2, 3]);
+        assert_eq!(parse_seeds("5").unwrap(), vec![5]);
+        assert_eq!(parse_seeds("0-2, 9").unwrap(), vec![0, 1, 2, 9]);
+        assert!(parse_seeds("3-1").unwrap_err().contains("above"));
+        assert!(parse_seeds("1,1").unwrap_err().contains("twice"));
+        assert!(parse_seeds("a").unwrap_err().contains("`a`"));
+        assert!(parse_seeds("-1").is_err());
+        assert!(parse_seeds("0-20000").unwrap_err().contains("10000"));
+    }
+
+    fn result(seed: u64, latest: f64) -> SeedResult {
+        SeedResult {
+            seed,
+            dir: PathBuf::from(format!("seed{seed}")),
+            steps: 100,
+            wall_seconds: 1.0,
+            latest: EvalSummary::from_returns(vec![latest - 10.0, latest + 10.0]),
+            best: None,
+            curve: vec![],
+        }
+    }
+
+    #[test]
+    fn the_summary_gives_the_mean_its_standard_error_and_the_worst_seed() {
+        // Means -150, -200, -250: mean -200, sample std 50, standard error 50 / sqrt(3).
+        let results = [result(0, -150.0), result(1, -200.0), result(2, -250.0)];
+        let line = summary_line("latest", &results, |r| Some(&r.latest));
+        let se = 50.0 / 3f64.sqrt();
+        assert_eq!(
+            line,
+            format!("latest: mean over 3 seeds -200.0 +- {se:.1} (standard error across seeds); worst seed 2: -250.0\n")
+        );
+        let csv = seeds_csv(&results);
+        assert!(csv
+            .lines()
+            .nth(1)
+            .unwrap()
+            .starts_with("0,100,1.000,2,-150,"));
+        let md = seeds_markdown(&results, "t");
+        assert!(
+            md.contains("| 1 | 100 | 1.0 | -200.0 +- 10.0 | - |"),
+            "{md}"
+        );
+    }
+}
