@@ -17,6 +17,8 @@ pub enum RngPurpose {
     Environments = 2,
     /// Seed of the evaluation environment.
     Evaluation = 3,
+    /// PPO's minibatch order (update `k` uses the stream `k` of a seed derived from this one).
+    Minibatches = 4,
 }
 
 /// The random generator of one named purpose in a run: every stream comes from the run's seed,
@@ -34,6 +36,12 @@ fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(stream);
     rng
+}
+
+/// The generator of PPO's minibatch order in update `update` (from 0) of the run of `seed`:
+/// a function of the two alone, so that a resumed run needs no saved state for it.
+pub fn minibatch_rng(seed: u64, update: u64) -> ChaCha8Rng {
+    stream_rng(derived_seed(seed, RngPurpose::Minibatches), update)
 }
 
 /// The seed of the environments of a run, or of its evaluations.

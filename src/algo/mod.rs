@@ -6,11 +6,13 @@
 
 pub mod a2c;
 pub mod book;
+pub mod ppo;
 pub mod rollout;
 pub mod shared;
 
 pub use a2c::{compute_gradients, A2cLearner, A2cSettings};
 pub use book::{BookLearner, BookSettings, ReplayBuffer, Transition};
+pub use ppo::{PpoLearner, PpoSettings};
 pub use rollout::{gae, Rollout};
 pub use shared::{
     Gradients, Losses, LrSchedule, NetworkOptimizers, OptimizationSettings, TrunkUpdates,

@@ -145,6 +145,7 @@ fn known_keys() -> toml::Table {
     all.data_to = Some(String::new());
     all.max_gross_exposure = Some(1.0);
     all.initial_variance = Some(1.0);
+    all.clip_range_vf = Some(1.0);
     all.to_table()
 }
 

@@ -13,6 +13,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("book", include_str!("../../presets/book.toml")),
     ("a2c", include_str!("../../presets/a2c.toml")),
     ("a3c", include_str!("../../presets/a3c.toml")),
+    ("ppo", include_str!("../../presets/ppo.toml")),
     ("trade-book", include_str!("../../presets/trade-book.toml")),
     ("trade-a2c", include_str!("../../presets/trade-a2c.toml")),
 ];
@@ -29,6 +30,9 @@ pub enum Algorithm {
     /// Asynchronous advantage actor-critic: `workers` threads, each running A2C rollouts on its
     /// own environments and applying its gradients to shared parameters without waiting.
     A3c,
+    /// Proximal policy optimisation: A2C's rollouts and GAE, then `ppo_epochs` passes of
+    /// minibatch steps on the clipped surrogate objective per rollout.
+    Ppo,
 }
 
 /// Defaults of the keys that the book preset does not set (so older config files and
@@ -68,6 +72,15 @@ mod defaults {
     }
     pub fn observation_clip() -> f64 {
         10.0
+    }
+    pub fn ppo_epochs() -> usize {
+        10
+    }
+    pub fn minibatch_size() -> usize {
+        64
+    }
+    pub fn clip_range() -> f64 {
+        0.2
     }
     pub fn checkpoint_every_steps() -> u64 {
         50_000
@@ -267,6 +280,22 @@ pub struct Config {
     /// Default: 1.
     #[serde(default = "defaults::one")]
     pub workers: usize,
+    /// PPO only: passes over each rollout, 1 to 1000. Default: 10.
+    #[serde(default = "defaults::ppo_epochs")]
+    pub ppo_epochs: usize,
+    /// PPO only: transitions per minibatch step, 1 to `n_envs * n_steps` (the last minibatch
+    /// of an epoch may be smaller). Default: 64.
+    #[serde(default = "defaults::minibatch_size")]
+    pub minibatch_size: usize,
+    /// PPO only: how far the probability ratio of the new to the collecting policy may move
+    /// from 1 before the objective stops rewarding it, in (0, 1]. Default: 0.2.
+    #[serde(default = "defaults::clip_range")]
+    pub clip_range: f64,
+    /// PPO only: how far a state's value may move from its value at collection time in the
+    /// clipped value loss (OpenAI baselines' form); leave the key out for the plain squared
+    /// error. Default: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clip_range_vf: Option<f64>,
     /// Trading game: stocks drawn at each reset, 1 to 10000 (at most the stocks of the data;
     /// `--universe` sets it). Default: none, all stocks of the data up to 100 (the book).
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -4,7 +4,7 @@
 //! settings, never the whole config, so what each one depends on is visible in its type.
 
 use super::schema::Config;
-use crate::algo::{A2cSettings, BookSettings, OptimizationSettings};
+use crate::algo::{A2cSettings, BookSettings, OptimizationSettings, PpoSettings};
 use crate::env::portfolio::PortfolioSettings;
 use crate::env::{EnvSpec, PendulumSettings};
 use crate::market::file::parse_iso_date;
@@ -28,6 +28,17 @@ impl Config {
             normalize_rewards: self.normalize_rewards,
             time_limit_is_terminal: self.time_limit_is_terminal,
             store_clipped_action: self.store_clipped_action,
+        }
+    }
+
+    /// The PPO learner's settings (A2C's, and its epochs, minibatches and clipping).
+    pub fn ppo_settings(&self) -> PpoSettings {
+        PpoSettings {
+            rollout: self.a2c_settings(),
+            epochs: self.ppo_epochs,
+            minibatch_size: self.minibatch_size,
+            clip_range: self.clip_range,
+            clip_range_vf: self.clip_range_vf,
         }
     }
 

@@ -82,6 +82,8 @@ impl Config {
             ("n_steps", self.n_steps, 100_000),
             ("eval_episodes", self.eval_episodes, 100_000),
             ("workers", self.workers, 256),
+            ("ppo_epochs", self.ppo_epochs, 1000),
+            ("minibatch_size", self.minibatch_size, 10_000_000),
             ("replay_capacity", self.replay_capacity, 100_000_000),
             ("batch_size", self.batch_size, 1_000_000),
             ("solve_window", self.solve_window, 1_000_000),
@@ -109,6 +111,20 @@ impl Config {
                     );
                 }
             }
+        }
+        if self.algorithm == Algorithm::Ppo && self.minibatch_size > self.n_envs * self.n_steps {
+            let expected = format!(
+                "at most the {} transitions of a rollout (n_envs x n_steps)",
+                self.n_envs * self.n_steps
+            );
+            return fail("minibatch_size", self.minibatch_size.to_string(), &expected);
+        }
+        if !(self.clip_range > 0.0 && self.clip_range <= 1.0) {
+            return fail("clip_range", self.clip_range.to_string(), "a number in (0, 1]");
+        }
+        if let Some(v) = self.clip_range_vf.filter(|v| !(v.is_finite() && *v > 0.0)) {
+            let expected = "a finite number > 0 (leave the key out for no value clipping)";
+            return fail("clip_range_vf", v.to_string(), expected);
         }
         if self.n_envs * self.n_steps > 10_000_000 {
             let v = format!("{} x {}", self.n_envs, self.n_steps);

@@ -57,7 +57,7 @@ pub fn entropy(variance: f64) -> (f64, f64) {
 }
 
 /// Reads a contiguous f32 or f64 tensor's storage as f64 values.
-fn values(storage: &CpuStorage, layout: &Layout, op: &str) -> Result<Vec<f64>> {
+pub(super) fn values(storage: &CpuStorage, layout: &Layout, op: &str) -> Result<Vec<f64>> {
     let (start, end) = layout
         .contiguous_offsets()
         .ok_or_else(|| Error::Msg(format!("{op} needs contiguous inputs")))?;
@@ -69,7 +69,7 @@ fn values(storage: &CpuStorage, layout: &Layout, op: &str) -> Result<Vec<f64>> {
 }
 
 /// Builds a storage of `dtype` from f64 values.
-fn storage(dtype: DType, xs: Vec<f64>) -> Result<CpuStorage> {
+pub(super) fn storage(dtype: DType, xs: Vec<f64>) -> Result<CpuStorage> {
     match dtype {
         DType::F32 => Ok(CpuStorage::F32(xs.into_iter().map(|x| x as f32).collect())),
         DType::F64 => Ok(CpuStorage::F64(xs)),
@@ -78,7 +78,7 @@ fn storage(dtype: DType, xs: Vec<f64>) -> Result<CpuStorage> {
 }
 
 /// A tensor shaped like `like` holding `xs`.
-fn tensor_like(like: &Tensor, xs: Vec<f64>) -> Result<Tensor> {
+pub(super) fn tensor_like(like: &Tensor, xs: Vec<f64>) -> Result<Tensor> {
     Tensor::from_vec(xs, like.shape(), like.device())?.to_dtype(like.dtype())
 }
 

@@ -8,9 +8,11 @@
 //! - [`mlp`]: the actor-critic of two separate MLPs, [`MlpActorCritic`];
 //! - [`lstm`]: the trading agent's actor-critic on a shared LSTM trunk, [`LstmActorCritic`];
 //! - [`gaussian`]: the normal distribution's log-density and entropy, and the losses;
+//! - [`clipped`]: PPO's clipped surrogate and clipped value losses;
 //! - [`tensors`]: conversions between rows of values and tensors;
 //! - [`layers`]: the variance floor and the checkpoint names of dense layers' variables.
 
+pub mod clipped;
 pub mod gaussian;
 pub mod layers;
 pub mod lstm;
@@ -18,6 +20,7 @@ pub mod mlp;
 pub mod model;
 pub mod tensors;
 
+pub use clipped::{clipped_surrogate_loss, clipped_value_loss, log_probs};
 pub use gaussian::{actor_loss, critic_loss, entropy, log_density, LogDensity};
 pub use layers::MIN_VARIANCE;
 pub use lstm::{LstmActorCritic, LstmShape};

@@ -192,11 +192,19 @@ fn run<G: Game>(
         (Algorithm::A2c, Start::Fresh(model)) => {
             drive::A2cRun::new(make_env, model, config).run(&mut observer, &mut saver)
         }
+        (Algorithm::Ppo, Start::Fresh(model)) => {
+            drive::PpoRun::new(make_env, model, config).run(&mut observer, &mut saver)
+        }
         (Algorithm::A3c, Start::Fresh(model)) => game
             .train_a3c(model, config, &mut observer, &mut saver)
             .and_then(|(model, outcome)| save_final(&mut saver, model, outcome)),
         (Algorithm::Book, Start::Resumed(model, state)) => {
             drive::BookRun::resumed(make_env, model, config, *state)
+                .map_err(resume_error)?
+                .run(&mut observer, &mut saver)
+        }
+        (Algorithm::Ppo, Start::Resumed(model, state)) => {
+            drive::PpoRun::resumed(make_env, model, config, *state)
                 .map_err(resume_error)?
                 .run(&mut observer, &mut saver)
         }

@@ -1,6 +1,7 @@
 //! The training drivers: the loops that gather experience and hand it to a learner of
 //! [`crate::algo`], one file each: [`book`] (one update per environment step on replayed
-//! transitions), [`a2c`] (one update per rollout of [`collect`]'s collector) and [`a3c`]
+//! transitions), [`on_policy`] (A2C and PPO: one update per rollout of [`collect`]'s
+//! collector) and [`a3c`]
 //! (worker threads on shared parameters). Every driver reports each episode and evaluation to
 //! an [`Observer`], stops by the rules of a [`Scoreboard`], hands its complete state to a
 //! [`Saver`] every `checkpoint_every_steps` steps and at the end, and (book and A2C) can start
@@ -9,13 +10,13 @@
 //! A driver stops early, cleanly and after a checkpoint, when [`request_stop`] was called (the
 //! command line does so on Ctrl-C).
 
-pub mod a2c;
 pub mod a3c;
 pub mod book;
 pub mod collect;
+pub mod on_policy;
 pub mod state;
 
-pub use a2c::{train_a2c, A2cRun};
+pub use on_policy::{train_a2c, A2cRun, OnPolicyRun, PpoRun, RolloutLearner};
 pub use a3c::train_a3c;
 pub use book::{train_book, BookRun};
 pub use collect::{CollectorState, FinishedEpisode, RolloutCollector};
