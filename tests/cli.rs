@@ -386,10 +386,23 @@ fn train_with_threads(root: &Path, name: &str, threads: &str, args: &[&str]) -> 
 }
 
 #[test]
-fn book_and_a2c_runs_are_bit_identical_whatever_the_thread_count() {
+fn book_a2c_and_ppo_runs_are_bit_identical_whatever_the_thread_count() {
     let tmp = tempfile::tempdir().unwrap();
-    let cases: [(&str, &[&str]); 2] = [
+    let cases: [(&str, &[&str]); 3] = [
         ("book", &["--preset", "book", "--episodes", "2"]),
+        (
+            "ppo",
+            &[
+                "--preset",
+                "ppo",
+                "--max-steps",
+                "2048",
+                "--set",
+                "n_steps=256",
+                "--set",
+                "ppo_epochs=2",
+            ],
+        ),
         (
             "a2c",
             &[

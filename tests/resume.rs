@@ -115,6 +115,25 @@ fn a2c_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
 }
 
 #[test]
+fn ppo_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
+    // Rollouts of 4 x 256 transitions, two epochs of 64-transition minibatches, a checkpoint
+    // every second rollout: the minibatch order of every update must come back after a kill.
+    let extra = [
+        "--preset",
+        "ppo",
+        "--max-steps",
+        "16384",
+        "--set",
+        "n_steps=256",
+        "--set",
+        "ppo_epochs=2",
+        "--set",
+        "checkpoint_every_steps=2048",
+    ];
+    check_resume_matches("ppo-kill", &extra, "-KILL");
+}
+
+#[test]
 fn book_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
     let extra = [
         "--preset",

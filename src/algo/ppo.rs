@@ -37,7 +37,8 @@ pub struct PpoSettings {
     pub rollout: A2cSettings,
     /// Passes over each rollout.
     pub epochs: usize,
-    /// Transitions per minibatch (the last of an epoch may be smaller).
+    /// Transitions per minibatch (the last of an epoch may be smaller; one larger than the
+    /// rollout is the whole rollout).
     pub minibatch_size: usize,
     /// How far the probability ratio may move from 1 before the objective stops rewarding it.
     pub clip_range: f64,

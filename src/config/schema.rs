@@ -283,8 +283,8 @@ pub struct Config {
     /// PPO only: passes over each rollout, 1 to 1000. Default: 10.
     #[serde(default = "defaults::ppo_epochs")]
     pub ppo_epochs: usize,
-    /// PPO only: transitions per minibatch step, 1 to `n_envs * n_steps` (the last minibatch
-    /// of an epoch may be smaller). Default: 64.
+    /// PPO only: transitions per minibatch step, 1 to 10000000 (the last minibatch of an epoch
+    /// may be smaller; one larger than the rollout is the whole rollout). Default: 64.
     #[serde(default = "defaults::minibatch_size")]
     pub minibatch_size: usize,
     /// PPO only: how far the probability ratio of the new to the collecting policy may move

@@ -112,13 +112,6 @@ impl Config {
                 }
             }
         }
-        if self.algorithm == Algorithm::Ppo && self.minibatch_size > self.n_envs * self.n_steps {
-            let expected = format!(
-                "at most the {} transitions of a rollout (n_envs x n_steps)",
-                self.n_envs * self.n_steps
-            );
-            return fail("minibatch_size", self.minibatch_size.to_string(), &expected);
-        }
         if !(self.clip_range > 0.0 && self.clip_range <= 1.0) {
             return fail("clip_range", self.clip_range.to_string(), "a number in (0, 1]");
         }
