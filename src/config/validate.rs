@@ -113,7 +113,11 @@ impl Config {
             }
         }
         if !(self.clip_range > 0.0 && self.clip_range <= 1.0) {
-            return fail("clip_range", self.clip_range.to_string(), "a number in (0, 1]");
+            return fail(
+                "clip_range",
+                self.clip_range.to_string(),
+                "a number in (0, 1]",
+            );
         }
         if let Some(v) = self.clip_range_vf.filter(|v| !(v.is_finite() && *v > 0.0)) {
             let expected = "a finite number > 0 (leave the key out for no value clipping)";

@@ -160,10 +160,22 @@ impl Scoreboard {
                 self.target_eval_return.unwrap_or_default()
             )
         } else {
-            format!(
-                "not solved: stopped after {} episodes and {steps} steps",
+            let limit = if self.max_steps > 0 && steps >= self.max_steps {
+                "the step limit"
+            } else {
+                "the episode limit"
+            };
+            let stopped = format!(
+                "stopped at {limit} after {} episodes and {steps} steps",
                 self.records.len()
-            )
+            );
+            match (self.solve_threshold, self.target_eval_return) {
+                (Some(_), _) => format!("not solved: {stopped}"),
+                (None, Some(target)) => {
+                    format!("target eval return {target} not reached: {stopped}")
+                }
+                (None, None) => stopped,
+            }
         }
     }
 }
@@ -209,6 +221,36 @@ mod tests {
         assert_eq!(board.best_evaluation().unwrap().steps, 50);
         board.evals.pop();
         assert_eq!(board.best_evaluation().unwrap().steps, 20);
+    }
+
+    #[test]
+    fn the_stop_reason_names_the_rule_that_stopped_the_run() {
+        let a2c = Config::preset("a2c")
+            .unwrap()
+            .apply_override("max_steps=400")
+            .unwrap();
+        let mut board = Scoreboard::new(&a2c);
+        board.episode(-100.0, 200);
+        board.episode(-90.0, 400);
+        assert_eq!(
+            board.stop_reason(400),
+            "stopped at the step limit after 2 episodes and 400 steps"
+        );
+        let book = Config::preset("book")
+            .unwrap()
+            .apply_override("max_episodes=1")
+            .unwrap();
+        let mut board = Scoreboard::new(&book);
+        board.episode(-100.0, 200);
+        assert_eq!(
+            board.stop_reason(200),
+            "not solved: stopped at the episode limit after 1 episodes and 200 steps"
+        );
+        let target = a2c.apply_override("target_eval_return=-150").unwrap();
+        let board = Scoreboard::new(&target);
+        assert!(board
+            .stop_reason(400)
+            .starts_with("target eval return -150 not reached"));
     }
 
     #[test]

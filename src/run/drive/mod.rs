@@ -16,10 +16,10 @@ pub mod collect;
 pub mod on_policy;
 pub mod state;
 
-pub use on_policy::{train_a2c, A2cRun, OnPolicyRun, PpoRun, RolloutLearner};
 pub use a3c::train_a3c;
 pub use book::{train_book, BookRun};
 pub use collect::{CollectorState, FinishedEpisode, RolloutCollector};
+pub use on_policy::{train_a2c, A2cRun, OnPolicyRun, PpoRun, RolloutLearner};
 pub use state::{LearnerState, ResumeState, RESUME_FORMAT_VERSION};
 
 use super::eval::evaluate;

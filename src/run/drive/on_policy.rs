@@ -36,7 +36,12 @@ impl<M: ActorCritic> RolloutLearner<M> for A2cLearner<M> {
     fn for_config(model: M, config: &Config) -> Self {
         A2cLearner::new(model, config.a2c_settings(), &config.optimization())
     }
-    fn update(&mut self, rollout: &Rollout, _index: u64, _seed: u64) -> candle_core::Result<Losses> {
+    fn update(
+        &mut self,
+        rollout: &Rollout,
+        _index: u64,
+        _seed: u64,
+    ) -> candle_core::Result<Losses> {
         A2cLearner::update(self, rollout)
     }
     fn model(&self) -> &M {
