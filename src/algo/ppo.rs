@@ -24,7 +24,7 @@ use crate::algo::shared::{
 };
 use crate::policy::{
     clipped_surrogate_loss, clipped_value_loss, critic_loss, log_probs, values_of, ActorCritic,
-    MlpActorCritic,
+    MlpActorCritic, Surrogate,
 };
 use candle_core::{Result, Tensor};
 use rand::seq::SliceRandom;
@@ -129,16 +129,15 @@ impl<M: ActorCritic> PpoLearner<M> {
         let weights: Vec<f64> = advantages.iter().map(|a| a / n).collect();
         let input = self.model.input_tensor(&batch.observations)?;
         let (mean, variance, values) = self.model.policy_and_value(&input)?;
-        let policy_loss = clipped_surrogate_loss(
-            &mean,
-            &variance,
-            &batch.actions,
-            &batch.old_log_probs,
-            &weights,
-            s.clip_range,
-            s.rollout.entropy_coef / n,
-            s.rollout.log_density,
-        )?;
+        let terms = Surrogate {
+            actions: &batch.actions,
+            old_log_probs: &batch.old_log_probs,
+            advantages: &weights,
+            clip_range: s.clip_range,
+            entropy_coef: s.rollout.entropy_coef / n,
+            kind: s.rollout.log_density,
+        };
+        let policy_loss = clipped_surrogate_loss(&mean, &variance, &terms)?;
         let value_loss = match s.clip_range_vf {
             Some(clip) => clipped_value_loss(&values, &batch.returns, &batch.old_values, clip)?,
             None => critic_loss(&values, &batch.returns)?,

@@ -97,21 +97,39 @@ impl CustomOp2 for ClippedSurrogate {
     }
 }
 
+/// The constants of one clipped surrogate loss.
+#[derive(Debug, Clone, Copy)]
+pub struct Surrogate<'a> {
+    /// One row of actions per batch row.
+    pub actions: &'a [f64],
+    /// The collecting policy's log-probability of each row's action.
+    pub old_log_probs: &'a [f64],
+    /// One advantage per row, weighted as the loss should sum them (divided by the batch
+    /// size for a mean).
+    pub advantages: &'a [f64],
+    /// How far the probability ratio may move from 1.
+    pub clip_range: f64,
+    /// Weight of each coordinate's entropy.
+    pub entropy_coef: f64,
+    /// How log-densities are computed.
+    pub kind: LogDensity,
+}
+
 /// The clipped surrogate loss (see the module documentation) as a scalar tensor whose
-/// gradient flows into `mean` and `variance` (both `(batch, action_size)`). `actions` has one
-/// row per batch row; `old_log_probs` and `advantages` one value per row (the advantages
-/// weighted as the loss should sum them: divided by the batch size for a mean). Entropy is
-/// weighted by `entropy_coef` per coordinate.
+/// gradient flows into `mean` and `variance` (both `(batch, action_size)`).
 pub fn clipped_surrogate_loss(
     mean: &Tensor,
     variance: &Tensor,
-    actions: &[f64],
-    old_log_probs: &[f64],
-    advantages: &[f64],
-    clip_range: f64,
-    entropy_coef: f64,
-    kind: LogDensity,
+    terms: &Surrogate<'_>,
 ) -> Result<Tensor> {
+    let Surrogate {
+        actions,
+        old_log_probs,
+        advantages,
+        clip_range,
+        entropy_coef,
+        kind,
+    } = *terms;
     let (rows, cols) = mean.dims2()?;
     if actions.len() != rows * cols
         || advantages.len() != rows
@@ -337,6 +355,88 @@ mod tests {
             let fd = (op.evaluate(&up).0 - op.evaluate(&down).0) / (2.0 * h);
             assert_abs_diff_eq!(grad[k], fd, epsilon = 1e-6);
         }
+    }
+
+    #[test]
+    fn the_ops_gradients_through_candle_match_finite_differences_of_their_values() {
+        use candle_core::{Device, Var};
+        let dev = Device::Cpu;
+        let (m0, v0) = ([[0.1f64], [0.3]], [[0.5f64], [0.8]]);
+        let terms = Surrogate {
+            actions: &[0.5, -0.2],
+            old_log_probs: &[-1.0, -1.3],
+            advantages: &[1.5, -0.7],
+            clip_range: 0.2,
+            entropy_coef: 0.01,
+            kind: LogDensity::Exact,
+        };
+        let loss_at = |m: [[f64; 1]; 2], v: [[f64; 1]; 2]| {
+            let m = Tensor::new(&m, &dev).unwrap();
+            let v = Tensor::new(&v, &dev).unwrap();
+            let loss = clipped_surrogate_loss(&m, &v, &terms).unwrap();
+            loss.to_scalar::<f64>().unwrap()
+        };
+        let mean = Var::new(&m0, &dev).unwrap();
+        let variance = Var::new(&v0, &dev).unwrap();
+        let loss = clipped_surrogate_loss(mean.as_tensor(), variance.as_tensor(), &terms).unwrap();
+        let grads = loss.backward().unwrap();
+        let gm: Vec<f64> = grads
+            .get(&mean)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        let gv: Vec<f64> = grads
+            .get(&variance)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        let h = 1e-6;
+        for k in 0..2 {
+            let (mut up, mut down) = (m0, m0);
+            up[k][0] += h;
+            down[k][0] -= h;
+            let fd = (loss_at(up, v0) - loss_at(down, v0)) / (2.0 * h);
+            assert_abs_diff_eq!(gm[k], fd, epsilon = 1e-6);
+            let (mut up, mut down) = (v0, v0);
+            up[k][0] += h;
+            down[k][0] -= h;
+            let fd = (loss_at(m0, up) - loss_at(m0, down)) / (2.0 * h);
+            assert_abs_diff_eq!(gv[k], fd, epsilon = 1e-6);
+        }
+        // The value loss the same way.
+        let values = Var::new(&[[0.5f64], [0.1]], &dev).unwrap();
+        let (returns, old) = ([1.0, 1.0], [0.0, 0.0]);
+        let loss = clipped_value_loss(values.as_tensor(), &returns, &old, 0.2).unwrap();
+        let g: Vec<f64> = loss
+            .backward()
+            .unwrap()
+            .get(&values)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        let at = |a: f64, b: f64| {
+            let t = Tensor::new(&[[a], [b]], &dev).unwrap();
+            clipped_value_loss(&t, &returns, &old, 0.2)
+                .unwrap()
+                .to_scalar::<f64>()
+                .unwrap()
+        };
+        assert_abs_diff_eq!(
+            g[0],
+            (at(0.5 + h, 0.1) - at(0.5 - h, 0.1)) / (2.0 * h),
+            epsilon = 1e-6
+        );
+        assert_abs_diff_eq!(
+            g[1],
+            (at(0.5, 0.1 + h) - at(0.5, 0.1 - h)) / (2.0 * h),
+            epsilon = 1e-6
+        );
     }
 
     #[test]

@@ -20,7 +20,7 @@ pub mod mlp;
 pub mod model;
 pub mod tensors;
 
-pub use clipped::{clipped_surrogate_loss, clipped_value_loss, log_probs};
+pub use clipped::{clipped_surrogate_loss, clipped_value_loss, log_probs, Surrogate};
 pub use gaussian::{actor_loss, critic_loss, entropy, log_density, LogDensity};
 pub use layers::MIN_VARIANCE;
 pub use lstm::{LstmActorCritic, LstmShape};
