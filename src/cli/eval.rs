@@ -2,6 +2,8 @@
 
 use crate::env::Env;
 use crate::error::{Error, Result};
+use crate::files::write_atomic;
+use crate::run::EvalSummary;
 use crate::run::{self, checkpoint, pendulum};
 use std::path::PathBuf;
 
@@ -34,6 +36,10 @@ pub struct EvalArgs {
     /// "ci95": [low, high]}`.
     #[arg(long)]
     pub json: bool,
+    /// Also write every episode's first observation and return to this CSV file (for
+    /// replaying the same episodes elsewhere, as `scripts/gymnasium_crosscheck.py` does).
+    #[arg(long, value_name = "FILE")]
+    pub episodes_csv: Option<PathBuf>,
 }
 
 /// Runs `a2c eval`.
@@ -45,6 +51,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         stochastic,
         seed,
         json,
+        episodes_csv,
     } = args;
     if episodes == 0 {
         return Err(Error::Argument("--episodes must be at least 1".into()));
@@ -52,6 +59,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let ckpt = pendulum::load(&checkpoint::chosen(&checkpoint, best)?)?;
     let mut env = ckpt.metadata.details.env.make();
     let summary = run::evaluate(&ckpt.model, &mut env, episodes, !stochastic, seed)?;
+    if let Some(path) = &episodes_csv {
+        write_atomic(path, episodes_table(&summary).as_bytes())?;
+    }
     if json {
         println!(
             "{}",
@@ -73,4 +83,21 @@ pub fn run(args: EvalArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `episode,observation_0,...,return`: one row per episode, full precision.
+fn episodes_table(summary: &EvalSummary) -> String {
+    let width = summary.first_observations.first().map_or(0, Vec::len);
+    let columns: Vec<String> = (0..width).map(|i| format!("observation_{i}")).collect();
+    let mut out = format!("episode,{},return\n", columns.join(","));
+    for (i, (start, total)) in summary
+        .first_observations
+        .iter()
+        .zip(&summary.returns)
+        .enumerate()
+    {
+        let start: Vec<String> = start.iter().map(f64::to_string).collect();
+        out.push_str(&format!("{i},{},{total}\n", start.join(",")));
+    }
+    out
 }

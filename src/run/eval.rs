@@ -26,6 +26,10 @@ pub struct EvalSummary {
     /// Every episode's return.
     #[serde(skip)]
     pub returns: Vec<f64>,
+    /// Every episode's first observation, where the evaluation recorded them (for replaying
+    /// the same episodes elsewhere).
+    #[serde(skip)]
+    pub first_observations: Vec<Vec<f64>>,
 }
 
 impl EvalSummary {
@@ -46,6 +50,7 @@ impl EvalSummary {
             standard_error,
             ci95,
             returns,
+            first_observations: Vec::new(),
         }
     }
 
@@ -81,8 +86,10 @@ pub fn evaluate(
 ) -> Result<EvalSummary> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut returns = Vec::with_capacity(episodes);
+    let mut first_observations = Vec::with_capacity(episodes);
     for episode in 0..episodes {
         let mut observation = env.reset((episode == 0).then_some(seed));
+        first_observations.push(observation.clone());
         let mut total = 0.0;
         loop {
             let action = model.act(&observation, deterministic, &mut rng)?;
@@ -95,7 +102,10 @@ pub fn evaluate(
         }
         returns.push(total);
     }
-    Ok(EvalSummary::from_returns(returns))
+    Ok(EvalSummary {
+        first_observations,
+        ..EvalSummary::from_returns(returns)
+    })
 }
 
 #[cfg(test)]
