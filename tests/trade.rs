@@ -129,23 +129,22 @@ fn a_book_run_writes_its_folder_and_is_backtested_out_of_sample() {
     );
 }
 
-#[test]
-fn the_same_seed_gives_the_same_a2c_run() {
+/// Two runs of the small LSTM agent with the same seed and `extra` settings: the same scores
+/// and weights.
+fn check_same_seed_same_run(extra: &[&str]) {
     let tmp = tempfile::tempdir().unwrap();
     let run = |name: &str| {
         let dir = tmp.path().join(name);
-        let out = train(
-            "a2c",
-            &dir,
-            &[
-                "--max-steps",
-                "96",
-                "--set",
-                "n_envs=4",
-                "--set",
-                "max_episode_steps=20",
-            ],
-        );
+        let mut args = vec![
+            "--max-steps",
+            "96",
+            "--set",
+            "n_envs=4",
+            "--set",
+            "max_episode_steps=20",
+        ];
+        args.extend(extra);
+        let out = train("a2c", &dir, &args);
         assert!(out.status.success(), "{}", text(&out.stderr));
         dir
     };
@@ -157,6 +156,26 @@ fn the_same_seed_gives_the_same_a2c_run() {
         std::fs::read(a.join("checkpoint.safetensors")).unwrap(),
         std::fs::read(b.join("checkpoint.safetensors")).unwrap()
     );
+}
+
+#[test]
+fn the_same_seed_gives_the_same_a2c_run() {
+    check_same_seed_same_run(&[]);
+}
+
+#[test]
+fn ppo_trains_the_lstm_agent_reproducibly() {
+    // Rollouts of 4 x 8 days, two epochs of 16-day minibatches.
+    check_same_seed_same_run(&[
+        "--set",
+        "algorithm=ppo",
+        "--set",
+        "n_steps=8",
+        "--set",
+        "minibatch_size=16",
+        "--set",
+        "ppo_epochs=2",
+    ]);
 }
 
 #[test]
