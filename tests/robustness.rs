@@ -292,8 +292,8 @@ fn bad_config_files_are_refused_with_file_line_key_and_expectation() {
         ),
         (
             "unknown algorithm",
-            "algorithm = \"ppo\"\n",
-            &["`algorithm` = \"ppo\"", "unknown variant `ppo`", "`book`"],
+            "algorithm = \"sac\"\n",
+            &["`algorithm` = \"sac\"", "unknown variant `sac`", "`book`", "`ppo`"],
         ),
         (
             "unknown log density",

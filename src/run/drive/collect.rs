@@ -269,7 +269,7 @@ mod tests {
         assert_eq!(rollout.rewards[0], raw[0]);
         assert_abs_diff_eq!(
             rollout.rewards[1],
-            raw[1] + 0.9 * final_value,
+            raw[1] + Config::preset("a2c").unwrap().gamma * final_value,
             epsilon = 1e-9
         );
     }
