@@ -293,7 +293,12 @@ fn bad_config_files_are_refused_with_file_line_key_and_expectation() {
         (
             "unknown algorithm",
             "algorithm = \"sac\"\n",
-            &["`algorithm` = \"sac\"", "unknown variant `sac`", "`book`", "`ppo`"],
+            &[
+                "`algorithm` = \"sac\"",
+                "unknown variant `sac`",
+                "`book`",
+                "`ppo`",
+            ],
         ),
         (
             "unknown log density",

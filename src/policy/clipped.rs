@@ -10,10 +10,12 @@
 //! is outside the clip range. The critic's clipped loss (OpenAI baselines, CleanRL) is
 //! `mean_i max((V_i - R_i)^2, (old_V_i + clip(V_i - old_V_i, -eps_v, eps_v) - R_i)^2)`.
 
-use super::gaussian::{entropy, log_density, storage, tensor_like, values, LogDensity};
+use super::gaussian::{
+    entropy, log_density, storage, tensor_like, values, LogDensity, MeanVarianceLoss,
+    MeanVarianceOp,
+};
 use candle_core::{
-    backend::BackendStorage, CpuStorage, CustomOp1, CustomOp2, DType, Error, Layout, Result, Shape,
-    Tensor,
+    backend::BackendStorage, CpuStorage, CustomOp1, DType, Error, Layout, Result, Shape, Tensor,
 };
 
 /// The clipped surrogate loss as an operation on the `(batch, action_size)` mean and variance.
@@ -28,8 +30,9 @@ struct ClippedSurrogate {
     kind: LogDensity,
 }
 
-impl ClippedSurrogate {
-    /// The loss and its derivatives with respect to each mean and each variance.
+impl MeanVarianceLoss for ClippedSurrogate {
+    const NAME: &'static str = "ppo-clipped-surrogate";
+
     fn evaluate(&self, mean: &[f64], variance: &[f64]) -> (f64, Vec<f64>, Vec<f64>) {
         let per_row = mean.len() / self.advantages.len();
         let mut loss = 0.0;
@@ -58,42 +61,6 @@ impl ClippedSurrogate {
             }
         }
         (loss, d_mean, d_variance)
-    }
-}
-
-impl CustomOp2 for ClippedSurrogate {
-    fn name(&self) -> &'static str {
-        "ppo-clipped-surrogate"
-    }
-
-    fn cpu_fwd(
-        &self,
-        mean: &CpuStorage,
-        mean_layout: &Layout,
-        variance: &CpuStorage,
-        variance_layout: &Layout,
-    ) -> Result<(CpuStorage, Shape)> {
-        let m = values(mean, mean_layout, self.name())?;
-        let v = values(variance, variance_layout, self.name())?;
-        let (loss, _, _) = self.evaluate(&m, &v);
-        Ok((storage(mean.dtype(), vec![loss])?, Shape::from(())))
-    }
-
-    fn bwd(
-        &self,
-        mean: &Tensor,
-        variance: &Tensor,
-        _loss: &Tensor,
-        grad_loss: &Tensor,
-    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
-        let to_vec = |t: &Tensor| t.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>();
-        let g = grad_loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
-        let (_, d_mean, d_variance) = self.evaluate(&to_vec(mean)?, &to_vec(variance)?);
-        let scale = |xs: Vec<f64>| xs.into_iter().map(|x| x * g).collect();
-        Ok((
-            Some(tensor_like(mean, scale(d_mean))?),
-            Some(tensor_like(variance, scale(d_variance))?),
-        ))
     }
 }
 
@@ -153,7 +120,8 @@ pub fn clipped_surrogate_loss(
         entropy_coef,
         kind,
     };
-    mean.contiguous()?.apply_op2(&variance.contiguous()?, op)
+    mean.contiguous()?
+        .apply_op2(&variance.contiguous()?, MeanVarianceOp(op))
 }
 
 /// The log-probability of each row's action (the sum over its coordinates) under the

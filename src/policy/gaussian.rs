@@ -93,8 +93,9 @@ struct ActorLoss {
     kind: LogDensity,
 }
 
-impl ActorLoss {
-    /// The loss and its derivatives with respect to each mean and each variance.
+impl MeanVarianceLoss for ActorLoss {
+    const NAME: &'static str = "gaussian-actor-loss";
+
     fn evaluate(&self, mean: &[f64], variance: &[f64]) -> (f64, Vec<f64>, Vec<f64>) {
         let per_row = mean.len() / self.advantages.len();
         let mut loss = 0.0;
@@ -112,9 +113,21 @@ impl ActorLoss {
     }
 }
 
-impl CustomOp2 for ActorLoss {
+/// A scalar loss of the policy's mean and variance with closed-form derivatives, which
+/// [`MeanVarianceOp`] turns into one candle operation.
+pub(super) trait MeanVarianceLoss: Send + Sync {
+    /// The operation's name.
+    const NAME: &'static str;
+    /// The loss and its derivatives with respect to each mean and each variance.
+    fn evaluate(&self, mean: &[f64], variance: &[f64]) -> (f64, Vec<f64>, Vec<f64>);
+}
+
+/// A [`MeanVarianceLoss`] as a candle operation on the mean and variance tensors.
+pub(super) struct MeanVarianceOp<L>(pub(super) L);
+
+impl<L: MeanVarianceLoss> CustomOp2 for MeanVarianceOp<L> {
     fn name(&self) -> &'static str {
-        "gaussian-actor-loss"
+        L::NAME
     }
 
     fn cpu_fwd(
@@ -124,9 +137,9 @@ impl CustomOp2 for ActorLoss {
         variance: &CpuStorage,
         variance_layout: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let m = values(mean, mean_layout, self.name())?;
-        let v = values(variance, variance_layout, self.name())?;
-        let (loss, _, _) = self.evaluate(&m, &v);
+        let m = values(mean, mean_layout, L::NAME)?;
+        let v = values(variance, variance_layout, L::NAME)?;
+        let (loss, _, _) = self.0.evaluate(&m, &v);
         Ok((storage(mean.dtype(), vec![loss])?, Shape::from(())))
     }
 
@@ -139,7 +152,7 @@ impl CustomOp2 for ActorLoss {
     ) -> Result<(Option<Tensor>, Option<Tensor>)> {
         let to_vec = |t: &Tensor| t.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>();
         let g = grad_loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
-        let (_, d_mean, d_variance) = self.evaluate(&to_vec(mean)?, &to_vec(variance)?);
+        let (_, d_mean, d_variance) = self.0.evaluate(&to_vec(mean)?, &to_vec(variance)?);
         let scale = |xs: Vec<f64>| xs.into_iter().map(|x| x * g).collect();
         Ok((
             Some(tensor_like(mean, scale(d_mean))?),
@@ -177,7 +190,8 @@ pub fn actor_loss(
         kind,
     };
     // A broadcast (state-independent) variance is a strided view; the op reads plain rows.
-    mean.contiguous()?.apply_op2(&variance.contiguous()?, op)
+    mean.contiguous()?
+        .apply_op2(&variance.contiguous()?, MeanVarianceOp(op))
 }
 
 /// The critic's loss: mean squared error between the first `targets.len()` values and the

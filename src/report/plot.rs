@@ -4,6 +4,7 @@ use crate::error::{Error, Result};
 use crate::files::write_atomic_with;
 use crate::records::{EpisodeRecord, EvalRecord};
 use crate::report::register_font;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -37,37 +38,22 @@ pub fn learning_curve(
         .map(|r| r.score)
         .chain(eval_points.iter().map(|p| p.1))
         .chain(lines.iter().map(|l| l.1));
-    let lowest = ys.clone().fold(f64::INFINITY, f64::min);
-    let highest = ys.fold(f64::NEG_INFINITY, f64::max);
-    let (lowest, highest) = if lowest.is_finite() {
-        (lowest, highest)
-    } else {
-        (-1.0, 0.0)
-    };
-    let margin = ((highest - lowest) * 0.05).max(1e-3);
-    let last_step = records
-        .iter()
-        .map(|r| r.steps)
-        .chain(evals.iter().map(|e| e.steps))
-        .max()
-        .unwrap_or(1)
-        .max(2) as f64;
+    let (lowest, highest, margin) = value_range(ys);
+    let last_step = last_step(
+        records
+            .iter()
+            .map(|r| r.steps)
+            .chain(evals.iter().map(|e| e.steps)),
+    );
     draw_png(path, (900, 540), |root| {
-        root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            // Extra room at the bottom for the legend.
-            .build_cartesian_2d(0f64..last_step, (lowest - 5.0 * margin)..(highest + margin))?;
-        chart
-            .configure_mesh()
-            .x_desc("environment steps")
-            .y_desc("score (sum of rewards x reward_scale)")
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()?;
+        // Extra room at the bottom for the legend.
+        let mut chart = steps_chart(
+            root,
+            title,
+            0f64..last_step,
+            (lowest - 5.0 * margin)..(highest + margin),
+            "score (sum of rewards x reward_scale)",
+        )?;
         let light = RGBColor(120, 160, 220);
         chart
             .draw_series(
@@ -150,42 +136,16 @@ pub fn seed_curves(curves: &[Vec<(u64, f64)>], title: &str, path: &Path) -> Resu
                 .collect()
         })
         .unwrap_or_default();
-    let ys = || curves.iter().flatten().map(|p| p.1);
-    let (lowest, highest) = (
-        ys().fold(f64::INFINITY, f64::min),
-        ys().fold(f64::NEG_INFINITY, f64::max),
-    );
-    let (lowest, highest) = if lowest.is_finite() {
-        (lowest, highest)
-    } else {
-        (-1.0, 0.0)
-    };
-    let margin = ((highest - lowest) * 0.05).max(1e-3);
-    let last_step = curves
-        .iter()
-        .flatten()
-        .map(|p| p.0)
-        .max()
-        .unwrap_or(1)
-        .max(2) as f64;
+    let (lowest, highest, margin) = value_range(curves.iter().flatten().map(|p| p.1));
+    let last_step = last_step(curves.iter().flatten().map(|p| p.0));
     draw_png(path, (900, 540), |root| {
-        root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(
-                0f64..last_step * 1.02,
-                (lowest - 4.0 * margin)..(highest + margin),
-            )?;
-        chart
-            .configure_mesh()
-            .x_desc("environment steps")
-            .y_desc("deterministic eval: mean return")
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()?;
+        let mut chart = steps_chart(
+            root,
+            title,
+            0f64..last_step * 1.02,
+            (lowest - 4.0 * margin)..(highest + margin),
+            "deterministic eval: mean return",
+        )?;
         let light = RGBColor(170, 190, 225);
         for (i, curve) in curves.iter().enumerate() {
             let series = chart.draw_series(LineSeries::new(
@@ -226,6 +186,54 @@ pub fn seed_curves(curves: &[Vec<(u64, f64)>], title: &str, path: &Path) -> Resu
             .draw()?;
         Ok(())
     })
+}
+
+/// A chart against environment steps on `root` (filled white): `title` on top, the x axis
+/// `x` in steps, the y axis `y` described by `y_desc`.
+fn steps_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    title: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    y_desc: &str,
+) -> std::result::Result<StepsChart<'a, 'b>, Box<dyn std::error::Error>> {
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x, y)?;
+    chart
+        .configure_mesh()
+        .x_desc("environment steps")
+        .y_desc(y_desc)
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()?;
+    Ok(chart)
+}
+
+/// A chart of [`steps_chart`].
+type StepsChart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The last of `steps` (at least 2), as the end of a chart's x axis.
+fn last_step(steps: impl Iterator<Item = u64>) -> f64 {
+    steps.max().unwrap_or(1).max(2) as f64
+}
+
+/// The lowest and highest of `values` (-1 and 0 when there are none) and a margin of 5% of
+/// their span, for a chart's value axis.
+fn value_range(values: impl Iterator<Item = f64> + Clone) -> (f64, f64, f64) {
+    let lowest = values.clone().fold(f64::INFINITY, f64::min);
+    let highest = values.fold(f64::NEG_INFINITY, f64::max);
+    let (lowest, highest) = if lowest.is_finite() {
+        (lowest, highest)
+    } else {
+        (-1.0, 0.0)
+    };
+    (lowest, highest, ((highest - lowest) * 0.05).max(1e-3))
 }
 
 /// Draws a PNG of `size` pixels with `draw` and writes it to `path` atomically; a drawing

@@ -32,6 +32,27 @@ pub trait RolloutLearner<M>: Sized {
     fn into_model(self) -> M;
 }
 
+/// The accessors of a learner with `model` and `optimizers` fields, as both learners have.
+macro_rules! learner_parts {
+    () => {
+        fn model(&self) -> &M {
+            &self.model
+        }
+        fn model_mut(&mut self) -> &mut M {
+            &mut self.model
+        }
+        fn optimizers(&self) -> &NetworkOptimizers {
+            &self.optimizers
+        }
+        fn optimizers_mut(&mut self) -> &mut NetworkOptimizers {
+            &mut self.optimizers
+        }
+        fn into_model(self) -> M {
+            self.model
+        }
+    };
+}
+
 impl<M: ActorCritic> RolloutLearner<M> for A2cLearner<M> {
     fn for_config(model: M, config: &Config) -> Self {
         A2cLearner::new(model, config.a2c_settings(), &config.optimization())
@@ -44,21 +65,7 @@ impl<M: ActorCritic> RolloutLearner<M> for A2cLearner<M> {
     ) -> candle_core::Result<Losses> {
         A2cLearner::update(self, rollout)
     }
-    fn model(&self) -> &M {
-        &self.model
-    }
-    fn model_mut(&mut self) -> &mut M {
-        &mut self.model
-    }
-    fn optimizers(&self) -> &NetworkOptimizers {
-        &self.optimizers
-    }
-    fn optimizers_mut(&mut self) -> &mut NetworkOptimizers {
-        &mut self.optimizers
-    }
-    fn into_model(self) -> M {
-        self.model
-    }
+    learner_parts!();
 }
 
 impl<M: ActorCritic> RolloutLearner<M> for PpoLearner<M> {
@@ -72,21 +79,7 @@ impl<M: ActorCritic> RolloutLearner<M> for PpoLearner<M> {
     fn update(&mut self, rollout: &Rollout, index: u64, seed: u64) -> candle_core::Result<Losses> {
         PpoLearner::update(self, rollout, &mut minibatch_rng(seed, index))
     }
-    fn model(&self) -> &M {
-        &self.model
-    }
-    fn model_mut(&mut self) -> &mut M {
-        &mut self.model
-    }
-    fn optimizers(&self) -> &NetworkOptimizers {
-        &self.optimizers
-    }
-    fn optimizers_mut(&mut self) -> &mut NetworkOptimizers {
-        &mut self.optimizers
-    }
-    fn into_model(self) -> M {
-        self.model
-    }
+    learner_parts!();
 }
 
 /// A synchronous A2C run: one gradient step per rollout.

@@ -1,0 +1,216 @@
+//! What every driver keeps beside its learner: the evaluations during training, the
+//! checkpoint schedule, and the `Ledger` that holds them with the config and the
+//! scoreboard.
+
+use super::{
+    Event, LearnerState, Observer, ResumeState, Saver, Snapshot, SnapshotKind, TrainingOutcome,
+    RESUME_FORMAT_VERSION,
+};
+use crate::algo::NetworkOptimizers;
+use crate::config::Config;
+use crate::env::Env;
+use crate::error::{Error, Result};
+use crate::nn::NonFinite;
+use crate::policy::ActorCritic;
+use crate::rng::{derived_seed, RngPurpose, RngState};
+use crate::run::eval::evaluate;
+use crate::run::scoreboard::{BoardState, Scoreboard};
+
+/// Evaluations every `eval_every_steps` steps, on an environment of their own with a fixed
+/// seed, so that successive evaluations are comparable.
+pub(crate) struct Evaluator<E> {
+    env: E,
+    seed: u64,
+    every: u64,
+    episodes: usize,
+    next: u64,
+}
+
+impl<E: Env> Evaluator<E> {
+    /// The evaluations that `config` asks for, on `env`, the first due after `steps` steps.
+    pub(crate) fn new(env: E, config: &Config, steps: u64) -> Self {
+        let every = config.eval_every_steps;
+        Self {
+            env,
+            seed: derived_seed(config.seed, RngPurpose::Evaluation),
+            every,
+            episodes: config.eval_episodes,
+            next: steps.checked_div(every).map_or(0, |k| (k + 1) * every),
+        }
+    }
+
+    /// Whether an evaluation is due after `steps` steps.
+    pub(crate) fn due(&self, steps: u64) -> bool {
+        self.every > 0 && steps >= self.next
+    }
+
+    /// Evaluates `model` deterministically, records the result, reports it, and hands the
+    /// model to `saver` as the best so far if it scored better than every earlier evaluation.
+    pub(crate) fn run<M: ActorCritic>(
+        &mut self,
+        model: &M,
+        steps: u64,
+        board: &mut Scoreboard,
+        observer: &mut Observer<'_>,
+        saver: &mut Saver<'_, M>,
+    ) -> Result<()> {
+        while self.next <= steps {
+            self.next += self.every;
+        }
+        let summary = evaluate(model, &mut self.env, self.episodes, true, self.seed)?;
+        let best = board.is_best_evaluation(&summary);
+        observer(Event::Evaluation(board.evaluation(steps, &summary)))?;
+        if best {
+            saver(&Snapshot {
+                kind: SnapshotKind::BestEvaluation,
+                model,
+                board,
+                steps,
+                resume: None,
+            })?;
+        }
+        Ok(())
+    }
+}
+
+/// When checkpoints are due, and the step of the last one written.
+pub(crate) struct Checkpoints {
+    every: u64,
+    next: u64,
+    last: Option<u64>,
+}
+
+impl Checkpoints {
+    pub(crate) fn new(config: &Config, steps: u64, resumed: bool) -> Self {
+        let every = config.checkpoint_every_steps;
+        Self {
+            every,
+            next: steps
+                .checked_div(every)
+                .map_or(u64::MAX, |k| (k + 1) * every),
+            last: resumed.then_some(steps),
+        }
+    }
+
+    pub(crate) fn due(&self, steps: u64) -> bool {
+        steps >= self.next
+    }
+
+    pub(crate) fn written(&mut self, steps: u64) {
+        self.last = Some(steps);
+        while self.next <= steps {
+            self.next = self.next.saturating_add(self.every);
+        }
+    }
+
+    /// Turns a [`NonFinite`] tensor error met at `steps` into [`Error::NonFinite`].
+    pub(crate) fn error(&self, e: candle_core::Error, steps: u64) -> Error {
+        match NonFinite::find(&e) {
+            Some(bad) => Error::NonFinite {
+                step: steps,
+                quantity: bad.quantity.clone(),
+                last_checkpoint_step: self.last,
+                run_dir: None,
+            },
+            None => Error::Tensor(e),
+        }
+    }
+}
+
+/// What every driver keeps beside its learner and its environments: the config, the
+/// evaluations, the records with their stopping rules, and the checkpoint schedule.
+pub(crate) struct Ledger<E> {
+    pub(crate) config: Config,
+    pub(crate) evaluator: Evaluator<E>,
+    pub(crate) board: Scoreboard,
+    pub(crate) checkpoints: Checkpoints,
+}
+
+impl<E: Env> Ledger<E> {
+    /// A fresh run's, evaluating on `eval_env`.
+    pub(crate) fn new(eval_env: E, config: &Config) -> Self {
+        Self {
+            config: config.clone(),
+            evaluator: Evaluator::new(eval_env, config, 0),
+            board: Scoreboard::new(config),
+            checkpoints: Checkpoints::new(config, 0, false),
+        }
+    }
+
+    /// A resumed run's, `steps` into it, with the records of `board`.
+    pub(crate) fn resumed(eval_env: E, config: &Config, board: BoardState, steps: u64) -> Self {
+        Self {
+            config: config.clone(),
+            evaluator: Evaluator::new(eval_env, config, steps),
+            board: Scoreboard::restored(config, board),
+            checkpoints: Checkpoints::new(config, steps, true),
+        }
+    }
+
+    /// Evaluates `model` if an evaluation is due after `steps` steps (see
+    /// [`Evaluator::run`]).
+    pub(crate) fn evaluate_if_due<M: ActorCritic>(
+        &mut self,
+        model: &M,
+        steps: u64,
+        observer: &mut Observer<'_>,
+        saver: &mut Saver<'_, M>,
+    ) -> Result<()> {
+        if self.evaluator.due(steps) {
+            let board = &mut self.board;
+            self.evaluator.run(model, steps, board, observer, saver)?;
+        }
+        Ok(())
+    }
+
+    /// The resume point of a driver `steps` into the run, whose learner has `model` and
+    /// `optimizers`, draws from `learner_rng`, and keeps `learner`.
+    pub(crate) fn resume_state(
+        &self,
+        steps: u64,
+        model: &impl ActorCritic,
+        optimizers: &NetworkOptimizers,
+        learner_rng: RngState,
+        learner: LearnerState,
+    ) -> ResumeState {
+        ResumeState {
+            format_version: RESUME_FORMAT_VERSION,
+            config: self.config.clone(),
+            steps,
+            board: self.board.state(),
+            learner_rng,
+            optimizers: optimizers.states(),
+            observation_normalizer: model.observation_normalizer().cloned(),
+            learner,
+        }
+    }
+
+    /// Hands `model`, the records and `resume` to `saver` as the checkpoint after `steps`
+    /// steps.
+    pub(crate) fn save<M>(
+        &mut self,
+        saver: &mut Saver<'_, M>,
+        model: &M,
+        steps: u64,
+        resume: Option<ResumeState>,
+    ) -> Result<()> {
+        saver(&Snapshot {
+            kind: SnapshotKind::Checkpoint,
+            model,
+            board: &self.board,
+            steps,
+            resume,
+        })?;
+        self.checkpoints.written(steps);
+        Ok(())
+    }
+
+    /// The outcome of a run that stopped after `steps` steps.
+    pub(crate) fn outcome(self, steps: u64, interrupted: bool) -> TrainingOutcome {
+        TrainingOutcome {
+            scoreboard: self.board,
+            steps,
+            interrupted,
+        }
+    }
+}
