@@ -3,6 +3,7 @@
 use crate::env::Env;
 use crate::error::{Error, Result};
 use crate::files::write_atomic;
+use crate::run::eval::EvalEnvs;
 use crate::run::EvalSummary;
 use crate::run::{self, checkpoint, pendulum};
 use std::path::PathBuf;
@@ -57,8 +58,13 @@ pub fn run(args: EvalArgs) -> Result<()> {
         return Err(Error::Argument("--episodes must be at least 1".into()));
     }
     let ckpt = pendulum::load(&checkpoint::chosen(&checkpoint, best)?)?;
-    let mut env = ckpt.metadata.details.env.make();
-    let summary = run::evaluate(&ckpt.model, &mut env, episodes, !stochastic, seed)?;
+    let spec = &ckpt.metadata.details.env;
+    let env = spec.make();
+    let summary = if stochastic {
+        run::evaluate(&ckpt.model, &mut spec.make(), episodes, false, seed)?
+    } else {
+        EvalEnvs::new(|| spec.make(), episodes).evaluate(&ckpt.model, episodes, seed)?
+    };
     if let Some(path) = &episodes_csv {
         write_atomic(path, episodes_table(&summary).as_bytes())?;
     }

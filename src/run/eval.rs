@@ -2,7 +2,7 @@
 
 use crate::env::Env;
 use crate::error::Result;
-use crate::policy::ActorCritic;
+use crate::policy::{values_of, ActorCritic};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -108,10 +108,121 @@ pub fn evaluate(
     })
 }
 
+/// The environments of repeated deterministic evaluations: one whose consecutive resets give
+/// the start states, and one per episode, so that the episodes are played side by side with
+/// one batched forward pass per step instead of one pass per episode and step.
+///
+/// The result is exactly [`evaluate`]'s with `deterministic` (the same start states and
+/// returns: a batch row is computed as a single row is) for an environment whose steps draw
+/// nothing from the generator its resets use, as Pendulum's; an environment that cannot
+/// [`snapshot`](Env::snapshot) its state is evaluated one episode after another.
+#[derive(Debug)]
+pub struct EvalEnvs<E> {
+    starts: E,
+    episodes: Vec<E>,
+}
+
+impl<E: Env> EvalEnvs<E> {
+    /// Environments from `make_env` for evaluations of `episodes` episodes.
+    pub fn new(make_env: impl Fn() -> E, episodes: usize) -> Self {
+        let starts = make_env();
+        let episodes = if starts.snapshot().is_some() {
+            (0..episodes).map(|_| make_env()).collect()
+        } else {
+            Vec::new()
+        };
+        Self { starts, episodes }
+    }
+
+    /// Evaluates `model` deterministically over the episodes these environments were made
+    /// for (see [`EvalEnvs`]), the first reset seeded with `seed`.
+    pub fn evaluate(
+        &mut self,
+        model: &impl ActorCritic,
+        episodes: usize,
+        seed: u64,
+    ) -> Result<EvalSummary> {
+        if self.episodes.len() != episodes {
+            return evaluate(model, &mut self.starts, episodes, true, seed);
+        }
+        let mut observations = Vec::with_capacity(episodes);
+        for (i, env) in self.episodes.iter_mut().enumerate() {
+            let observation = self.starts.reset((i == 0).then_some(seed));
+            let snapshot = self.starts.snapshot();
+            match snapshot.map(|s| env.restore(&s)) {
+                Some(Ok(())) => observations.push(observation),
+                _ => return evaluate(model, &mut self.starts, episodes, true, seed),
+            }
+        }
+        let first_observations = observations.clone();
+        let mut returns = vec![0.0; episodes];
+        let mut playing: Vec<usize> = (0..episodes).collect();
+        while !playing.is_empty() {
+            // Batches of at most 64 rows: within that size the matrix products compute every
+            // row exactly as a single-row product does (larger ones may block differently).
+            let mut means = Vec::with_capacity(playing.len() * model.action_size());
+            for chunk in playing.chunks(64) {
+                let rows: Vec<f64> = chunk
+                    .iter()
+                    .flat_map(|&i| observations[i].iter().copied())
+                    .collect();
+                let (mean, _) = model.policy(&model.prepare(&rows)?)?;
+                means.extend(values_of(&mean)?);
+            }
+            let width = model.action_size();
+            let mut still = Vec::with_capacity(playing.len());
+            for (row, &i) in playing.iter().enumerate() {
+                let action = model.clip(&means[row * width..(row + 1) * width]);
+                let step = self.episodes[i].step(&action);
+                returns[i] += step.reward;
+                if !step.done() {
+                    observations[i] = step.observation;
+                    still.push(i);
+                }
+            }
+            playing = still;
+        }
+        Ok(EvalSummary {
+            first_observations,
+            ..EvalSummary::from_returns(returns)
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use approx::assert_abs_diff_eq;
+
+    #[test]
+    fn side_by_side_episodes_score_exactly_what_one_after_another_do() {
+        use crate::config::Config;
+        use crate::env::EnvSpec;
+        let config = Config::preset("a2c").unwrap();
+        let spec = EnvSpec::pendulum_from(&config);
+        let model = crate::run::pendulum::new_model(&spec.make(), &config).unwrap();
+        let one_by_one = evaluate(&model, &mut spec.make(), 7, true, 42).unwrap();
+        let mut envs = EvalEnvs::new(|| spec.make(), 7);
+        let side_by_side = envs.evaluate(&model, 7, 42).unwrap();
+        assert_eq!(side_by_side.returns, one_by_one.returns);
+        assert_eq!(
+            side_by_side.first_observations,
+            one_by_one.first_observations
+        );
+        // Again, and with another episode count (one after another then).
+        assert_eq!(
+            envs.evaluate(&model, 7, 42).unwrap().returns,
+            one_by_one.returns
+        );
+        let three = envs.evaluate(&model, 3, 42).unwrap();
+        assert_eq!(three.returns, one_by_one.returns[..3]);
+        // More episodes than one batch holds.
+        let many = evaluate(&model, &mut spec.make(), 150, true, 7).unwrap();
+        let batched = EvalEnvs::new(|| spec.make(), 150)
+            .evaluate(&model, 150, 7)
+            .unwrap();
+        assert_eq!(batched.returns, many.returns);
+    }
 
     #[test]
     fn summary_uses_the_population_standard_deviation() {

@@ -5,7 +5,7 @@
 
 use super::checkpoint::{self, BEST};
 use super::drive::Event;
-use super::eval::{evaluate, EvalSummary};
+use super::eval::{EvalEnvs, EvalSummary};
 use super::pendulum::{self, train_pendulum};
 use crate::config::Config;
 use crate::env::EnvSpec;
@@ -107,16 +107,11 @@ fn train_one(
     let start = Instant::now();
     let run = train_pendulum(&config, &dir, |_: Event<'_>| {}, |_| {})?;
     let wall_seconds = start.elapsed().as_secs_f64();
-    let final_evaluation = |metadata: &Path| -> Result<EvalSummary> {
+    let spec = EnvSpec::pendulum_from(&config);
+    let mut envs = EvalEnvs::new(|| spec.make(), evaluation.episodes);
+    let mut final_evaluation = |metadata: &Path| -> Result<EvalSummary> {
         let ckpt = pendulum::load(metadata)?;
-        let mut env = EnvSpec::pendulum_from(&config).make();
-        evaluate(
-            &ckpt.model,
-            &mut env,
-            evaluation.episodes,
-            true,
-            evaluation.seed,
-        )
+        envs.evaluate(&ckpt.model, evaluation.episodes, evaluation.seed)
     };
     let latest = final_evaluation(&dir.join(checkpoint::METADATA_FILE))?;
     let best_path = dir.join(BEST.metadata);

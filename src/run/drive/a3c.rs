@@ -59,7 +59,7 @@ pub fn train_a3c<E: Env + Send>(
     saver: &mut Saver<'_>,
 ) -> Result<(MlpActorCritic, TrainingOutcome)> {
     let mut board = Scoreboard::new(config);
-    let mut evaluator = Evaluator::new(make_env(), config, 0);
+    let mut evaluator = Evaluator::new(&make_env, config, 0);
     let mut interrupted = false;
     let settings = config.a2c_settings();
     let shared = Mutex::new(Shared {

@@ -31,7 +31,7 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
             learner: BookLearner::new(model, config.book_settings(), &config.optimization()),
             rng: run_rng(config.seed, RngPurpose::Learner),
             steps: 0,
-            ledger: Ledger::new(make_env(), config),
+            ledger: Ledger::new(&make_env, config),
         }
     }
 
@@ -53,7 +53,7 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
         }
         run.rng = state.learner_rng.restore()?;
         run.steps = state.steps;
-        run.ledger = Ledger::resumed(make_env(), config, state.board, state.steps);
+        run.ledger = Ledger::resumed(&make_env, config, state.board, state.steps);
         Ok(run)
     }
 

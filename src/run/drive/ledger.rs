@@ -13,13 +13,13 @@ use crate::error::{Error, Result};
 use crate::nn::NonFinite;
 use crate::policy::ActorCritic;
 use crate::rng::{derived_seed, RngPurpose, RngState};
-use crate::run::eval::evaluate;
+use crate::run::eval::EvalEnvs;
 use crate::run::scoreboard::{BoardState, Scoreboard};
 
 /// Evaluations every `eval_every_steps` steps, on an environment of their own with a fixed
 /// seed, so that successive evaluations are comparable.
 pub(crate) struct Evaluator<E> {
-    env: E,
+    envs: EvalEnvs<E>,
     seed: u64,
     every: u64,
     episodes: usize,
@@ -27,11 +27,13 @@ pub(crate) struct Evaluator<E> {
 }
 
 impl<E: Env> Evaluator<E> {
-    /// The evaluations that `config` asks for, on `env`, the first due after `steps` steps.
-    pub(crate) fn new(env: E, config: &Config, steps: u64) -> Self {
+    /// The evaluations that `config` asks for, on environments from `make_env`, the first
+    /// due after `steps` steps.
+    pub(crate) fn new(make_env: impl Fn() -> E, config: &Config, steps: u64) -> Self {
         let every = config.eval_every_steps;
+        let episodes = if every > 0 { config.eval_episodes } else { 0 };
         Self {
-            env,
+            envs: EvalEnvs::new(make_env, episodes),
             seed: derived_seed(config.seed, RngPurpose::Evaluation),
             every,
             episodes: config.eval_episodes,
@@ -57,7 +59,7 @@ impl<E: Env> Evaluator<E> {
         while self.next <= steps {
             self.next += self.every;
         }
-        let summary = evaluate(model, &mut self.env, self.episodes, true, self.seed)?;
+        let summary = self.envs.evaluate(model, self.episodes, self.seed)?;
         let best = board.is_best_evaluation(&summary);
         observer(Event::Evaluation(board.evaluation(steps, &summary)))?;
         if best {
@@ -128,20 +130,25 @@ pub(crate) struct Ledger<E> {
 
 impl<E: Env> Ledger<E> {
     /// A fresh run's, evaluating on `eval_env`.
-    pub(crate) fn new(eval_env: E, config: &Config) -> Self {
+    pub(crate) fn new(make_env: impl Fn() -> E, config: &Config) -> Self {
         Self {
             config: config.clone(),
-            evaluator: Evaluator::new(eval_env, config, 0),
+            evaluator: Evaluator::new(make_env, config, 0),
             board: Scoreboard::new(config),
             checkpoints: Checkpoints::new(config, 0, false),
         }
     }
 
     /// A resumed run's, `steps` into it, with the records of `board`.
-    pub(crate) fn resumed(eval_env: E, config: &Config, board: BoardState, steps: u64) -> Self {
+    pub(crate) fn resumed(
+        make_env: impl Fn() -> E,
+        config: &Config,
+        board: BoardState,
+        steps: u64,
+    ) -> Self {
         Self {
             config: config.clone(),
-            evaluator: Evaluator::new(eval_env, config, steps),
+            evaluator: Evaluator::new(make_env, config, steps),
             board: Scoreboard::restored(config, board),
             checkpoints: Checkpoints::new(config, steps, true),
         }

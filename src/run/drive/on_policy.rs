@@ -110,7 +110,7 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
                 settings,
             ),
             learner: L::for_config(model, config),
-            ledger: Ledger::new(make_env(), config),
+            ledger: Ledger::new(&make_env, config),
             updates: 0,
             _model: std::marker::PhantomData,
         }
@@ -131,7 +131,7 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
         run.collector.restore(collector)?;
         run.learner.optimizers_mut().restore(state.optimizers)?;
         run.updates = steps / (config.n_envs * config.n_steps) as u64;
-        run.ledger = Ledger::resumed(make_env(), config, state.board, steps);
+        run.ledger = Ledger::resumed(&make_env, config, state.board, steps);
         Ok(run)
     }
 
