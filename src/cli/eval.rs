@@ -1,7 +1,7 @@
 //! `a2c eval`: a trained agent's mean return, with its standard error and 95% interval.
 
 use crate::env::Env;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::files::write_atomic;
 use crate::run::eval::EvalEnvs;
 use crate::run::EvalSummary;
@@ -24,8 +24,8 @@ pub struct EvalArgs {
     pub best: bool,
     /// Episodes to run (Pendulum's returns vary with the start state: 1000 episodes give a
     /// good policy a standard error of about 4).
-    #[arg(long, default_value_t = 1000)]
-    pub episodes: usize,
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub episodes: u32,
     /// Sample actions instead of playing the mean action.
     #[arg(long)]
     pub stochastic: bool,
@@ -54,9 +54,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         json,
         episodes_csv,
     } = args;
-    if episodes == 0 {
-        return Err(Error::Argument("--episodes must be at least 1".into()));
-    }
+    let episodes = episodes as usize;
     let ckpt = pendulum::load(&checkpoint::chosen(&checkpoint, best)?)?;
     let spec = &ckpt.metadata.details.env;
     let env = spec.make();

@@ -3,6 +3,7 @@
 
 use crate::error::{Error, Result};
 use crate::records::EvalRecord;
+use crate::run::checkpoint::BEST;
 use crate::run::{RunFiles, TrainingOutcome};
 
 /// Prints why a run stopped (`after_interrupt` follows the step count of an interrupted
@@ -35,7 +36,8 @@ pub fn print_pendulum_run(result: &RunFiles) -> Result<()> {
     if let Some(eval) = board.evals.last() {
         println!("last evaluation {}", describe(eval));
     }
-    if let Some(best) = board.best_evaluation() {
+    let kept_best = result.dir.join(BEST.metadata).exists();
+    if let Some(best) = board.best_evaluation().filter(|_| kept_best) {
         println!(
             "best evaluation {}; its weights: `a2c eval {} --best`",
             describe(best),
@@ -47,10 +49,10 @@ pub fn print_pendulum_run(result: &RunFiles) -> Result<()> {
         outcome.steps,
         board.elapsed(),
         result.dir.display(),
-        if board.evals.is_empty() {
-            ""
-        } else {
-            "evals.csv, best.safetensors, best.json, "
+        match (board.evals.is_empty(), kept_best) {
+            (true, _) => "",
+            (false, false) => "evals.csv, ",
+            (false, true) => "evals.csv, best.safetensors, best.json, ",
         },
     );
     interrupted_is_an_error(outcome)
@@ -61,9 +63,14 @@ fn describe(eval: &EvalRecord) -> String {
     let error = eval
         .standard_error
         .map_or(String::new(), |se| format!(" +- {se:.1} (standard error)"));
+    // Records of runs from before the episodes were recorded say 0.
+    let episodes = match eval.episodes {
+        0 => String::new(),
+        n => format!(" over {n} episodes"),
+    };
     format!(
-        "after {} steps: mean return {:.1}{error} over {} episodes",
-        eval.steps, eval.mean_return, eval.episodes
+        "after {} steps: mean return {:.1}{error}{episodes}",
+        eval.steps, eval.mean_return
     )
 }
 

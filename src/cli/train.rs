@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 pub struct TrainArgs {
     /// The environment to train on.
     pub env: EnvName,
-    /// The preset to start from: book, a2c or a3c (trade: book or a2c). Default: the preset
+    /// The preset to start from: book, a2c, a3c or ppo (trade: book or a2c). Default: the preset
     /// named by the config file's `algorithm` key, else book.
     #[arg(long)]
     pub preset: Option<String>,

@@ -230,8 +230,8 @@ pub fn chosen(path: &Path, best: bool) -> Result<PathBuf> {
     if !best.exists() {
         return Err(Error::bad_file(
             &best,
-            "does not exist: only runs that evaluate during training (eval_every_steps > 0) \
-             keep their best-evaluated weights",
+            "does not exist: runs keep their best-evaluated weights when they evaluate during \
+             training (eval_every_steps > 0), since this version",
         ));
     }
     Ok(best)
@@ -291,8 +291,9 @@ pub fn load<D: GameDetails>(path: &Path) -> Result<Checkpoint<D>> {
 /// The metadata in `text`, refusing fields it does not have (serde's `deny_unknown_fields`
 /// does not work through the inlined game part, so the keys are compared here).
 fn parse_metadata<D: GameDetails>(text: &[u8]) -> std::result::Result<Metadata<D>, String> {
+    // Parsed from the text first, so that a message names the line and column.
+    let metadata: Metadata<D> = serde_json::from_slice(text).map_err(|e| e.to_string())?;
     let value: serde_json::Value = serde_json::from_slice(text).map_err(|e| e.to_string())?;
-    let metadata: Metadata<D> = serde_json::from_value(value.clone()).map_err(|e| e.to_string())?;
     let known = serde_json::to_value(&metadata).expect("metadata always serialises");
     if let (Some(given), Some(known)) = (value.as_object(), known.as_object()) {
         if let Some(extra) = given.keys().find(|k| !known.contains_key(*k)) {

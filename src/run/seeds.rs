@@ -4,7 +4,7 @@
 //! weights on the same start states, so that the seeds can be compared and summarised.
 
 use super::checkpoint::{self, BEST};
-use super::drive::Event;
+use super::drive::{stop_requested, Event};
 use super::eval::{EvalEnvs, EvalSummary};
 use super::pendulum::{self, train_pendulum};
 use crate::config::Config;
@@ -44,9 +44,22 @@ pub struct SeedResult {
     pub curve: Vec<(u64, f64)>,
 }
 
+/// What became of the seeds of [`train_seeds`].
+#[derive(Debug)]
+pub struct SeedsOutcome {
+    /// The seeds that trained to the end and were evaluated, in the order they were given.
+    pub done: Vec<SeedResult>,
+    /// The seeds that failed, with their error (an interrupted seed's is
+    /// [`Error::Interrupted`]: its folder can be resumed).
+    pub failed: Vec<(u64, Error)>,
+    /// The seeds never started, because a stop was requested.
+    pub not_started: Vec<u64>,
+}
+
 /// Trains `config` once for each of `seeds` into `root/seedN`, `threads` seeds at a time, and
 /// evaluates each as `evaluation` says. `on_done` sees each seed's result as it finishes
-/// (from the thread that ran it); the results come back in the order of `seeds`.
+/// (from the thread that ran it). A seed that fails does not stop the others; a requested
+/// stop (Ctrl-C) stops the running seeds after their checkpoint and starts no more.
 pub fn train_seeds(
     config: &Config,
     seeds: &[u64],
@@ -54,13 +67,16 @@ pub fn train_seeds(
     threads: usize,
     evaluation: FinalEvaluation,
     on_done: impl Fn(&SeedResult) + Sync,
-) -> Result<Vec<SeedResult>> {
+) -> SeedsOutcome {
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<Result<SeedResult>>>> =
         Mutex::new((0..seeds.len()).map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..threads.clamp(1, seeds.len().max(1)) {
             scope.spawn(|| loop {
+                if stop_requested() {
+                    return;
+                }
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 let Some(&seed) = seeds.get(i) else {
                     return;
@@ -69,29 +85,24 @@ pub fn train_seeds(
                 if let Ok(done) = &result {
                     on_done(done);
                 }
-                let failed = result.is_err();
                 results.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(result);
-                if failed {
-                    // Leave the seeds not yet started: the first failure is reported.
-                    next.store(seeds.len(), Ordering::SeqCst);
-                }
             });
         }
     });
     let results = results.into_inner().unwrap_or_else(|e| e.into_inner());
-    let mut done = Vec::with_capacity(seeds.len());
-    for (result, seed) in results.into_iter().zip(seeds) {
+    let mut outcome = SeedsOutcome {
+        done: Vec::new(),
+        failed: Vec::new(),
+        not_started: Vec::new(),
+    };
+    for (result, &seed) in results.into_iter().zip(seeds) {
         match result {
-            Some(Ok(r)) => done.push(r),
-            Some(Err(e)) => return Err(e),
-            None => {
-                return Err(Error::Argument(format!(
-                    "seed {seed} was not run: an earlier seed failed"
-                )))
-            }
+            Some(Ok(r)) => outcome.done.push(r),
+            Some(Err(e)) => outcome.failed.push((seed, e)),
+            None => outcome.not_started.push(seed),
         }
     }
-    Ok(done)
+    outcome
 }
 
 /// Trains and evaluates one seed.
@@ -107,6 +118,9 @@ fn train_one(
     let start = Instant::now();
     let run = train_pendulum(&config, &dir, |_: Event<'_>| {}, |_| {})?;
     let wall_seconds = start.elapsed().as_secs_f64();
+    if run.outcome.interrupted {
+        return Err(Error::Interrupted);
+    }
     let spec = EnvSpec::pendulum_from(&config);
     let mut envs = EvalEnvs::new(|| spec.make(), evaluation.episodes);
     let mut final_evaluation = |metadata: &Path| -> Result<EvalSummary> {
@@ -143,7 +157,14 @@ pub fn parse_seeds(text: &str) -> std::result::Result<Vec<u64>, String> {
         let number = |s: &str| {
             s.trim()
                 .parse::<u64>()
-                .map_err(|_| format!("`{s}` is not a seed (a whole number >= 0)"))
+                .ok()
+                .filter(|&n| n <= i64::MAX as u64)
+                .ok_or_else(|| {
+                    format!(
+                        "`{s}` is not a seed (a whole number from 0 to {})",
+                        i64::MAX
+                    )
+                })
         };
         match part.split_once('-') {
             Some((a, b)) => {
@@ -269,6 +290,9 @@ mod tests {
         assert!(parse_seeds("a").unwrap_err().contains("`a`"));
         assert!(parse_seeds("-1").is_err());
         assert!(parse_seeds("0-20000").unwrap_err().contains("10000"));
+        // The same range as `--seed` (TOML integers).
+        assert!(parse_seeds("9223372036854775807").is_ok());
+        assert!(parse_seeds("9223372036854775808").is_err());
     }
 
     fn result(seed: u64, latest: f64) -> SeedResult {

@@ -27,6 +27,7 @@ const NO_A3C: &str =
 
 /// Loads the price files of `data_dir` over the days `config` asks for.
 pub fn load_market(data_dir: &Path, config: &Config) -> Result<Loaded> {
+    check_data_dir(data_dir)?;
     let options = LoadOptions {
         range: config.date_range(),
         ..LoadOptions::default()
@@ -51,6 +52,18 @@ pub fn new_model(config: &Config, stocks: usize) -> Result<LstmActorCritic> {
 pub fn prepare_game(config: &Config, loaded: Loaded) -> Result<Portfolio> {
     check_config(config)?;
     Portfolio::new(loaded.market, config.portfolio_settings())
+}
+
+/// Refuses a data folder whose path the checkpoint's metadata (JSON text) cannot record.
+fn check_data_dir(data_dir: &Path) -> Result<()> {
+    match data_dir.to_str() {
+        Some(_) => Ok(()),
+        None => Err(Error::Argument(format!(
+            "{}: the data folder's path is not UTF-8 text, which a checkpoint's metadata cannot \
+             record; rename the folder or link to it from a UTF-8 path",
+            data_dir.display()
+        ))),
+    }
 }
 
 /// Refuses the settings a trading run cannot honour.
@@ -127,6 +140,7 @@ pub fn train_trade(
     on_event: impl FnMut(Event<'_>),
     on_start: impl FnOnce(&LstmActorCritic),
 ) -> Result<RunFiles> {
+    check_data_dir(data_dir)?;
     let game = TradingGame {
         game,
         data_dir: data_dir.to_path_buf(),
