@@ -99,13 +99,7 @@ pub fn learning_curve(
                     PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
-        Ok(())
+        draw_legend(&mut chart)
     })
 }
 
@@ -178,13 +172,7 @@ pub fn seed_curves(curves: &[Vec<(u64, f64)>], title: &str, path: &Path) -> Resu
             ))?
             .label("mean over seeds")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(3)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
-        Ok(())
+        draw_legend(&mut chart)
     })
 }
 
@@ -212,6 +200,17 @@ fn steps_chart<'a, 'b>(
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
     Ok(chart)
+}
+
+/// The legend of a [`steps_chart`], in its lower right corner.
+fn draw_legend<'a, 'b: 'a>(chart: &mut StepsChart<'a, 'b>) -> DrawResult {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
 }
 
 /// A chart of [`steps_chart`].
