@@ -42,5 +42,6 @@ pub mod records;
 pub mod report;
 pub mod rng;
 pub mod run;
+pub mod stats;
 
 pub use error::{Error, Result};

@@ -4,6 +4,7 @@ use crate::error::{Error, Result};
 use crate::files::write_atomic_with;
 use crate::records::{EpisodeRecord, EvalRecord};
 use crate::report::register_font;
+use crate::stats::Sample;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -120,11 +121,9 @@ pub fn seed_curves(curves: &[Vec<(u64, f64)>], title: &str, path: &Path) -> Resu
                         .filter_map(|c| c.iter().find(|p| p.0 == step).map(|p| p.1))
                         .collect();
                     (at.len() == curves.len()).then(|| {
-                        let n = at.len() as f64;
-                        let mean = at.iter().sum::<f64>() / n;
-                        let var =
-                            at.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-                        (step as f64, mean, (var / n).sqrt())
+                        let sample = Sample::of(&at);
+                        let se = sample.standard_error().unwrap_or(0.0);
+                        (step as f64, sample.mean, se)
                     })
                 })
                 .collect()

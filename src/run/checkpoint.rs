@@ -239,13 +239,15 @@ pub fn chosen(path: &Path, best: bool) -> Result<PathBuf> {
 
 /// Whether `path` (see [`metadata_path`]) holds metadata whose `format` is `format`.
 pub fn has_format(path: &Path, format: &str) -> bool {
-    std::fs::read(metadata_path(path)).is_ok_and(|bytes| format_of(&bytes) == Some(format.into()))
+    let value = std::fs::read(metadata_path(path))
+        .ok()
+        .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(&bytes).ok());
+    value.is_some_and(|v| format_of(&v) == Some(format))
 }
 
-/// The `format` field of the JSON object in `bytes`, if there is one.
-fn format_of(bytes: &[u8]) -> Option<String> {
-    let value: serde_json::Value = serde_json::from_slice(bytes).ok()?;
-    Some(value.get("format")?.as_str()?.to_string())
+/// The `format` field of the JSON object `value`, if there is one.
+fn format_of(value: &serde_json::Value) -> Option<&str> {
+    value.get("format")?.as_str()
 }
 
 /// Loads the checkpoint that `path` designates (see [`metadata_path`]), checking it whole.
@@ -262,19 +264,22 @@ pub fn load<D: GameDetails>(path: &Path) -> Result<Checkpoint<D>> {
             format!("cannot read checkpoint metadata: {e}{hint}"),
         )
     })?;
-    let format = format_of(&text);
-    let other_game = FORMATS
-        .iter()
-        .find(|(f, _)| format.as_deref() == Some(*f) && *f != D::FORMAT);
-    if let Some((_, hint)) = other_game {
-        return Err(Error::bad_file(&meta_path, *hint));
-    }
-    let metadata = parse_metadata::<D>(&text).map_err(|e| {
+    let invalid = |e: String| {
         Error::bad_file(
             &meta_path,
             format!("not a valid checkpoint metadata file: {e}"),
         )
-    })?;
+    };
+    let value: serde_json::Value =
+        serde_json::from_slice(&text).map_err(|e| invalid(e.to_string()))?;
+    let format = format_of(&value);
+    let other_game = FORMATS
+        .iter()
+        .find(|(f, _)| format == Some(*f) && *f != D::FORMAT);
+    if let Some((_, hint)) = other_game {
+        return Err(Error::bad_file(&meta_path, *hint));
+    }
+    let metadata = parse_metadata::<D>(&text, &value).map_err(invalid)?;
     check_metadata(&metadata, &meta_path)?;
     let mut model = metadata.details.empty_model(&metadata.config)?;
     load_weights_into(
@@ -288,12 +293,15 @@ pub fn load<D: GameDetails>(path: &Path) -> Result<Checkpoint<D>> {
     })
 }
 
-/// The metadata in `text`, refusing fields it does not have (serde's `deny_unknown_fields`
-/// does not work through the inlined game part, so the keys are compared here).
-fn parse_metadata<D: GameDetails>(text: &[u8]) -> std::result::Result<Metadata<D>, String> {
-    // Parsed from the text first, so that a message names the line and column.
+/// The metadata in `text` (whose JSON is `value`), refusing fields it does not have (serde's
+/// `deny_unknown_fields` does not work through the inlined game part, so the keys are
+/// compared here).
+fn parse_metadata<D: GameDetails>(
+    text: &[u8],
+    value: &serde_json::Value,
+) -> std::result::Result<Metadata<D>, String> {
+    // Parsed from the text, not from `value`, so that a message names the line and column.
     let metadata: Metadata<D> = serde_json::from_slice(text).map_err(|e| e.to_string())?;
-    let value: serde_json::Value = serde_json::from_slice(text).map_err(|e| e.to_string())?;
     let known = serde_json::to_value(&metadata).expect("metadata always serialises");
     if let (Some(given), Some(known)) = (value.as_object(), known.as_object()) {
         if let Some(extra) = given.keys().find(|k| !known.contains_key(*k)) {

@@ -3,6 +3,7 @@
 use crate::env::Env;
 use crate::error::Result;
 use crate::policy::{values_of, ActorCritic};
+use crate::stats::Sample;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -35,18 +36,16 @@ pub struct EvalSummary {
 impl EvalSummary {
     /// Summarises the given returns (at least one).
     pub fn from_returns(returns: Vec<f64>) -> Self {
-        let n = returns.len() as f64;
-        let mean = returns.iter().sum::<f64>() / n;
-        let squares = returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>();
-        let standard_error = (returns.len() > 1).then(|| (squares / (n - 1.0) / n).sqrt());
+        let sample = Sample::of(&returns);
+        let (mean, standard_error) = (sample.mean, sample.standard_error());
         let ci95 = standard_error.map(|se| {
-            let half = t_quantile_975(n - 1.0) * se;
+            let half = t_quantile_975(sample.n as f64 - 1.0) * se;
             (mean - half, mean + half)
         });
         Self {
             episodes: returns.len(),
             mean_return: mean,
-            std_return: (squares / n).sqrt(),
+            std_return: sample.population_std(),
             standard_error,
             ci95,
             returns,

@@ -10,6 +10,7 @@ use super::pendulum::{self, train_pendulum};
 use crate::config::Config;
 use crate::env::EnvSpec;
 use crate::error::{Error, Result};
+use crate::stats::Sample;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -191,11 +192,6 @@ pub fn parse_seeds(text: &str) -> std::result::Result<Vec<u64>, String> {
     Ok(seeds)
 }
 
-/// The mean over seeds of one number per seed, with the standard error across seeds.
-fn across_seeds(values: &[f64]) -> EvalSummary {
-    EvalSummary::from_returns(values.to_vec())
-}
-
 /// `seeds.csv`: one row per seed.
 pub fn seeds_csv(results: &[SeedResult]) -> String {
     let mut out = String::from(
@@ -265,14 +261,14 @@ pub fn summary_line(
         return String::new();
     };
     let means: Vec<f64> = values.iter().map(|v| v.1).collect();
-    let summary = across_seeds(&means);
-    let error = summary.standard_error.map_or(String::new(), |se| {
+    let summary = Sample::of(&means);
+    let error = summary.standard_error().map_or(String::new(), |se| {
         format!(" +- {se:.1} (standard error across seeds)")
     });
     format!(
         "{what}: mean over {} seeds {:.1}{error}; worst seed {worst_seed}: {worst:.1}\n",
         values.len(),
-        summary.mean_return
+        summary.mean
     )
 }
 

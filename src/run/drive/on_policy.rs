@@ -92,8 +92,6 @@ pub struct OnPolicyRun<E, M, L> {
     collector: RolloutCollector<E>,
     learner: L,
     ledger: Ledger<E>,
-    /// Updates made so far.
-    updates: u64,
     _model: std::marker::PhantomData<M>,
 }
 
@@ -111,7 +109,6 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
             ),
             learner: L::for_config(model, config),
             ledger: Ledger::new(&make_env, config),
-            updates: 0,
             _model: std::marker::PhantomData,
         }
     }
@@ -130,7 +127,6 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
         let mut run = Self::new(&make_env, model, config);
         run.collector.restore(collector)?;
         run.learner.optimizers_mut().restore(state.optimizers)?;
-        run.updates = steps / (config.n_envs * config.n_steps) as u64;
         run.ledger = Ledger::resumed(&make_env, config, state.board, steps);
         Ok(run)
     }
@@ -155,6 +151,8 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
         saver: &mut Saver<'_, M>,
     ) -> Result<(M, TrainingOutcome)> {
         let config = self.ledger.config.clone();
+        // Every rollout has the same size, so the steps before one number it.
+        let rollout_size = (config.n_envs * config.n_steps) as u64;
         let mut interrupted = false;
         while !self.ledger.board.should_stop(self.collector.steps()) {
             let before = self.collector.steps();
@@ -175,9 +173,8 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
             }
             let steps = self.collector.steps();
             self.learner
-                .update(&rollout, self.updates, config.seed)
+                .update(&rollout, before / rollout_size, config.seed)
                 .map_err(|e| self.ledger.checkpoints.error(e, steps))?;
-            self.updates += 1;
             observer(Event::Step(StepReport {
                 steps,
                 reward: self.collector.last_reward(),
