@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# Runs a fixed set of seeded runs with two builds and compares their files byte for byte, the
+# check behind a refactor that must not change behaviour. Needs python3 (standard library).
+# Usage: scripts/same_results.sh OLD_A2C_BINARY NEW_A2C_BINARY [WORK_DIR]
+# Runs: book (20 episodes), a2c (40k steps) and its resume to 60k, a3c with one worker, the
+# trading game with the book learner and with A2C, a 50-episode eval and a backtest. Compared:
+# every file, with wall_seconds columns removed from CSVs and elapsed seconds from resume
+# files; images are left out.
+set -euo pipefail
+old=${1:?usage: scripts/same_results.sh OLD NEW [WORK_DIR]}
+new=${2:?usage: scripts/same_results.sh OLD NEW [WORK_DIR]}
+work=${3:-$(mktemp -d)}
+runs() { # BIN OUT
+  local bin=$1 out=$2
+  rm -rf "$out"; mkdir -p "$out"
+  "$bin" train pendulum --preset book --seed 3 --episodes 20 --out "$out/book" >/dev/null
+  "$bin" train pendulum --preset a2c --seed 1 --max-steps 40000 --out "$out/a2c" >/dev/null
+  "$bin" train pendulum --preset a3c --seed 2 --max-steps 20000 --set workers=1 --out "$out/a3c" >/dev/null
+  "$bin" train trade --preset book --episodes 1 --from 2014-01-01 --to 2014-06-30 --universe 5 --out "$out/tbook" >/dev/null
+  "$bin" train trade --preset a2c --episodes 2 --from 2014-01-01 --to 2014-12-31 --universe 5 --out "$out/ta2c" >/dev/null
+  cp -r "$out/a2c" "$out/a2c-resumed"
+  "$bin" resume "$out/a2c-resumed" --max-steps 60000 >/dev/null
+  "$bin" eval "$out/a2c" --episodes 50 --json > "$out/a2c-eval.json"
+  "$bin" backtest "$out/tbook" --from 2014-07-01 --to 2014-12-31 | tail -n +4 > "$out/tbook-backtest.txt"
+  find "$out" \( -name '*.png' -o -name '*.gif' \) -delete
+}
+runs "$old" "$work/old"
+runs "$new" "$work/new"
+python3 - "$work/old" "$work/new" <<'PY'
+import csv, io, json, os, struct, sys
+old, new = sys.argv[1], sys.argv[2]
+
+def scrub(o):
+    if isinstance(o, dict):
+        return {k: scrub(v) for k, v in o.items() if "wall" not in k and "elapsed" not in k}
+    if isinstance(o, list):
+        return [scrub(x) for x in o]
+    return o
+
+def content(path):
+    data = open(path, "rb").read()
+    if path.endswith(".csv"):
+        rows = list(csv.reader(io.StringIO(data.decode())))
+        if rows and "wall_seconds" in rows[0]:
+            i = rows[0].index("wall_seconds")
+            rows = [r[:i] + r[i + 1:] for r in rows]
+        return rows
+    if os.path.basename(path) == "resume.safetensors":
+        n = struct.unpack("<Q", data[:8])[0]
+        header, body = json.loads(data[8:8 + n]), data[8 + n:]
+        tensors = {}
+        for k, v in header.items():
+            if k == "__metadata__":
+                continue
+            s, e = v["data_offsets"]
+            chunk = body[s:e]
+            tensors[k] = scrub(json.loads(chunk)) if k == "resume_state" else chunk
+        return tensors
+    return data
+
+different = []
+for root, _, files in os.walk(old):
+    for f in files:
+        a = os.path.join(root, f)
+        b = os.path.join(new, os.path.relpath(a, old))
+        if not os.path.exists(b) or content(a) != content(b):
+            different.append(os.path.relpath(a, old))
+for root, _, files in os.walk(new):
+    for f in files:
+        if not os.path.exists(os.path.join(old, os.path.relpath(os.path.join(root, f), new))):
+            different.append(os.path.relpath(os.path.join(root, f), new) + " (new only)")
+if different:
+    sys.exit("different: " + ", ".join(sorted(different)))
+print("all files the same")
+PY
