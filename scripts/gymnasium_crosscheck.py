@@ -11,7 +11,11 @@ Gymnasium's environment in each episode's first state and plays it out.
 Needs: python3 with numpy and gymnasium (`pip install numpy gymnasium`), and a release build
 (`cargo build --release`).
 
-Usage: scripts/gymnasium_crosscheck.py RUN_FOLDER [--episodes N] [--best]
+With `--gymnasium-seeds FIRST` it instead plays N episodes from Gymnasium's own start states,
+`reset(seed=FIRST + i)` for episode i (how the Stable-Baselines3 figures in the README were
+measured), and prints their mean and standard error.
+
+Usage: scripts/gymnasium_crosscheck.py RUN_FOLDER [--episodes N] [--best] [--gymnasium-seeds FIRST]
 """
 
 import argparse
@@ -75,11 +79,23 @@ def policy(weights, config, bound):
     return act
 
 
+def play(env, act, observation):
+    """The return of one episode of `act` from `observation`, the state `env` is in."""
+    total, done = 0.0, False
+    while not done:
+        observation, reward, terminated, truncated, _ = env.step(act(observation))
+        total += float(reward)
+        done = terminated or truncated
+    return total
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", type=Path, help="a run folder of `a2c train pendulum`")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--best", action="store_true", help="the best-evaluated weights")
+    parser.add_argument("--gymnasium-seeds", type=int, metavar="FIRST",
+                        help="play from Gymnasium's start states reset(seed=FIRST + i) instead")
     args = parser.parse_args()
     if not BIN.exists():
         sys.exit(f"{BIN} is missing: run `cargo build --release` first")
@@ -91,6 +107,15 @@ def main():
         sys.exit("only runs on Gymnasium's own Pendulum-v1 (g = 10) can be compared")
     weights = read_safetensors(args.run / metadata["weights_file"])
     act = policy(weights, config, metadata["action_bound"])
+    env = gym.make("Pendulum-v1", max_episode_steps=metadata["env"]["max_episode_steps"])
+    if args.gymnasium_seeds is not None:
+        returns = np.array([play(env, act, env.reset(seed=args.gymnasium_seeds + i)[0])
+                            for i in range(args.episodes)])
+        error = returns.std(ddof=1) / math.sqrt(len(returns)) if len(returns) > 1 else float("nan")
+        last = args.gymnasium_seeds + args.episodes - 1
+        print(f"Gymnasium start states {args.gymnasium_seeds}-{last}: mean return "
+              f"{returns.mean():.1f} +- {error:.1f} (standard error) over {len(returns)} episodes")
+        return
 
     with tempfile.TemporaryDirectory() as tmp:
         table = Path(tmp) / "episodes.csv"
@@ -100,20 +125,13 @@ def main():
         print(subprocess.run(command, check=True, capture_output=True, text=True).stdout.strip())
         rows = list(csv.DictReader(table.open()))
 
-    env = gym.make("Pendulum-v1", max_episode_steps=metadata["env"]["max_episode_steps"])
     ours, theirs = [], []
     for row in rows:
         cos, sin, speed = (float(row[f"observation_{i}"]) for i in range(3))
         env.reset(seed=0)
         env.unwrapped.state = np.array([math.atan2(sin, cos), speed])
-        observation = env.unwrapped._get_obs()
-        total, done = 0.0, False
-        while not done:
-            observation, reward, terminated, truncated, _ = env.step(act(observation))
-            total += float(reward)
-            done = terminated or truncated
         ours.append(float(row["return"]))
-        theirs.append(total)
+        theirs.append(play(env, act, env.unwrapped._get_obs()))
     ours, theirs = np.array(ours), np.array(theirs)
     difference = np.abs(ours - theirs)
     print(f"episodes: {len(ours)}")

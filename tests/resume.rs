@@ -115,6 +115,25 @@ fn a2c_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
 }
 
 #[test]
+fn gsde_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
+    // Exploration matrices drawn every 5 steps in rollouts of 8: a checkpoint falls inside a
+    // matrix's span, so the draws must come back from the resume file.
+    let extra = [
+        "--preset",
+        "a2c",
+        "--max-steps",
+        "60000",
+        "--set",
+        "policy_spread=state_dependent",
+        "--set",
+        "sde_sample_freq=5",
+        "--set",
+        "checkpoint_every_steps=4000",
+    ];
+    check_resume_matches("gsde-kill", &extra, "-KILL");
+}
+
+#[test]
 fn ppo_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
     // Rollouts of 4 x 256 transitions, two epochs of 64-transition minibatches, a checkpoint
     // every second rollout: the minibatch order of every update must come back after a kill.

@@ -53,6 +53,9 @@ pub struct A2cSettings {
     pub time_limit_is_terminal: bool,
     /// Store the clipped action rather than the raw sample.
     pub store_clipped_action: bool,
+    /// gSDE only: steps of each environment between fresh exploration matrices (0: one per
+    /// rollout).
+    pub sde_sample_freq: usize,
 }
 
 /// The gradients of the A2C loss on `rollout` with respect to `model`'s weights (in the order

@@ -188,15 +188,24 @@ pub struct Config {
     /// the trading game.
     pub pendulum_version: PendulumVersion,
     /// How the Pendulum actor expresses its spread: `"variance_head"` (the book's
-    /// state-dependent `Dense(A, softplus) + 1e-4` variance) or `"log_std"` (a learned,
-    /// state-independent log standard deviation). Default: `"variance_head"`. Unused by the
-    /// trading agent (see `initial_variance`).
+    /// state-dependent `Dense(A, softplus) + 1e-4` variance), `"log_std"` (a learned,
+    /// state-independent log standard deviation) or `"state_dependent"` (gSDE, as
+    /// Stable-Baselines3's `use_sde`: the noise is a linear function of the actor's last hidden
+    /// features, through an exploration matrix drawn every `sde_sample_freq` steps; a2c, a3c
+    /// and ppo only). Default: `"variance_head"`. Unused by the trading agent (see
+    /// `initial_variance`).
     #[serde(default = "defaults::spread")]
     pub policy_spread: Spread,
     /// Initial log standard deviation of the actor's spread (-0.5: a standard deviation of
-    /// about 0.6); used with `policy_spread = "log_std"` only. Default: 0.
+    /// about 0.6), or of every entry of gSDE's exploration matrix; used with `policy_spread =
+    /// "log_std"` or `"state_dependent"` only. Default: 0.
     #[serde(default)]
     pub log_std_init: f64,
+    /// gSDE only (`policy_spread = "state_dependent"`): steps of each environment between
+    /// fresh exploration matrices, 0 to 100000; 0 draws one per rollout (Stable-Baselines3's
+    /// `sde_sample_freq = -1`). Default: 0.
+    #[serde(default)]
+    pub sde_sample_freq: usize,
     /// Factor (> 0) on the initial weights of the actor's mean head (Pendulum and trading
     /// agents); a small one starts near a zero mean. Default: 1, the book's initialisation.
     #[serde(default = "defaults::one_f64")]

@@ -28,6 +28,7 @@ impl Config {
             normalize_rewards: self.normalize_rewards,
             time_limit_is_terminal: self.time_limit_is_terminal,
             store_clipped_action: self.store_clipped_action,
+            sde_sample_freq: self.sde_sample_freq,
         }
     }
 

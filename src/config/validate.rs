@@ -7,6 +7,7 @@ use super::schema::{Algorithm, Config};
 use crate::env::portfolio::Reward;
 use crate::error::{Error, Result};
 use crate::market::file::parse_iso_date;
+use crate::policy::Spread;
 
 /// The largest gravity accepted: beyond it the dynamics overflow (`3 g / 2` times the time step
 /// stops being a meaningful speed change long before `f64` runs out).
@@ -111,6 +112,18 @@ impl Config {
                     );
                 }
             }
+        }
+        if self.sde_sample_freq > 100_000 {
+            let v = self.sde_sample_freq.to_string();
+            return fail("sde_sample_freq", v, "a whole number from 0 to 100000");
+        }
+        if self.algorithm == Algorithm::Book && self.policy_spread == Spread::StateDependent {
+            return fail(
+                "policy_spread",
+                "\"state_dependent\"".into(),
+                "\"variance_head\" or \"log_std\" with algorithm \"book\" (gSDE's exploration \
+                 matrices belong to the rollout learners a2c, a3c and ppo)",
+            );
         }
         if !(self.clip_range > 0.0 && self.clip_range <= 1.0) {
             return fail(

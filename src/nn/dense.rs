@@ -193,9 +193,19 @@ impl Dense {
 
     /// `activation(x W + b)` for a batch `x` of shape `(batch, inputs)`.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let z = x
-            .matmul(self.weight.as_tensor())?
-            .broadcast_add(self.bias.as_tensor())?;
+        let product = x.matmul(self.weight.as_tensor())?;
+        let rows = x.dim(0)?;
+        let z = if rows == 1 {
+            product.broadcast_add(self.bias.as_tensor())?
+        } else {
+            // For a batch the bias enters as `ones (batch, 1) . b (1, outputs)`: the same
+            // values, but its gradient is then one matrix product, where candle sums a
+            // broadcast's gradient over the batch with a slow strided reduction (a fifth of a
+            // PPO run's time). A single row (the book learner) keeps the cheaper broadcast.
+            let ones = Tensor::ones((rows, 1), x.dtype(), x.device())?;
+            let bias = self.bias.as_tensor().reshape((1, self.outputs()))?;
+            (product + ones.matmul(&bias)?)?
+        };
         self.activation.apply(&z)
     }
 

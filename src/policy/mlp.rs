@@ -3,7 +3,7 @@
 //! deviation, see [`Spread`]), a critic of its own relu hidden layers under a value head, and
 //! optional running statistics that normalise the observations both see.
 
-use super::layers::{named_vars_of, MIN_VARIANCE};
+use super::layers::{named_vars_of, MIN_VARIANCE, SDE_MIN_VARIANCE};
 use super::model::ActorCritic;
 use super::tensors::rows_tensor;
 use crate::nn::{summary, Activation, Dense, RunningMeanStd, SummaryRow};
@@ -21,6 +21,15 @@ pub enum Spread {
     /// A learned, state-independent log standard deviation per action coordinate (variance
     /// `exp(2 log_std)`), as Stable-Baselines3 and CleanRL use.
     LogStd,
+    /// Generalised state-dependent exploration (gSDE, Raffin et al. 2021, as
+    /// Stable-Baselines3's `use_sde`): the action noise is `latent . theta`, a linear function
+    /// of the actor's last hidden features `latent`, with the exploration matrix `theta`
+    /// (`latent x action`, entries `N(0, exp(log_std)^2)` for a learned `log_std` matrix)
+    /// drawn afresh every `sde_sample_freq` steps. Given the state, the action is Gaussian
+    /// with variance `sum_j latent_j^2 exp(2 log_std_j)` per coordinate (plus
+    /// [`SDE_MIN_VARIANCE`]); the features enter it without gradient, as Stable-Baselines3's
+    /// default (`learn_features = False`).
+    StateDependent,
 }
 
 /// The shape of an [`MlpActorCritic`].
@@ -36,7 +45,7 @@ pub struct MlpShape {
     pub action_bound: f64,
     /// How the spread is expressed.
     pub spread: Spread,
-    /// Initial log standard deviation, for [`Spread::LogStd`].
+    /// Initial log standard deviation, for [`Spread::LogStd`] and [`Spread::StateDependent`].
     pub log_std_init: f64,
     /// Factor on the he_uniform initial weights of the mean head (1: the reference; a small
     /// value starts the policy near a zero mean, away from tanh's saturation).
@@ -51,6 +60,8 @@ pub struct MlpShape {
 enum SpreadParams {
     Head(Dense),
     LogStd(Var),
+    /// gSDE's `(latent, action)` log standard deviations of the exploration matrix.
+    StateDependent(Var),
 }
 
 /// Actor: `obs -> Dense(h, relu) x layers -> {mean: Dense(A, tanh) * bound,
@@ -107,8 +118,28 @@ impl MlpActor {
                 .affine(2.0, 0.0)?
                 .exp()?
                 .broadcast_as(mean.shape())?,
+            SpreadParams::StateDependent(log_std) => {
+                let variances = log_std.as_tensor().affine(2.0, 0.0)?.exp()?;
+                h.detach()
+                    .sqr()?
+                    .matmul(&variances)?
+                    .affine(1.0, SDE_MIN_VARIANCE)?
+            }
         };
         Ok((mean, variance))
+    }
+
+    /// For [`Spread::StateDependent`]: the features `(batch, latent)` at a batch of (prepared)
+    /// observations and the standard deviations `(latent, action_size)` of the exploration
+    /// matrix's entries.
+    fn exploration_basis(&self, observations: &Tensor) -> Result<Option<(Tensor, Tensor)>> {
+        match &self.spread {
+            SpreadParams::StateDependent(log_std) => Ok(Some((
+                through(&self.hidden, observations)?,
+                log_std.as_tensor().exp()?,
+            ))),
+            _ => Ok(None),
+        }
     }
 
     /// The dense layers, input first.
@@ -124,8 +155,12 @@ impl MlpActor {
     /// Every variable with its checkpoint name.
     fn named_vars(&self) -> Vec<(String, Var)> {
         let mut vars = named_vars_of(&self.layers());
-        if let SpreadParams::LogStd(log_std) = &self.spread {
-            vars.push(("actor.log_std".into(), log_std.clone()));
+        match &self.spread {
+            SpreadParams::LogStd(log_std) => vars.push(("actor.log_std".into(), log_std.clone())),
+            SpreadParams::StateDependent(log_std) => {
+                vars.push(("actor.sde_log_std".into(), log_std.clone()))
+            }
+            SpreadParams::Head(_) => {}
         }
         vars
     }
@@ -195,6 +230,9 @@ impl MlpActorCritic {
             Spread::LogStd => SpreadParams::LogStd(Var::from_tensor(
                 &Tensor::full(shape.log_std_init, act, device)?.to_dtype(dtype)?,
             )?),
+            Spread::StateDependent => SpreadParams::StateDependent(Var::from_tensor(
+                &Tensor::full(shape.log_std_init, (width, act), device)?.to_dtype(dtype)?,
+            )?),
         };
         let actor = MlpActor {
             hidden: actor_hidden,
@@ -237,6 +275,9 @@ impl MlpActorCritic {
             SpreadParams::Head(head) => SpreadParams::Head(head.deep_copy()?),
             SpreadParams::LogStd(v) => {
                 SpreadParams::LogStd(Var::from_tensor(&v.as_tensor().copy()?)?)
+            }
+            SpreadParams::StateDependent(v) => {
+                SpreadParams::StateDependent(Var::from_tensor(&v.as_tensor().copy()?)?)
             }
         };
         Ok(Self {
@@ -330,6 +371,10 @@ impl ActorCritic for MlpActorCritic {
         self.critic.forward(input)
     }
 
+    fn exploration_basis(&self, input: &Tensor) -> Result<Option<(Tensor, Tensor)>> {
+        self.actor.exploration_basis(input)
+    }
+
     fn actor_named_vars(&self) -> Vec<(String, Var)> {
         self.actor.named_vars()
     }
@@ -392,12 +437,18 @@ impl ActorCritic for MlpActorCritic {
         let mut actor: Vec<SummaryRow> = std::iter::once(input.clone())
             .chain(self.actor.layers().into_iter().map(row))
             .collect();
-        if let SpreadParams::LogStd(log_std) = &self.actor.spread {
-            actor.push(SummaryRow {
+        match &self.actor.spread {
+            SpreadParams::LogStd(log_std) => actor.push(SummaryRow {
                 layer: "actor.log_std (state-independent)".into(),
                 output_shape: format!("({})", self.shape.action_size),
                 parameters: log_std.elem_count(),
-            });
+            }),
+            SpreadParams::StateDependent(log_std) => actor.push(SummaryRow {
+                layer: "actor.sde_log_std (gSDE exploration matrix)".into(),
+                output_shape: format!("{:?}", log_std.dims()),
+                parameters: log_std.elem_count(),
+            }),
+            SpreadParams::Head(_) => {}
         }
         let critic: Vec<SummaryRow> = std::iter::once(input)
             .chain(self.critic.layers().into_iter().map(row))
@@ -466,6 +517,54 @@ mod tests {
         // actor: 3*16+16 + 16*8+8 + 8*2+2 + 2
         let count: usize = m.actor_vars().iter().map(|v| v.elem_count()).sum();
         assert_eq!(count, 64 + 136 + 18 + 2);
+    }
+
+    #[test]
+    fn state_dependent_variance_is_the_squared_features_times_the_matrix_variances() {
+        let shape = MlpShape {
+            observation_size: 3,
+            action_size: 2,
+            hidden_layers: vec![4],
+            action_bound: 2.0,
+            spread: Spread::StateDependent,
+            log_std_init: -1.0,
+            mean_init_scale: 1.0,
+            squash_mean: true,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let m = MlpActorCritic::new(shape, &mut rng, DType::F64, &Device::Cpu).unwrap();
+        let var = |name: &str| {
+            let vars = m.named_vars();
+            vars.into_iter().find(|(n, _)| n == name).unwrap().1
+        };
+        let log_std: [[f64; 2]; 4] = [[-1.0, 0.0], [0.5, -2.0], [0.0, 0.25], [-0.5, 1.0]];
+        let matrix = Tensor::new(&log_std, &Device::Cpu).unwrap();
+        var("actor.sde_log_std").set(&matrix).unwrap();
+        let weight: Vec<Vec<f64>> = var("actor.hidden.0.weight").to_vec2().unwrap();
+        let bias: Vec<f64> = var("actor.hidden.0.bias").to_vec1().unwrap();
+        let mut variances = vec![];
+        for obs in [[0.5, -1.0, 2.0], [-0.3, 0.8, -1.5]] {
+            // The relu features by hand, then sum_j h_j^2 exp(2 log_std[j][a]) + 1e-6.
+            let h: Vec<f64> = (0..4)
+                .map(|j| (bias[j] + (0..3).map(|i| obs[i] * weight[i][j]).sum::<f64>()).max(0.0))
+                .collect();
+            let (_, variance) = m.distribution(&obs).unwrap();
+            for a in 0..2 {
+                let expected: f64 = (0..4)
+                    .map(|j| h[j] * h[j] * (2.0 * log_std[j][a]).exp())
+                    .sum::<f64>()
+                    + SDE_MIN_VARIANCE;
+                assert!((variance[a] - expected).abs() < 1e-12, "{variance:?}");
+            }
+            variances.push(variance);
+        }
+        assert_ne!(variances[0], variances[1]);
+        // The features enter the variance without gradient: only the matrix gets one.
+        let input = m.prepare(&[0.5, -1.0, 2.0]).unwrap();
+        let (_, variance) = m.policy(&input).unwrap();
+        let grads = variance.sum_all().unwrap().backward().unwrap();
+        assert!(grads.get(&var("actor.sde_log_std")).is_some());
+        assert!(grads.get(&var("actor.hidden.0.weight")).is_none());
     }
 
     #[test]

@@ -10,7 +10,7 @@
 //! - [`gaussian`]: the normal distribution's log-density and entropy, and the losses;
 //! - [`clipped`]: PPO's clipped surrogate and clipped value losses;
 //! - [`tensors`]: conversions between rows of values and tensors;
-//! - [`layers`]: the variance floor and the checkpoint names of dense layers' variables.
+//! - [`layers`]: the variance floors and the checkpoint names of dense layers' variables.
 
 pub mod clipped;
 pub mod gaussian;
@@ -25,5 +25,5 @@ pub use gaussian::{actor_loss, critic_loss, entropy, log_density, LogDensity};
 pub use layers::MIN_VARIANCE;
 pub use lstm::{LstmActorCritic, LstmShape};
 pub use mlp::{MlpActor, MlpActorCritic, MlpCritic, MlpShape, Spread};
-pub use model::{sample_gaussian, ActorCritic};
+pub use model::{sample_gaussian, state_dependent_sample, ActorCritic};
 pub use tensors::{rows_tensor, values_of};

@@ -39,6 +39,15 @@ pub trait ActorCritic: Send {
         Ok((mean, variance, self.value(input)?))
     }
 
+    /// For state-dependent exploration (gSDE, see [`crate::policy::Spread::StateDependent`]):
+    /// the features `(batch, latent)` at an input tensor that the action noise is a linear
+    /// function of, and the standard deviations `(latent, action_size)` of the exploration
+    /// matrix's entries. `None` (the default) where each step's noise is drawn on its own
+    /// ([`sample_gaussian`]).
+    fn exploration_basis(&self, _input: &Tensor) -> Result<Option<(Tensor, Tensor)>> {
+        Ok(None)
+    }
+
     /// The variables that feed both the actor and the critic, with their checkpoint names.
     fn trunk_named_vars(&self) -> Vec<(String, Var)> {
         Vec::new()
@@ -138,4 +147,72 @@ pub fn sample_gaussian<R: Rng + ?Sized>(mean: &[f64], variance: &[f64], rng: &mu
         .zip(variance)
         .map(|(m, v)| m + v.sqrt() * rng.sample::<f64, _>(StandardNormal))
         .collect()
+}
+
+/// gSDE's actions for a batch of rows: row `i`'s coordinate `a` is
+/// `mean[i][a] + sum_j latent[i][j] * std[j][a] * draws[i][j][a]`, where `draws` holds one
+/// `latent x action_size` matrix of standard normal draws per row, so that row's exploration
+/// matrix is `std * draws` (elementwise). Everything is given row after row.
+pub fn state_dependent_sample(
+    mean: &[f64],
+    latent: &[f64],
+    std: &[f64],
+    draws: &[f64],
+    action_size: usize,
+) -> Vec<f64> {
+    let rows = mean.len() / action_size;
+    let width = latent.len() / rows;
+    let mut actions = mean.to_vec();
+    for (i, action) in actions.chunks_mut(action_size).enumerate() {
+        let features = &latent[i * width..(i + 1) * width];
+        let matrix = &draws[i * width * action_size..(i + 1) * width * action_size];
+        for (j, &feature) in features.iter().enumerate() {
+            for (a, x) in action.iter_mut().enumerate() {
+                let k = j * action_size + a;
+                *x += feature * std[k] * matrix[k];
+            }
+        }
+    }
+    actions
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn state_dependent_samples_are_the_features_times_the_exploration_matrix() {
+        // Two rows, two features, one action: row 0 is 1 + 1 * 0.5 * 1 + 2 * 2 * (-1) = -2.5,
+        // row 1 is -1 + 3 * 0.5 * 2 + 0 * 2 * 5 = 2.
+        let actions = state_dependent_sample(
+            &[1.0, -1.0],
+            &[1.0, 2.0, 3.0, 0.0],
+            &[0.5, 2.0],
+            &[1.0, -1.0, 2.0, 5.0],
+            1,
+        );
+        assert_eq!(actions, vec![-2.5, 2.0]);
+    }
+
+    #[test]
+    fn over_fresh_matrices_state_dependent_noise_has_the_policy_variance() {
+        // Features (1, -2, 0.5) and standard deviations (0.3, 0.2, 1.0): the variance the
+        // actor reports is 0.09 + 0.16 + 0.25 = 0.5.
+        let (latent, std) = ([1.0, -2.0, 0.5], [0.3, 0.2, 1.0]);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let n = 40_000;
+        let noise: Vec<f64> = (0..n)
+            .map(|_| {
+                let draws: Vec<f64> = (0..3).map(|_| rng.sample(StandardNormal)).collect();
+                state_dependent_sample(&[0.0], &latent, &std, &draws, 1)[0]
+            })
+            .collect();
+        let mean = noise.iter().sum::<f64>() / n as f64;
+        let variance = noise.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        // The sample variance's standard error is 0.5 * sqrt(2 / n), about 0.0035.
+        assert!(mean.abs() < 0.02, "{mean}");
+        assert!((variance - 0.5).abs() < 0.015, "{variance}");
+    }
 }

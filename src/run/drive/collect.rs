@@ -5,10 +5,12 @@
 use crate::algo::{A2cSettings, Rollout};
 use crate::env::{Env, VecEnv, VecStep};
 use crate::nn::{NonFinite, RewardScaler};
-use crate::policy::{sample_gaussian, values_of, ActorCritic};
+use crate::policy::{sample_gaussian, state_dependent_sample, values_of, ActorCritic};
 use crate::rng::RngState;
 use candle_core::Result;
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 /// An episode that ended during a rollout.
@@ -35,6 +37,10 @@ pub struct CollectorState {
     pub rng: RngState,
     /// Steps collected so far.
     pub steps: u64,
+    /// gSDE's standard normal draws of the environments' exploration matrices (empty without
+    /// gSDE, or before the first draw).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub exploration_draws: Vec<f64>,
 }
 
 /// Runs the policy in a vectorised environment and records rollouts.
@@ -48,6 +54,8 @@ pub struct RolloutCollector<E> {
     reward_scaler: Option<RewardScaler>,
     rng: ChaCha8Rng,
     steps: u64,
+    /// gSDE's exploration matrices, as standard normal draws (see [`state_dependent_sample`]).
+    exploration_draws: Vec<f64>,
     settings: A2cSettings,
 }
 
@@ -66,6 +74,7 @@ impl<E: Env> RolloutCollector<E> {
                 .then(|| RewardScaler::new(n, settings.gamma)),
             rng,
             steps: 0,
+            exploration_draws: Vec::new(),
             settings,
         }
     }
@@ -85,6 +94,7 @@ impl<E: Env> RolloutCollector<E> {
             reward_scaler: self.reward_scaler.clone(),
             rng: RngState::of(&self.rng),
             steps: self.steps,
+            exploration_draws: self.exploration_draws.clone(),
         })
     }
 
@@ -103,6 +113,7 @@ impl<E: Env> RolloutCollector<E> {
         self.scores = state.scores;
         self.reward_scaler = state.reward_scaler;
         self.steps = state.steps;
+        self.exploration_draws = state.exploration_draws;
         Ok(())
     }
 
@@ -142,7 +153,7 @@ impl<E: Env> RolloutCollector<E> {
         };
         let mut finished = Vec::new();
         let bound = model.action_bound();
-        for _ in 0..s.n_steps {
+        for t in 0..s.n_steps {
             if let Some(stats) = model.observation_normalizer_mut() {
                 stats.update(&self.observations);
             }
@@ -150,8 +161,16 @@ impl<E: Env> RolloutCollector<E> {
             let input = model.input_tensor(&observations)?;
             let (mean, variance, values) = model.policy_and_value(&input)?;
             let values = values_of(&values)?;
-            let (mean, variance) = (values_of(&mean)?, values_of(&variance)?);
-            let raw = sample_gaussian(&mean, &variance, &mut self.rng);
+            let raw = match model.exploration_basis(&input)? {
+                None => sample_gaussian(&values_of(&mean)?, &values_of(&variance)?, &mut self.rng),
+                Some((latent, std)) => {
+                    let (latent, std) = (values_of(&latent)?, values_of(&std)?);
+                    self.draw_exploration_matrices(t, n * std.len());
+                    let draws = &self.exploration_draws;
+                    let actions = model.action_size();
+                    state_dependent_sample(&values_of(&mean)?, &latent, &std, draws, actions)
+                }
+            };
             if let Some(bad) = raw.iter().find(|a| !a.is_finite()) {
                 return Err(NonFinite::error(format!("action ({bad})")));
             }
@@ -192,6 +211,22 @@ impl<E: Env> RolloutCollector<E> {
         }
         rollout.last_values = values_of(&model.value(&model.prepare(&self.observations)?)?)?;
         Ok((rollout, finished))
+    }
+
+    /// gSDE: draws every environment's exploration matrix afresh (`len` standard normal
+    /// draws in all) at step `t` of a rollout when one is due: at the first step of the run,
+    /// then every `sde_sample_freq` steps of each environment (0: at each rollout's first).
+    fn draw_exploration_matrices(&mut self, t: usize, len: usize) {
+        let step = self.steps / self.envs.len() as u64;
+        let due = match self.settings.sde_sample_freq as u64 {
+            0 => t == 0,
+            every => step.is_multiple_of(every),
+        };
+        if due || self.exploration_draws.len() != len {
+            self.exploration_draws = (0..len)
+                .map(|_| self.rng.sample::<f64, _>(StandardNormal))
+                .collect();
+        }
     }
 
     /// Adds `gamma * V(final observation)` to the reward of every truncated (and not
@@ -272,6 +307,58 @@ mod tests {
             raw[1] + Config::preset("a2c").unwrap().gamma * final_value,
             epsilon = 1e-9
         );
+    }
+
+    #[test]
+    fn gsde_draws_fresh_exploration_matrices_every_sde_sample_freq_steps() {
+        use crate::env::{Pendulum, PendulumSettings, TimeLimit};
+        use crate::policy::Spread;
+        use rand::SeedableRng;
+        let mut config = Config::preset("a2c").unwrap();
+        config.policy_spread = Spread::StateDependent;
+        config.log_std_init = -1.0;
+        let make = || TimeLimit::new(Pendulum::new(PendulumSettings::default()), 200);
+        let settings = A2cSettings {
+            n_steps: 6,
+            sde_sample_freq: 4,
+            ..config.a2c_settings()
+        };
+        let mut model = crate::run::pendulum::new_model(&make(), &config).unwrap();
+        let rng = ChaCha8Rng::seed_from_u64(1);
+        let envs = VecEnv::new(vec![make(), make()]);
+        let mut collector = RolloutCollector::new(envs, 9, rng, settings);
+        let mut actions_with_last_matrices = |collector: &mut RolloutCollector<_>| {
+            let (rollout, _) = collector.collect(&mut model).unwrap();
+            let draws = collector.state().unwrap().exploration_draws;
+            (0..6)
+                .map(|t| {
+                    // Step t's two environments, replayed with the matrices drawn last.
+                    let input = model
+                        .input_tensor(&rollout.observations[t * 6..(t + 1) * 6])
+                        .unwrap();
+                    let (mean, _) = model.policy(&input).unwrap();
+                    let (latent, std) = model.exploration_basis(&input).unwrap().unwrap();
+                    let values = |x: &candle_core::Tensor| values_of(x).unwrap();
+                    let replayed = state_dependent_sample(
+                        &values(&mean),
+                        &values(&latent),
+                        &values(&std),
+                        &draws,
+                        1,
+                    );
+                    let actual = &rollout.actions[t * 2..(t + 1) * 2];
+                    replayed
+                        .iter()
+                        .zip(actual)
+                        .all(|(r, a)| (r - a).abs() < 1e-9)
+                })
+                .collect::<Vec<bool>>()
+        };
+        // Draws at steps 0 and 4 of each environment, then 8 (the second rollout's third).
+        let first = actions_with_last_matrices(&mut collector);
+        assert_eq!(first, [false, false, false, false, true, true]);
+        let second = actions_with_last_matrices(&mut collector);
+        assert_eq!(second, [false, false, true, true, true, true]);
     }
 
     #[test]
