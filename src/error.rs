@@ -61,9 +61,13 @@ pub enum Error {
         /// The run folder, where known.
         run_dir: Option<PathBuf>,
     },
-    /// The run was stopped by Ctrl-C after writing its checkpoint.
-    #[error("interrupted; the run can be resumed")]
+    /// The run was stopped by a signal (Ctrl-C, SIGTERM, SIGHUP) after writing its
+    /// checkpoint.
+    #[error("interrupted")]
     Interrupted,
+    /// The command had nothing to do (a resumed run that had already stopped); not a failure.
+    #[error("{0}")]
+    NothingToDo(String),
     /// Drawing a plot or an animation failed.
     #[error("drawing {}: {message}", path.display())]
     Drawing {

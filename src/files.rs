@@ -3,6 +3,7 @@
 use crate::error::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard};
 
 /// The temporary name under which `path` is written before it is renamed into place: hidden,
 /// unique to this process, and with the same extension (image encoders choose the format by
@@ -23,6 +24,36 @@ pub fn temporary_path(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
+/// The temporary files being written now, by every thread.
+static IN_FLIGHT: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn in_flight() -> MutexGuard<'static, Vec<PathBuf>> {
+    IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Removes the temporary files being written now: for a process about to quit at once (a
+/// second Ctrl-C), so that it leaves no half-written file behind.
+pub fn remove_temporaries_in_flight() {
+    for tmp in in_flight().drain(..) {
+        let _ = std::fs::remove_file(tmp);
+    }
+}
+
+/// Removes the temporary files of [`temporary_path`] that earlier processes left in `dir` (a
+/// process killed while writing leaves its temporary behind). Only for a folder no other
+/// process is writing, such as a run folder whose lock this process holds.
+pub fn remove_stale_temporaries(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.filter_map(|e| e.ok()) {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') && name.contains(".tmp-") && entry.path().is_file() {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder is written and
 /// flushed to disk, then renamed over `path`, so a reader sees the old file or the new one,
 /// never a mixture.
@@ -41,7 +72,9 @@ pub fn write_atomic_with(
     write: impl FnOnce(&Path) -> std::io::Result<()>,
 ) -> Result<()> {
     let tmp = temporary_path(path);
+    in_flight().push(tmp.clone());
     let result = write(&tmp).and_then(|()| std::fs::rename(&tmp, path));
+    in_flight().retain(|p| p != &tmp);
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp);
         return Err(Error::io(path, e));

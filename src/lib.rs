@@ -43,5 +43,6 @@ pub mod report;
 pub mod rng;
 pub mod run;
 pub mod stats;
+pub mod text;
 
 pub use error::{Error, Result};

@@ -172,3 +172,44 @@ fn the_daily_record_adds_up_to_the_metrics() {
     let gross: f64 = market.row(LOOKBACK).iter().sum::<f64>() / 20.0;
     assert!((rows[0][0] - (gross - 0.001)).abs() < 1e-15);
 }
+
+#[test]
+fn a_bankrupt_portfolio_stops_at_its_ruin_without_ratios() {
+    // +1 in every stock (gross exposure 20, allowed without a limit) through 2008: the
+    // portfolio loses everything in the autumn.
+    let market = bundled("2007-06-01", Some("2009-12-31"));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("leverage.csv");
+    let mut text = String::from("date");
+    for t in market.tickers() {
+        write!(text, ",{t}").unwrap();
+    }
+    text.push('\n');
+    for d in &market.dates()[LOOKBACK..] {
+        write!(text, "{d}").unwrap();
+        for _ in market.tickers() {
+            text.push_str(",1");
+        }
+        text.push('\n');
+    }
+    std::fs::write(&path, text).unwrap();
+    let mut file = WeightsFile::read(&path, &market).unwrap();
+    let result = backtest(&market, &mut file, &BacktestSettings::default(), |_, _| {}).unwrap();
+    let ruin = result.ruined_on.expect("the account is ruined");
+    let last = result.days.last().unwrap();
+    assert_eq!(last.date, ruin);
+    assert_eq!(last.equity, 0.0);
+    assert!(result.days.iter().all(|d| d.portfolio_return >= -1.0));
+    assert!(result.days.len() < market.n_days() - LOOKBACK);
+    let m = &result.metrics;
+    assert_eq!((m.total_return, m.max_drawdown), (-1.0, 1.0));
+    assert_eq!((m.sharpe, m.sortino, m.calmar), (None, None, None));
+    // Equal weight over the same days is never ruined.
+    let baseline = backtest(
+        &market,
+        &mut EqualWeight,
+        &BacktestSettings::default(),
+        |_, _| {},
+    );
+    assert_eq!(baseline.unwrap().ruined_on, None);
+}

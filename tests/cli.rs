@@ -78,18 +78,13 @@ fn train_writes_a_complete_run_folder() {
     assert_eq!(first[2], first[3]);
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
     assert!(config.contains("seed = 7") && config.contains("max_episodes = 3"));
-    // No temporary file is left behind.
-    let hidden = std::fs::read_dir(dir)
+    // No temporary file is left behind; the hidden file left is the folder's lock.
+    let hidden: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
-        .filter(|e| {
-            e.as_ref()
-                .unwrap()
-                .file_name()
-                .to_string_lossy()
-                .starts_with('.')
-        })
-        .count();
-    assert_eq!(hidden, 0);
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|name| name.starts_with('.'))
+        .collect();
+    assert_eq!(hidden, [".a2c.lock"]);
 }
 
 #[test]
@@ -302,7 +297,7 @@ fn bad_arguments_and_files_give_one_line_and_status_2() {
         "--out",
         trained_run().to_str().unwrap(),
     ]);
-    assert_bad_input(&occupied, "already exists");
+    assert_bad_input(&occupied, "holds another run");
 }
 
 /// Copies the trained run into a fresh folder, lets `damage` change it, and returns the
@@ -486,4 +481,84 @@ fn a3c_trains_with_two_workers_and_stops_at_the_step_limit() {
     assert!((4000..4000 + 2 * 128).contains(&steps), "{steps}");
     let out = a2c(&["eval", dir.to_str().unwrap(), "--episodes", "2", "--json"]);
     assert!(out.status.success(), "{}", stderr(&out));
+}
+
+#[test]
+fn many_seeds_write_one_folder_each_and_a_summary_that_eval_confirms() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("seeds");
+    let out = a2c(&[
+        "train",
+        "pendulum",
+        "--preset",
+        "a2c",
+        "--seeds",
+        "3,5",
+        "--max-steps",
+        "4096",
+        "--set",
+        "eval_every_steps=2048",
+        "--set",
+        "eval_episodes=5",
+        "--out",
+        root.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    for file in ["seeds.csv", "seeds.md", "seeds.png", "seed3", "seed5"] {
+        assert!(root.join(file).exists(), "{file}");
+    }
+    let csv = std::fs::read_to_string(root.join("seeds.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2);
+    assert_eq!((rows[0][0], rows[1][0]), ("3", "5"));
+    // The summary's figure for seed 5 is what `a2c eval` says of its folder.
+    let eval = a2c(&["eval", root.join("seed5").to_str().unwrap(), "--json"]);
+    assert!(eval.status.success(), "{}", stderr(&eval));
+    let eval: serde_json::Value = serde_json::from_str(&stdout(&eval)).unwrap();
+    let summarised: f64 = rows[1][4].parse().unwrap();
+    assert_eq!(eval["mean_return"].as_f64().unwrap(), summarised);
+    assert!(stdout(&out).contains("worst seed"), "{}", stdout(&out));
+}
+
+#[test]
+fn the_first_ctrl_c_ends_a_long_eval_at_once() {
+    let dir = trained_run();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_a2c"))
+        .args(["eval", dir.to_str().unwrap(), "--episodes", "1000000"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let sent = std::time::Instant::now();
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    // Nothing is training, so nothing waits for a checkpoint.
+    assert_eq!(child.wait().unwrap().code(), Some(130));
+    assert!(sent.elapsed() < std::time::Duration::from_secs(5));
+}
+
+#[test]
+fn backtest_outputs_are_checked_before_the_work() {
+    for (args, needle) in [
+        (
+            ["--plot", "equity.jpg"],
+            "--plot equity.jpg: expected a file name ending in .png",
+        ),
+        (
+            ["--daily", "no-such-folder/d.csv"],
+            "the folder no-such-folder does not exist",
+        ),
+        (["--plot", "."], "ending in .png"),
+    ] {
+        let mut line = vec!["backtest", "equal-weight"];
+        line.extend(args);
+        assert_bad_input(&a2c(&line), needle);
+    }
 }

@@ -1,8 +1,9 @@
 //! Crash safety: a training process killed at a random moment (SIGKILL) or stopped with Ctrl-C
-//! (SIGINT) leaves a run folder whose every file is readable and complete, and `a2c resume`
-//! then finishes the run with exactly the scores and weights of an uninterrupted run. Also the
-//! numerical guard: a NaN stops training with a message naming the step and the quantity, and
-//! the last checkpoint stays intact.
+//! (SIGINT), SIGTERM or SIGHUP leaves a run folder whose every file is readable and complete,
+//! and `a2c resume` then finishes the run with exactly the scores and weights of an
+//! uninterrupted run. A run folder has one writer, and resume refuses a resume file that is
+//! not the folder's own. Also the numerical guard: a NaN stops training with a message naming
+//! the step and the quantity, and the last checkpoint stays intact.
 
 mod common;
 
@@ -41,7 +42,8 @@ fn assert_folder_complete(dir: &Path) {
     run::resume::load(&dir.join(run::resume::RESUME_FILE)).unwrap();
     for entry in std::fs::read_dir(dir).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!name.starts_with('.'), "temporary file {name} left behind");
+        let temporary = name.starts_with('.') && name != run::folder::LOCK_FILE;
+        assert!(!temporary, "temporary file {name} left behind");
     }
 }
 
@@ -81,14 +83,22 @@ fn check_resume_matches(name: &str, extra: &[&str], signal: &str) {
 
     let cut = tmp.path().join(format!("{name}-cut"));
     let status = interrupt(&cut, extra, signal, name.len() as u64);
-    if signal == "-INT" {
-        // A clean stop: checkpoint written, exit status 130.
-        assert_eq!(status.code(), Some(130), "{name}");
-    } else if status.success() {
+    // A clean stop: checkpoint written, exit status 128 + the signal's number.
+    let clean_stop = match signal {
+        "-INT" => Some(130),
+        "-TERM" => Some(143),
+        "-HUP" => Some(129),
+        _ => None,
+    };
+    match clean_stop {
+        Some(code) => assert_eq!(status.code(), Some(code), "{name}"),
         // The run finished before the signal arrived; nothing to resume.
-        return;
+        None if status.success() => return,
+        None => {}
     }
     assert_folder_complete(&cut);
+    // A killed writer may leave a half-written temporary; the next writer removes it.
+    std::fs::write(cut.join(".checkpoint.tmp-4194305.json"), "{\"half\": ").unwrap();
     let out = a2c(&["resume", cut.to_str().unwrap()]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert_folder_complete(&cut);
@@ -176,6 +186,132 @@ fn ctrl_c_stops_cleanly_with_a_checkpoint_and_resume_finishes_the_run() {
         "checkpoint_every_steps=4000",
     ];
     check_resume_matches("a2c-int", &extra, "-INT");
+}
+
+#[test]
+fn sigterm_stops_cleanly_with_a_checkpoint_and_resume_finishes_the_run() {
+    let extra = [
+        "--preset",
+        "ppo",
+        "--max-steps",
+        "16384",
+        "--set",
+        "n_steps=256",
+        "--set",
+        "ppo_epochs=2",
+        "--set",
+        "checkpoint_every_steps=2048",
+    ];
+    check_resume_matches("ppo-term", &extra, "-TERM");
+}
+
+#[test]
+fn sighup_stops_cleanly_with_a_checkpoint_and_resume_finishes_the_run() {
+    let extra = [
+        "--preset",
+        "book",
+        "--episodes",
+        "60",
+        "--set",
+        "checkpoint_every_steps=1000",
+    ];
+    check_resume_matches("book-hup", &extra, "-HUP");
+}
+
+/// Starts a long run into `dir` and returns it once its first resume point exists.
+fn long_run(dir: &Path) -> std::process::Child {
+    let args = train_args(dir, &["--preset", "a2c", "--max-steps", "100000000"]);
+    let child = Command::new(env!("CARGO_BIN_EXE_a2c"))
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !dir.join(run::resume::RESUME_FILE).exists() {
+        assert!(start.elapsed() < Duration::from_secs(60), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child
+}
+
+#[test]
+fn a_run_folder_has_one_writer() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let mut child = long_run(&dir);
+    let pid = child.id().to_string();
+    let second = a2c(&train_args(
+        &dir,
+        &["--preset", "a2c", "--max-steps", "2000"],
+    ));
+    let resumed = a2c(&["resume", dir.to_str().unwrap(), "--max-steps", "200000000"]);
+    let overwriting = a2c(&train_args(&dir, &["--overwrite", "--max-steps", "2000"]));
+    Command::new("kill").args(["-TERM", &pid]).status().unwrap();
+    assert_eq!(child.wait().unwrap().code(), Some(143));
+    for out in [second, resumed, overwriting] {
+        assert_eq!(out.status.code(), Some(2));
+        let err = text(&out.stderr);
+        assert!(err.contains(&format!("in use by process {pid}")), "{err}");
+    }
+    // Once the writer is gone (however it ended), the folder is free again: this resume gets
+    // past the lock to say that a limit of one step is already reached.
+    let out = a2c(&["resume", dir.to_str().unwrap(), "--max-steps", "1"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("already stopped"));
+}
+
+#[test]
+fn resume_refuses_a_foreign_resume_file_and_an_edited_config() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    for (dir, seed) in [(&a, "1"), (&b, "2")] {
+        let args = train_args(
+            dir,
+            &["--preset", "a2c", "--max-steps", "4096", "--seed", seed],
+        );
+        assert!(a2c(&args).status.success());
+    }
+    let resume = |dir: &Path| a2c(&["resume", dir.to_str().unwrap(), "--max-steps", "8192"]);
+    // A finished run resumed without a new limit has nothing to do, and says so.
+    let done = a2c(&["resume", a.to_str().unwrap()]);
+    assert_eq!(done.status.code(), Some(0));
+    assert!(text(&done.stdout).contains("already stopped"));
+    // config.toml edited since the run started.
+    let config = std::fs::read_to_string(a.join("config.toml")).unwrap();
+    std::fs::write(
+        a.join("config.toml"),
+        config.replace("gamma = 0.92", "gamma = 0.95"),
+    )
+    .unwrap();
+    let out = resume(&a);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains("config.toml") && err.contains("gamma: 0.92 in the run, 0.95 in the file"),
+        "{err}"
+    );
+    std::fs::write(a.join("config.toml"), &config).unwrap();
+    // A resume file copied from another run.
+    let own = std::fs::read(a.join(run::resume::RESUME_FILE)).unwrap();
+    std::fs::copy(
+        b.join(run::resume::RESUME_FILE),
+        a.join(run::resume::RESUME_FILE),
+    )
+    .unwrap();
+    let out = resume(&a);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("belongs to run"),
+        "{}",
+        text(&out.stderr)
+    );
+    // Its own file back, and a new limit: the run continues and config.toml says so.
+    std::fs::write(a.join(run::resume::RESUME_FILE), own).unwrap();
+    let out = resume(&a);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let config = std::fs::read_to_string(a.join("config.toml")).unwrap();
+    assert!(config.contains("max_steps = 8192"), "{config}");
 }
 
 #[test]

@@ -968,7 +968,14 @@ fn bad_price_folders_and_backtest_options_are_refused_with_one_line() {
             &good,
             good.data(),
             &["--cost-bps=-5"],
-            &["--cost-bps", "-5 basis points", "at least 0"],
+            &["--cost-bps", "-5 basis points", "from 0 to 10000"],
+        ),
+        (
+            "absurd costs",
+            &good,
+            good.data(),
+            &["--cost-bps=1e308"],
+            &["--cost-bps", "from 0 to 10000"],
         ),
         (
             "NaN costs",

@@ -207,3 +207,59 @@ fn bench_names_its_rows_when_none_matches() {
     let stderr = text(&out.stderr);
     assert!(stderr.contains("lstm_*"), "{stderr}");
 }
+
+#[test]
+fn many_trading_seeds_write_one_folder_each_and_an_in_sample_summary() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("seeds");
+    let mut args = vec![
+        "train",
+        "trade",
+        "--preset",
+        "a2c",
+        "--seeds",
+        "0-1",
+        "--universe",
+        "3",
+        "--max-steps",
+        "128",
+        "--set",
+        "max_episode_steps=16",
+        "--out",
+        root.to_str().unwrap(),
+    ];
+    args.extend(SMALL);
+    let out = a2c(&args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    for file in ["seeds.csv", "seeds.md", "seeds.png", "seed0", "seed1"] {
+        assert!(root.join(file).exists(), "{file}");
+    }
+    let csv = std::fs::read_to_string(root.join("seeds.csv")).unwrap();
+    let rows: Vec<Vec<String>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    assert_eq!(rows.len(), 2);
+    // The in-sample figures are what `a2c backtest` says of the same folder over its dates,
+    // with the preset's costs.
+    let backtest = a2c(&[
+        "backtest",
+        root.join("seed1").to_str().unwrap(),
+        "--to",
+        "2006-06-30",
+        "--cost-bps",
+        "10",
+        "--json",
+    ]);
+    assert!(backtest.status.success(), "{}", text(&backtest.stderr));
+    let json: serde_json::Value = serde_json::from_str(&text(&backtest.stdout)).unwrap();
+    let total: f64 = rows[1][6].parse().unwrap();
+    let reported = json.to_string();
+    assert!(
+        reported.contains(&format!("{total}")),
+        "{total} not in {reported}"
+    );
+    let stdout = text(&out.stdout);
+    assert!(stdout.contains("--from 2006-07-01"), "{stdout}");
+}

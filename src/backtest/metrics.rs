@@ -50,6 +50,20 @@ pub struct Metrics {
 }
 
 impl Metrics {
+    /// These metrics for an account whose value reached zero: everything lost, no ratios (a
+    /// Sharpe ratio of a bankrupt account means nothing).
+    pub fn ruined(self) -> Metrics {
+        Metrics {
+            total_return: -1.0,
+            annualised_return: -1.0,
+            sharpe: None,
+            sortino: None,
+            calmar: None,
+            max_drawdown: 1.0,
+            ..self
+        }
+    }
+
     /// The metrics of daily `returns` with the day's `turnover` and game `rewards`.
     ///
     /// # Panics

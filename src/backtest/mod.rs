@@ -11,12 +11,14 @@
 //!
 //! The built-in [`baselines`] are equal weight rebalanced daily, buy and hold, and cash;
 //! [`weights_file::WeightsFile`] plays dated weights from a CSV file; [`AgentPolicy`] plays a
-//! trained trading agent's mean action.
+//! trained trading agent's mean action; [`seeds`] trains several seeds of the trading agent
+//! and backtests each in sample.
 
 pub mod agent;
 pub mod baselines;
 pub mod metrics;
 pub mod plot;
+pub mod seeds;
 pub mod weights_file;
 
 pub use agent::AgentPolicy;
@@ -102,6 +104,9 @@ pub struct BacktestResult {
     pub days: Vec<DailyRecord>,
     /// The metrics of the scored days.
     pub metrics: Metrics,
+    /// The day the portfolio's value reached zero, if it did: the backtest stops there (a
+    /// ruined account cannot trade on), and its ratios are not given.
+    pub ruined_on: Option<NaiveDate>,
 }
 
 impl BacktestResult {
@@ -127,7 +132,8 @@ impl BacktestResult {
 }
 
 /// Plays `policy` over `data` (restricted to the policy's universe, as if only those stocks
-/// had been loaded), calling `progress(done, total)` after each scored day.
+/// had been loaded), calling `progress(done, total)` after each scored day. A day that loses
+/// the whole portfolio (or more: a loss is at most everything) ends the backtest there.
 ///
 /// Fails if the policy's universe has a ticker the data lacks, the market has fewer than
 /// `LOOKBACK + 1` days, the settings are invalid, or the policy fails or answers with the
@@ -165,6 +171,7 @@ pub fn backtest(
     let mut tracker = RewardTracker::new(settings.reward);
     let mut available = vec![false; n];
     let mut equity = 1.0;
+    let mut ruined_on = None;
     let mut records = Vec::with_capacity(days - LOOKBACK);
     for (t, &date) in dates.iter().enumerate().skip(LOOKBACK) {
         for (col, a) in available.iter_mut().enumerate() {
@@ -181,28 +188,38 @@ pub fn backtest(
         check_weights(policy.name(), &decision, &weights)?;
         let target = settings.trading.target(&weights);
         let trade = account.trade(&target, market.row(t), &settings.trading);
-        equity *= 1.0 + trade.net_return;
+        // A loss of everything or more (leverage, costs) ends the account.
+        let net_return = trade.net_return.max(-1.0);
+        equity *= 1.0 + net_return;
         records.push(DailyRecord {
             date,
-            portfolio_return: trade.net_return,
+            portfolio_return: net_return,
             equity,
             turnover: trade.turnover,
-            reward: tracker.push(trade.net_return),
+            reward: tracker.push(net_return),
         });
         progress(t + 1 - LOOKBACK, days - LOOKBACK);
+        if equity <= 0.0 {
+            ruined_on = Some(date);
+            break;
+        }
     }
     let column = |f: fn(&DailyRecord) -> f64| records.iter().map(f).collect::<Vec<f64>>();
-    let metrics = Metrics::compute(
+    let mut metrics = Metrics::compute(
         &column(|d| d.portfolio_return),
         &column(|d| d.turnover),
         &column(|d| d.reward),
     );
+    if ruined_on.is_some() {
+        metrics = metrics.ruined();
+    }
     Ok(BacktestResult {
         name: policy.name().to_string(),
         tickers: market.tickers().to_vec(),
         lookback_start: dates[0],
         days: records,
         metrics,
+        ruined_on,
     })
 }
 

@@ -14,7 +14,7 @@ use crate::run::trading;
 use chrono::NaiveDate;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The bundled data set (20 S&P 500 stocks, see its SOURCE.md), found from any working folder.
 pub const DEFAULT_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/sp500");
@@ -63,6 +63,13 @@ pub struct BacktestArgs {
 
 /// Runs `a2c backtest`.
 pub fn run(args: BacktestArgs) -> Result<()> {
+    // Checked before the work, so that a typo costs nothing.
+    if let Some(path) = &args.daily {
+        check_output(path, "--daily", "csv")?;
+    }
+    if let Some(path) = &args.plot {
+        check_output(path, "--plot", "png")?;
+    }
     let report = Report::compute(&args)?;
     if args.json {
         println!("{}", report.json());
@@ -80,6 +87,27 @@ pub fn run(args: BacktestArgs) -> Result<()> {
         equity_and_drawdowns(&report.results, &title, path)?;
     }
     Ok(())
+}
+
+/// Refuses an output path (of option `flag`) that cannot be written as a `.extension` file:
+/// another extension, a folder, or a parent folder that does not exist.
+fn check_output(path: &Path, flag: &str, extension: &str) -> Result<()> {
+    let refuse = |why: String| Err(Error::Argument(format!("{flag} {}: {why}", path.display())));
+    if !path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case(extension))
+    {
+        return refuse(format!("expected a file name ending in .{extension}"));
+    }
+    if path.is_dir() {
+        return refuse("is a folder; expected a file name".into());
+    }
+    match path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(parent) if !parent.is_dir() => {
+            refuse(format!("the folder {} does not exist", parent.display()))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// Parses a `--from` or `--to` date.
@@ -268,6 +296,15 @@ impl Report {
         for note in &self.notes {
             let _ = writeln!(out, "{note}");
         }
+        for r in &self.results {
+            if let Some(day) = r.ruined_on {
+                let _ = writeln!(
+                    out,
+                    "ruin: {}'s portfolio lost all its value on {day}; its backtest stops there, without ratios",
+                    r.name
+                );
+            }
+        }
         if !self.skipped.is_empty() {
             let _ = writeln!(
                 out,
@@ -308,6 +345,7 @@ impl Report {
                     "lookback_start": r.lookback_start.to_string(),
                     "first_day": r.days[0].date.to_string(),
                     "last_day": r.days[r.days.len() - 1].date.to_string(),
+                    "ruined_on": r.ruined_on.map(|d| d.to_string()),
                     "metrics": r.metrics,
                 })
             })

@@ -4,6 +4,8 @@
 use crate::error::{Error, Result};
 use crate::records::EvalRecord;
 use crate::run::checkpoint::BEST;
+use crate::run::folder;
+use crate::run::resume::RESUME_FILE;
 use crate::run::{RunFiles, TrainingOutcome};
 
 /// Prints why a run stopped (`after_interrupt` follows the step count of an interrupted
@@ -31,7 +33,12 @@ pub fn print_outcome(outcome: &TrainingOutcome, after_interrupt: &str) {
 pub fn print_pendulum_run(result: &RunFiles) -> Result<()> {
     let outcome = &result.outcome;
     let board = &outcome.scoreboard;
-    let resume = format!("`a2c resume {}` continues", result.dir.display());
+    let resume = if result.dir.join(RESUME_FILE).exists() {
+        format!("`a2c resume {}` continues", result.dir.display())
+    } else {
+        // A3C keeps no resume point (its workers are not reproducible).
+        "this run cannot be resumed (A3C keeps no resume point); its weights are in checkpoint.safetensors".into()
+    };
     print_outcome(outcome, &resume);
     if let Some(eval) = board.evals.last() {
         println!("last evaluation {}", describe(eval));
@@ -44,18 +51,19 @@ pub fn print_pendulum_run(result: &RunFiles) -> Result<()> {
             result.dir.display()
         );
     }
-    println!(
-        "{} steps in {:.1} s; wrote {}/{{config.toml, scores.csv, {}checkpoint.safetensors, checkpoint.json, resume.safetensors, learning_curve.png}}",
-        outcome.steps,
-        board.elapsed(),
-        result.dir.display(),
-        match (board.evals.is_empty(), kept_best) {
-            (true, _) => "",
-            (false, false) => "evals.csv, ",
-            (false, true) => "evals.csv, best.safetensors, best.json, ",
-        },
-    );
+    print_written(result);
     interrupted_is_an_error(outcome)
+}
+
+/// Prints the steps, the time and the files the run in `result` wrote.
+pub fn print_written(result: &RunFiles) {
+    println!(
+        "{} steps in {:.1} s; wrote {}/{{{}}}",
+        result.outcome.steps,
+        result.outcome.scoreboard.elapsed(),
+        result.dir.display(),
+        folder::files_in(&result.dir).join(", ")
+    );
 }
 
 /// An evaluation during training in words: when, how many episodes, mean and standard error.

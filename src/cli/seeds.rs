@@ -1,11 +1,16 @@
-//! `a2c train pendulum --seeds A-B`: one run per seed, concurrently, and their summary.
+//! `a2c train pendulum --seeds A-B` and `a2c train trade --seeds A-B`: one run per seed,
+//! concurrently, and their summary.
 
+use crate::backtest::seeds::{trade_seeds_csv, trade_seeds_markdown, train_trade_seed};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::write_atomic;
 use crate::report::plot::seed_curves;
-use crate::run::folder;
-use crate::run::seeds::{seeds_csv, seeds_markdown, train_seeds, FinalEvaluation, SeedResult};
+use crate::run::seeds::{
+    seeds_csv, seeds_markdown, train_pendulum_seed, train_seeds, FinalEvaluation, SeedResult,
+    SeedsOutcome,
+};
+use crate::run::{folder, trading};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
 
@@ -17,8 +22,121 @@ const FINAL_EVALUATION: FinalEvaluation = FinalEvaluation {
 
 /// Trains `config` once per seed into a fresh folder (`out`, or `runs/pendulum-PRESET-seeds`)
 /// and writes and prints the summary.
-pub fn train(config: &Config, preset: &str, seeds: &[u64], out: Option<&Path>) -> Result<()> {
-    let root = folder::create_run_folder(out, &format!("pendulum-{preset}-seeds"))?;
+pub fn train(
+    config: &Config,
+    preset: &str,
+    seeds: &[u64],
+    out: Option<&Path>,
+    overwrite: bool,
+) -> Result<()> {
+    let folder = folder::create_run_folder(out, &format!("pendulum-{preset}-seeds"), overwrite)?;
+    let root = folder.dir.clone();
+    let outcome = run_seeds(
+        preset,
+        seeds,
+        &root,
+        |seed| train_pendulum_seed(config, seed, &root, FINAL_EVALUATION),
+        |r| format!("seed {}: eval {:.1}", r.seed, r.latest.mean_return),
+    );
+    let results = outcome.done;
+    if !results.is_empty() {
+        let title = format!("Pendulum, preset {preset}, {} seeds", results.len());
+        let markdown = seeds_markdown(&results, &title);
+        let curves: Vec<Vec<(u64, f64)>> = results.iter().map(|r| r.curve.clone()).collect();
+        let axis = "deterministic eval: mean return";
+        write_summary(
+            &root,
+            &seeds_csv(&results),
+            &markdown,
+            &curves,
+            &title,
+            axis,
+        )?;
+        print_eval_command(&results);
+    }
+    finish(
+        outcome.failed,
+        &outcome.not_started,
+        &root,
+        seeds.len(),
+        results.len(),
+    )
+}
+
+/// Trains the trading `config` once per seed on the prices of `data` into a fresh folder
+/// (`out`, or `runs/trade-PRESET-seeds`), backtests each seed over its training dates, and
+/// writes and prints the summary.
+pub fn train_trade(
+    config: &Config,
+    preset: &str,
+    seeds: &[u64],
+    data: &Path,
+    out: Option<&Path>,
+    overwrite: bool,
+) -> Result<()> {
+    // The data and the settings are checked once, before any folder is made.
+    trading::prepare_game(config, trading::load_market(data, config)?)?;
+    let folder = folder::create_run_folder(out, &format!("trade-{preset}-seeds"), overwrite)?;
+    let root = folder.dir.clone();
+    let outcome = run_seeds(
+        preset,
+        seeds,
+        &root,
+        |seed| train_trade_seed(config, data, seed, &root),
+        |r| {
+            let sharpe = r
+                .in_sample
+                .sharpe
+                .map_or("n/a".into(), |s| format!("{s:.3}"));
+            format!("seed {}: in-sample Sharpe {sharpe}", r.seed)
+        },
+    );
+    let results = outcome.done;
+    if !results.is_empty() {
+        let title = format!("Trading, preset {preset}, {} seeds", results.len());
+        let markdown = trade_seeds_markdown(&results, &title);
+        let curves: Vec<Vec<(u64, f64)>> = results.iter().map(|r| r.curve.clone()).collect();
+        let axis = format!(
+            "training score: mean of the last {} episodes",
+            config.solve_window
+        );
+        write_summary(
+            &root,
+            &trade_seeds_csv(&results),
+            &markdown,
+            &curves,
+            &title,
+            &axis,
+        )?;
+        let after_training = config.date_range().to.and_then(|to| to.succ_opt());
+        match (results.first(), after_training) {
+            (Some(first), Some(next_day)) => println!(
+                "judge them out of sample, on the dates after training: `a2c backtest {} --from {next_day} --cost-bps 10`",
+                first.dir.display()
+            ),
+            _ => println!(
+                "these runs trained up to the end of the data; train with --to YYYY-MM-DD to keep later years out of sample"
+            ),
+        }
+    }
+    finish(
+        outcome.failed,
+        &outcome.not_started,
+        &root,
+        seeds.len(),
+        results.len(),
+    )
+}
+
+/// Runs `run_seed` for every seed, as many at a time as the machine has cores, under a
+/// progress bar that shows `message` of each finished seed.
+fn run_seeds<R: Send>(
+    preset: &str,
+    seeds: &[u64],
+    root: &Path,
+    run_seed: impl Fn(u64) -> Result<R> + Sync,
+    message: impl Fn(&R) -> String + Sync,
+) -> SeedsOutcome<R> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = cores.min(seeds.len()).max(1);
     let bar = ProgressBar::new(seeds.len() as u64);
@@ -31,23 +149,32 @@ pub fn train(config: &Config, preset: &str, seeds: &[u64], out: Option<&Path>) -
         seeds.len(),
         root.display()
     );
-    let outcome = train_seeds(config, seeds, &root, threads, FINAL_EVALUATION, |r| {
+    // A stop request lets the running seeds checkpoint and the summary of the finished ones
+    // be written.
+    let _training = crate::run::Training::begin();
+    let outcome = train_seeds(seeds, threads, run_seed, |r| {
         bar.inc(1);
-        bar.set_message(format!("seed {}: eval {:.1}", r.seed, r.latest.mean_return));
+        bar.set_message(message(r));
     });
     bar.finish_and_clear();
-    let results = outcome.done;
-    if results.is_empty() {
-        return finish(outcome.failed, &outcome.not_started, &root, seeds.len(), 0);
-    }
-    let title = format!("Pendulum, preset {preset}, {} seeds", results.len());
-    let markdown = seeds_markdown(&results, &title);
-    write_atomic(&root.join("seeds.csv"), seeds_csv(&results).as_bytes())?;
+    outcome
+}
+
+/// Writes `seeds.csv`, `seeds.md` and (where every seed has a curve) `seeds.png` into `root`,
+/// and prints the table.
+fn write_summary(
+    root: &Path,
+    csv: &str,
+    markdown: &str,
+    curves: &[Vec<(u64, f64)>],
+    title: &str,
+    axis: &str,
+) -> Result<()> {
+    write_atomic(&root.join("seeds.csv"), csv.as_bytes())?;
     write_atomic(&root.join("seeds.md"), markdown.as_bytes())?;
-    let curves: Vec<Vec<(u64, f64)>> = results.iter().map(|r| r.curve.clone()).collect();
     let plotted = curves.iter().all(|c| !c.is_empty());
     if plotted {
-        seed_curves(&curves, &title, &root.join("seeds.png"))?;
+        seed_curves(curves, title, axis, &root.join("seeds.png"))?;
     }
     print!("{markdown}");
     println!(
@@ -55,14 +182,7 @@ pub fn train(config: &Config, preset: &str, seeds: &[u64], out: Option<&Path>) -
         root.display(),
         if plotted { ", seeds.png" } else { "" }
     );
-    print_eval_command(&results);
-    finish(
-        outcome.failed,
-        &outcome.not_started,
-        &root,
-        seeds.len(),
-        results.len(),
-    )
+    Ok(())
 }
 
 /// Reports the seeds that did not finish; an interrupted or unstarted seed makes the command

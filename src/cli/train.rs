@@ -19,6 +19,7 @@ use std::path::{Path, PathBuf};
     a2c train pendulum --preset book --seed 3 --episodes 500 --out runs/book3\n  \
     a2c train pendulum --preset a2c --max-steps 200000 --target -200\n  \
     a2c train pendulum --preset a2c --seeds 0-19 --out runs/a2c-seeds\n  \
+    a2c train trade --preset a2c --to 2016-12-31 --seeds 0-3\n  \
     a2c train pendulum --set gamma=0.95 --set log_density=exact\n  \
     a2c train trade --preset book --from 2005-01-01 --to 2016-12-31\n  \
     a2c train trade --preset a2c --universe 10 --cost-bps 10 --data prices/")]
@@ -40,10 +41,10 @@ pub struct TrainArgs {
     #[arg(long, value_parser = toml_integer())]
     pub seed: Option<u64>,
     /// Train one run per seed (`0-19`, `0,3,7` or a mix), as many at a time as the machine
-    /// has cores, each in `OUT/seedN`; then evaluate each seed's latest and best-evaluated
-    /// weights over 1000 episodes (as `a2c eval` does) and write `OUT/seeds.csv`,
-    /// `OUT/seeds.md` and `OUT/seeds.png` (every seed's evaluations, their mean and a band).
-    /// Pendulum only.
+    /// has cores, each in `OUT/seedN`, and write `OUT/seeds.csv`, `OUT/seeds.md` and
+    /// `OUT/seeds.png` (every seed's curve, their mean and a band). Pendulum: each seed's
+    /// latest and best-evaluated weights evaluated over 1000 episodes (as `a2c eval` does);
+    /// trade: each seed's mean action backtested over its own training dates (in sample).
     #[arg(long, value_name = "SEEDS", conflicts_with = "seed", value_parser = parse_seed_list)]
     pub seeds: Option<SeedList>,
     /// Episodes to run at most (same as `--set max_episodes=N`).
@@ -61,6 +62,10 @@ pub struct TrainArgs {
     /// The run folder (must be new or empty). Default: runs/ENV-PRESET-seedN.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Replace the earlier run in --out: its files (config, scores, checkpoints, resume file,
+    /// plots, a --seeds summary and its seed folders) are removed first; other files stay.
+    #[arg(long, requires = "out")]
+    pub overwrite: bool,
     /// The trading game's options.
     #[command(flatten)]
     pub trade: TradeArgs,
@@ -110,14 +115,17 @@ impl TrainArgs {
 /// Runs `a2c train`.
 pub fn run(args: TrainArgs) -> Result<()> {
     let (preset, config) = args.config()?;
-    let out = args.out.as_deref();
+    let (out, overwrite) = (args.out.as_deref(), args.overwrite);
+    let data = args.trade.data_dir();
     match (args.env, &args.seeds) {
-        (EnvName::Pendulum, Some(seeds)) => super::seeds::train(&config, &preset, &seeds.0, out),
-        (EnvName::Trade, Some(_)) => Err(Error::Argument(
-            "--seeds trains Pendulum only for now; run `a2c train trade --seed N` per seed".into(),
-        )),
-        (EnvName::Pendulum, None) => train_pendulum(&config, &preset, out),
-        (EnvName::Trade, None) => train_trade::train(&config, &preset, &args.trade.data_dir(), out),
+        (EnvName::Pendulum, Some(seeds)) => {
+            super::seeds::train(&config, &preset, &seeds.0, out, overwrite)
+        }
+        (EnvName::Trade, Some(seeds)) => {
+            super::seeds::train_trade(&config, &preset, &seeds.0, &data, out, overwrite)
+        }
+        (EnvName::Pendulum, None) => train_pendulum(&config, &preset, out, overwrite),
+        (EnvName::Trade, None) => train_trade::train(&config, &preset, &data, out, overwrite),
     }
 }
 
@@ -131,13 +139,19 @@ fn parse_seed_list(text: &str) -> std::result::Result<SeedList, String> {
 }
 
 /// Trains on the Pendulum with `config` and writes the run folder.
-fn train_pendulum(config: &Config, preset: &str, out: Option<&Path>) -> Result<()> {
+fn train_pendulum(
+    config: &Config,
+    preset: &str,
+    out: Option<&Path>,
+    overwrite: bool,
+) -> Result<()> {
     let base = format!("pendulum-{preset}-seed{}", config.seed);
-    let dir = folder::create_run_folder(out, &base)?;
+    let folder = folder::create_run_folder(out, &base, overwrite)?;
+    let dir = &folder.dir;
     let mut bar = TrainingBar::pendulum(config);
     let result = run::train_pendulum(
         config,
-        &dir,
+        dir,
         |event| bar.show(event),
         |model| println!("{}", model.summary()),
     );

@@ -2,7 +2,7 @@
 //! actor-critic on that game.
 
 use super::backtest::DEFAULT_DATA;
-use super::outcome::{interrupted_is_an_error, print_outcome};
+use super::outcome::{interrupted_is_an_error, print_outcome, print_written};
 use super::progress::TrainingBar;
 use crate::config::Config;
 use crate::env::portfolio::LOOKBACK;
@@ -73,7 +73,13 @@ impl TradeArgs {
 }
 
 /// Trains the trading agent with `config` on the prices in `data` and writes the run folder.
-pub fn train(config: &Config, preset: &str, data: &Path, out: Option<&Path>) -> Result<()> {
+pub fn train(
+    config: &Config,
+    preset: &str,
+    data: &Path,
+    out: Option<&Path>,
+    overwrite: bool,
+) -> Result<()> {
     let loaded = trading::load_market(data, config)?;
     let market = &loaded.market;
     let days = market.n_days();
@@ -96,7 +102,8 @@ pub fn train(config: &Config, preset: &str, data: &Path, out: Option<&Path>) -> 
     );
     let game = trading::prepare_game(config, loaded)?;
     let base = format!("trade-{preset}-seed{}", config.seed);
-    let dir = folder::create_run_folder(out, &base)?;
+    let folder = folder::create_run_folder(out, &base, overwrite)?;
+    let dir = &folder.dir;
     let total = if config.max_steps > 0 {
         config.max_steps
     } else {
@@ -107,21 +114,18 @@ pub fn train(config: &Config, preset: &str, data: &Path, out: Option<&Path>) -> 
         config,
         data,
         game,
-        &dir,
+        dir,
         |event| bar.show(event),
         |model| println!("{}", model.summary()),
     );
     bar.finish();
     let result = result?;
     let outcome = &result.outcome;
-    let board = &outcome.scoreboard;
-    print_outcome(outcome, "trading runs cannot be resumed");
-    println!(
-        "{} steps in {:.1} s; wrote {}/{{config.toml, scores.csv, checkpoint.safetensors, checkpoint.json, learning_curve.png}}",
-        outcome.steps,
-        board.elapsed(),
-        result.dir.display(),
+    print_outcome(
+        outcome,
+        "trading runs cannot be resumed yet; its weights are in checkpoint.safetensors",
     );
+    print_written(&result);
     println!(
         "backtest it: a2c backtest {} --from 2017-01-01 --cost-bps 10",
         result.dir.display()

@@ -3,6 +3,7 @@
 
 use super::schema::{Config, PRESETS};
 use crate::error::{Error, Result};
+use crate::text::{clip, one_line, quote};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -87,7 +88,7 @@ impl Config {
     /// Applies one `key=value` override; the value is read as TOML (`0.95`, `true`, `"v0"`),
     /// and a bare word is taken as a string (`log_density=exact`).
     pub fn apply_override(&self, assignment: &str) -> Result<Self> {
-        let origin = one_line(&format!("--set {assignment}"));
+        let origin = format!("--set {}", quote(assignment));
         let Some((key, raw)) = assignment.split_once('=') else {
             return Err(Error::Config {
                 origin,
@@ -119,7 +120,12 @@ impl Config {
         table.insert(key.to_string(), value.clone());
         let config = Config::deserialize(toml::Value::Table(table)).map_err(|e| Error::Config {
             origin: origin.to_string(),
-            message: one_line(&format!("`{key}` = {value}: {}", e.message())),
+            // serde's message may quote the value whole.
+            message: format!(
+                "`{key}` = {}: {}",
+                quote(&value.to_string()),
+                clip(e.message(), 200)
+            ),
         })?;
         config.validate(origin)?;
         Ok(config)
@@ -165,23 +171,9 @@ fn parse_table(text: &str, origin: &str) -> Result<toml::Table> {
             .unwrap_or_default();
         Error::Config {
             origin: format!("{origin}{place}"),
-            message: one_line(&format!("not valid TOML: {}", e.message())),
+            message: format!("not valid TOML: {}", clip(e.message(), 200)),
         }
     })
-}
-
-/// `text` with its line breaks and other control characters escaped, so that a message
-/// echoing a user's value stays on one line.
-pub(super) fn one_line(text: &str) -> String {
-    text.chars()
-        .flat_map(|c| {
-            if c.is_control() {
-                c.escape_default().collect::<Vec<_>>()
-            } else {
-                vec![c]
-            }
-        })
-        .collect()
 }
 
 /// The 1-based line on which `key` is assigned in `text`, if it can be found.
@@ -202,10 +194,14 @@ fn unknown_key_message(key: &str, table: &toml::Table) -> String {
         .min()
         .filter(|(d, _)| *d <= 3);
     match nearest {
-        Some((_, k)) => format!("unknown key `{key}`; did you mean `{k}`?"),
+        Some((_, k)) => format!("unknown key `{}`; did you mean `{k}`?", quote(key)),
         None => {
             let keys: Vec<&str> = table.keys().map(String::as_str).collect();
-            format!("unknown key `{key}`; the keys are: {}", keys.join(", "))
+            format!(
+                "unknown key `{}`; the keys are: {}",
+                quote(key),
+                keys.join(", ")
+            )
         }
     }
 }

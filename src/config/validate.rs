@@ -2,12 +2,12 @@
 //! settings that contradict each other refused, each with the key, the value and what was
 //! expected.
 
-use super::load::one_line;
 use super::schema::{Algorithm, Config};
 use crate::env::portfolio::Reward;
 use crate::error::{Error, Result};
 use crate::market::file::parse_iso_date;
 use crate::policy::Spread;
+use crate::text::quote;
 
 /// The largest gravity accepted: beyond it the dynamics overflow (`3 g / 2` times the time step
 /// stops being a meaningful speed change long before `f64` runs out).
@@ -278,6 +278,6 @@ impl Config {
 fn refuse(origin: &str, key: &str, value: String, expected: &str) -> Result<()> {
     Err(Error::Config {
         origin: origin.to_string(),
-        message: one_line(&format!("`{key}` = {value}: expected {expected}")),
+        message: format!("`{key}` = {}: expected {expected}", quote(&value)),
     })
 }

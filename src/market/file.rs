@@ -9,6 +9,7 @@
 //! Everything that can be wrong with a file is reported as a [`FileProblem`] naming the line,
 //! so that a loader can skip the file and say why.
 
+use crate::text::quote;
 use chrono::NaiveDate;
 use std::path::Path;
 
@@ -116,16 +117,13 @@ pub fn parse_prices(
     let columns: Vec<&str> = header.split(',').map(unquote).collect();
     let find = |name: &str| columns.iter().position(|c| c.eq_ignore_ascii_case(name));
     let Some(date_index) = find("Date") else {
-        return problem(format!(
-            "has no `Date` column (header: {})",
-            excerpt(header)
-        ));
+        return problem(format!("has no `Date` column (header: {})", quote(header)));
     };
     let price_index = match price_column {
         Some(name) => find(name).ok_or_else(|| {
             FileProblem(format!(
                 "has no `{name}` column, the chosen price column (header: {})",
-                excerpt(header)
+                quote(header)
             ))
         })?,
         None => match find("Adj Close").or_else(|| find("Close")) {
@@ -133,7 +131,7 @@ pub fn parse_prices(
             None => {
                 return problem(format!(
                     "has neither an `Adj Close` nor a `Close` column (header: {})",
-                    excerpt(header)
+                    quote(header)
                 ))
             }
         },
@@ -152,14 +150,14 @@ pub fn parse_prices(
                 "line {number}: expected {} comma-separated fields as in the header, found {} (`{}`)",
                 columns.len(),
                 fields.len(),
-                excerpt(line)
+                quote(line)
             ));
         }
         let date_text = fields[date_index];
         let Some(date) = parse_iso_date(date_text) else {
             return problem(format!(
                 "line {number}: date `{}` is not a valid date in the form YYYY-MM-DD",
-                excerpt(date_text)
+                quote(date_text)
             ));
         };
         let price_text = fields[price_index];
@@ -168,13 +166,13 @@ pub fn parse_prices(
             Ok(_) => {
                 return problem(format!(
                     "line {number}: {price_name} `{}` is not a price from {MIN_PRICE:e} to {MAX_PRICE:e}",
-                    excerpt(price_text)
+                    quote(price_text)
                 ))
             }
             Err(_) => {
                 return problem(format!(
                     "line {number}: {price_name} `{}` is not a number",
-                    excerpt(price_text)
+                    quote(price_text)
                 ))
             }
         };
@@ -240,15 +238,6 @@ pub(crate) fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
 pub const MIN_PRICE: f64 = 1e-9;
 /// The largest price accepted.
 pub const MAX_PRICE: f64 = 1e12;
-
-/// At most the first 60 characters of `text`, so that a message quoting a line of a user's
-/// file stays short however long the line is.
-fn excerpt(text: &str) -> String {
-    match text.char_indices().nth(60) {
-        Some((cut, _)) => format!("{}...", &text[..cut]),
-        None => text.to_string(),
-    }
-}
 
 #[cfg(test)]
 mod tests {

@@ -16,6 +16,7 @@
 //! equal-weight portfolio rebalanced daily pays for undoing each day's drift.
 
 use crate::error::{Error, Result};
+use crate::text::quote;
 use serde::{Deserialize, Serialize};
 
 /// Days of returns a trading decision sees: one observation of the trading game, and the
@@ -37,14 +38,19 @@ pub struct TradingRules {
     pub max_gross_exposure: Option<f64>,
 }
 
+/// The largest cost or slippage accepted, in basis points: all of the value traded.
+pub const MAX_BPS: f64 = 10_000.0;
+
 impl TradingRules {
     /// Checks that the costs are finite and not negative and that the limit is finite and
     /// positive.
     pub fn validate(&self) -> Result<()> {
         for (name, bps) in [("cost", self.cost_bps), ("slippage", self.slippage_bps)] {
-            if !(bps.is_finite() && bps >= 0.0) {
+            // 10000 basis points is the whole value traded; the config has the same bound.
+            if !(bps.is_finite() && (0.0..=MAX_BPS).contains(&bps)) {
                 return Err(Error::Argument(format!(
-                    "{name} of {bps} basis points: expected a finite number of at least 0"
+                    "{name} of {} basis points: expected a number from 0 to {MAX_BPS}",
+                    quote(&bps.to_string())
                 )));
             }
         }

@@ -104,11 +104,11 @@ pub fn learning_curve(
     })
 }
 
-/// Draws every seed's evaluations during training (thin), their mean over seeds (thick) and a
-/// band of one standard error across seeds around it, against environment steps, as a PNG at
-/// `path`. `curves` holds one list of (steps, mean return) per seed; the band and the mean use
-/// the evaluations that every seed made at the same step.
-pub fn seed_curves(curves: &[Vec<(u64, f64)>], title: &str, path: &Path) -> Result<()> {
+/// Draws every seed's curve (thin), their mean over seeds (thick) and a band of one standard
+/// error across seeds around it, against environment steps, as a PNG at `path` with `axis` as
+/// the value axis's label. `curves` holds one list of (steps, value) per seed (Pendulum: the
+/// evaluations during training); the band and the mean use the steps every seed has.
+pub fn seed_curves(curves: &[Vec<(u64, f64)>], title: &str, axis: &str, path: &Path) -> Result<()> {
     register_font();
     let common: Vec<(f64, f64, f64)> = curves
         .first()
@@ -137,7 +137,7 @@ pub fn seed_curves(curves: &[Vec<(u64, f64)>], title: &str, path: &Path) -> Resu
             title,
             0f64..last_step * 1.02,
             (lowest - 4.0 * margin)..(highest + margin),
-            "deterministic eval: mean return",
+            axis,
         )?;
         let light = RGBColor(170, 190, 225);
         for (i, curve) in curves.iter().enumerate() {

@@ -127,6 +127,9 @@ pub struct Metadata<D> {
     pub config: Config,
     /// Training progress.
     pub progress: TrainingProgress,
+    /// The id of the run (also in its resume file); none in files from before it was kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_id: Option<String>,
 }
 
 impl<D: GameDetails> Metadata<D> {
@@ -140,6 +143,7 @@ impl<D: GameDetails> Metadata<D> {
             weights_file: WEIGHTS_FILE.into(),
             config: config.clone(),
             progress,
+            run_id: None,
         }
     }
 }

@@ -1,25 +1,116 @@
-//! The run folder: choosing a fresh one, and the `config.toml` that describes its run.
+//! The run folder: choosing a fresh one, holding it as its only writer ([`FolderLock`]), and
+//! the `config.toml` that describes its run.
 
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::files::write_atomic;
+use crate::files::{remove_stale_temporaries, write_atomic};
+use std::fs::{File, TryLockError};
+use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
-/// Creates a fresh run folder. With `requested`, that exact folder (which must be empty or
-/// not exist yet); otherwise `runs/BASE`, or `runs/BASE-2`, `runs/BASE-3`, ... if taken.
-pub fn create_run_folder(requested: Option<&Path>, base: &str) -> Result<PathBuf> {
-    let dir = match requested {
-        Some(dir) => {
-            let taken = dir.is_file()
-                || std::fs::read_dir(dir).is_ok_and(|mut entries| entries.next().is_some());
-            if taken {
+/// The lock file of a run folder. It stays in the folder after the run: removing it would let
+/// a process that opened it just before lock a file no one else sees.
+pub const LOCK_FILE: &str = ".a2c.lock";
+
+/// The files and folders a run (or a `--seeds` summary) writes into its folder; `--overwrite`
+/// removes these and nothing else.
+const RUN_FILES: &[&str] = &[
+    "config.toml",
+    "scores.csv",
+    "evals.csv",
+    "checkpoint.safetensors",
+    "checkpoint.json",
+    "best.safetensors",
+    "best.json",
+    "resume.safetensors",
+    "learning_curve.png",
+    "seeds.csv",
+    "seeds.md",
+    "seeds.png",
+];
+
+/// The files of [`RUN_FILES`] that `dir` holds, in that order: what a run there wrote.
+pub fn files_in(dir: &Path) -> Vec<&'static str> {
+    RUN_FILES
+        .iter()
+        .copied()
+        .filter(|name| dir.join(name).is_file())
+        .collect()
+}
+
+/// The only writer of a run folder: an advisory lock on its [`LOCK_FILE`], held until this
+/// value is dropped. The operating system releases it when the process ends, however it
+/// ends, so a killed run never blocks the next one.
+#[derive(Debug)]
+pub struct FolderLock {
+    _file: File,
+}
+
+impl FolderLock {
+    /// Takes the lock of the existing folder `dir`, or names the process that holds it.
+    pub fn take(dir: &Path) -> Result<FolderLock> {
+        let path = dir.join(LOCK_FILE);
+        let mut file = File::options()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| Error::io(&path, e))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(TryLockError::WouldBlock) => {
+                let mut holder = String::new();
+                let _ = file.read_to_string(&mut holder);
+                let holder = match holder.trim().parse::<u32>() {
+                    Ok(pid) => format!("process {pid}"),
+                    Err(_) => "another process".into(),
+                };
                 return Err(Error::Argument(format!(
-                    "--out {}: already exists and is not an empty folder; choose a new one",
+                    "{}: the run folder is in use by {holder} (an `a2c train` or `a2c resume` writing it); wait for it to end or choose another folder",
                     dir.display()
                 )));
             }
-            dir.to_path_buf()
+            Err(TryLockError::Error(e)) => return Err(Error::io(&path, e)),
         }
+        // The holder's process id, for the message above; the lock is what counts.
+        let written = file
+            .set_len(0)
+            .and_then(|()| file.rewind())
+            .and_then(|()| write!(file, "{}", std::process::id()))
+            .and_then(|()| file.flush());
+        written.map_err(|e| Error::io(&path, e))?;
+        // Whatever a killed writer left half-written, no one is writing now.
+        remove_stale_temporaries(dir);
+        Ok(FolderLock { _file: file })
+    }
+}
+
+/// A run folder and the lock that makes this process its only writer.
+#[derive(Debug)]
+pub struct RunFolder {
+    /// The folder.
+    pub dir: PathBuf,
+    /// Held while the folder is written.
+    pub lock: FolderLock,
+}
+
+/// Creates a fresh run folder and takes its lock. With `requested`, that exact folder, which
+/// must be empty or not exist yet, or, with `overwrite`, may hold an earlier run, whose files
+/// are removed; otherwise `runs/BASE`, or `runs/BASE-2`, `runs/BASE-3`, ... if taken.
+pub fn create_run_folder(
+    requested: Option<&Path>,
+    base: &str,
+    overwrite: bool,
+) -> Result<RunFolder> {
+    let dir = match requested {
+        Some(dir) if dir.is_file() => {
+            return Err(Error::Argument(format!(
+                "--out {}: is a file; choose a folder",
+                dir.display()
+            )))
+        }
+        Some(dir) => dir.to_path_buf(),
         None => {
             let root = Path::new("runs");
             (1..)
@@ -32,7 +123,54 @@ pub fn create_run_folder(requested: Option<&Path>, base: &str) -> Result<PathBuf
         }
     };
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-    Ok(dir)
+    // Checked under the lock, so two commands started together cannot both find it empty.
+    let lock = FolderLock::take(&dir)?;
+    let others = |dir: &Path| -> Result<Vec<String>> {
+        let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+        Ok(entries
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|name| name != LOCK_FILE)
+            .collect())
+    };
+    let found = others(&dir)?;
+    if !found.is_empty() {
+        let holds_a_run = found.iter().any(|n| n == "config.toml" || n == "seeds.csv");
+        if !(overwrite && holds_a_run) {
+            let advice = if holds_a_run {
+                "it holds another run: choose a new folder, `a2c resume` it, or add --overwrite to replace it"
+            } else {
+                "it is not an empty folder; choose a new one"
+            };
+            return Err(Error::Argument(format!(
+                "--out {}: {advice}",
+                dir.display()
+            )));
+        }
+        remove_run_files(&dir, &found)?;
+    }
+    Ok(RunFolder { dir, lock })
+}
+
+/// Removes, of the entries `found` in `dir`, the files a run writes and the `seedN` folders of
+/// a `--seeds` run.
+fn remove_run_files(dir: &Path, found: &[String]) -> Result<()> {
+    for name in found {
+        let path = dir.join(name);
+        let is_seed_folder = name
+            .strip_prefix("seed")
+            .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+            && path.join("config.toml").is_file();
+        let removed = if is_seed_folder {
+            std::fs::remove_dir_all(&path)
+        } else if RUN_FILES.contains(&name.as_str()) {
+            std::fs::remove_file(&path)
+        } else {
+            continue;
+        };
+        removed.map_err(|e| Error::io(&path, e))?;
+    }
+    Ok(())
 }
 
 /// Writes `config.toml` into the run folder `dir`, with a header saying how `a2c train GAME`
@@ -55,9 +193,45 @@ mod tests {
     fn an_occupied_out_folder_is_refused() {
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("x"), "x").unwrap();
-        let e = create_run_folder(Some(dir.path()), "b").unwrap_err();
-        assert!(e.is_bad_input() && e.to_string().contains("already exists"));
+        let e = create_run_folder(Some(dir.path()), "b", true).unwrap_err();
+        assert!(e.is_bad_input() && e.to_string().contains("not an empty folder"));
         let fresh = dir.path().join("new");
-        assert_eq!(create_run_folder(Some(&fresh), "b").unwrap(), fresh);
+        assert_eq!(
+            create_run_folder(Some(&fresh), "b", false).unwrap().dir,
+            fresh
+        );
+    }
+
+    #[test]
+    fn a_second_writer_is_refused_with_the_holders_process_id() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = create_run_folder(Some(dir.path()), "b", false).unwrap();
+        let e = FolderLock::take(dir.path()).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("process {}", std::process::id())),
+            "{e}"
+        );
+        drop(first);
+        // Released with its holder: a lock left by a process that ended never blocks.
+        FolderLock::take(dir.path()).unwrap();
+    }
+
+    #[test]
+    fn overwrite_replaces_an_earlier_run_and_keeps_other_files() {
+        let dir = tempfile::tempdir().unwrap();
+        for name in ["config.toml", "scores.csv", "notes.txt"] {
+            std::fs::write(dir.path().join(name), "x").unwrap();
+        }
+        std::fs::create_dir(dir.path().join("seed3")).unwrap();
+        std::fs::write(dir.path().join("seed3/config.toml"), "x").unwrap();
+        let e = create_run_folder(Some(dir.path()), "b", false).unwrap_err();
+        assert!(e.to_string().contains("--overwrite"), "{e}");
+        create_run_folder(Some(dir.path()), "b", true).unwrap();
+        let mut left: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(left, [LOCK_FILE, "notes.txt"]);
     }
 }

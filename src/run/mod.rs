@@ -22,7 +22,8 @@ pub mod trading;
 pub use crate::env::EnvSpec;
 pub use checkpoint::{Checkpoint, Metadata, TrainingProgress};
 pub use drive::{
-    request_stop, stop_requested, train_a2c, train_book, Event, StepReport, TrainingOutcome,
+    request_stop, stop_requested, stop_signal, train_a2c, train_book, training_in_progress, Event,
+    StepReport, Training, TrainingOutcome,
 };
 pub use eval::{evaluate, EvalSummary};
 pub use pendulum::{new_model, resume_pendulum, train_pendulum};

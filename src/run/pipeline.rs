@@ -7,8 +7,9 @@ use super::checkpoint::{self, GameDetails, Metadata, TrainingProgress};
 use super::drive::{
     self, Event, Observer, ResumeState, Saver, Snapshot, SnapshotKind, TrainingOutcome,
 };
-use super::folder::write_run_config;
+use super::folder::{write_run_config, FolderLock};
 use super::resume;
+use super::scoreboard::Scoreboard;
 use crate::config::{Algorithm, Config};
 use crate::env::Env;
 use crate::error::{Error, Result};
@@ -77,7 +78,8 @@ enum Start<M> {
 /// scores and evaluations, checkpoints (every `checkpoint_every_steps` steps and at the end,
 /// with the resume file where the game can save its state) and the learning curve.
 /// `on_event` sees every record and progress report, `on_start` the initial model (for its
-/// summary).
+/// summary). The caller holds the folder (see [`super::folder::create_run_folder`], which
+/// makes a fresh one and its lock).
 pub fn train<G: Game>(
     game: &G,
     config: &Config,
@@ -89,19 +91,23 @@ pub fn train<G: Game>(
     let model = game.new_model(config)?;
     on_start(&model);
     write_run_config(dir, config, G::COMMAND)?;
-    run(game, config, dir, Start::Fresh(model), on_event)
+    let run_id = resume::new_run_id();
+    run(game, config, dir, &run_id, Start::Fresh(model), on_event)
 }
 
-/// Continues the run in `dir` from its resume file: `make_game` builds the game from the
-/// saved config after `edit_config` has changed it (a new step or episode limit).
+/// Continues the run in `dir` from its resume file, holding the folder's lock: `make_game`
+/// builds the game from the saved config after `edit_config` has changed it (a new step or
+/// episode limit).
 pub fn resume<G: Game>(
     dir: &Path,
     edit_config: impl FnOnce(Config) -> Result<Config>,
     make_game: impl FnOnce(&Config) -> Result<G>,
     on_event: impl FnMut(Event<'_>),
 ) -> Result<RunFiles> {
+    let _lock = FolderLock::take(dir)?;
     let path = dir.join(resume::RESUME_FILE);
     let (tensors, mut state) = resume::load(&path)?;
+    resume::check_belongs(dir, &state)?;
     let config = edit_config(state.config.clone())?;
     if config.algorithm == Algorithm::A3c {
         return Err(Error::Argument(format!(
@@ -109,14 +115,26 @@ pub fn resume<G: Game>(
             dir.display()
         )));
     }
+    let board = Scoreboard::restored(&config, state.board.clone());
+    if board.should_stop(state.steps) {
+        return Err(Error::NothingToDo(format!(
+            "{}: the run has already stopped ({}); give a larger --max-steps or --episodes to train it further",
+            dir.display(),
+            board.stop_reason(state.steps)
+        )));
+    }
     state.config = config.clone();
     let game = make_game(&config)?;
     game.check(&config)?;
     let model = restored_model(&game, &config, tensors, &state, &path)?;
+    // What the run now uses (new limits included), so the folder keeps describing its run.
+    write_run_config(dir, &config, G::COMMAND)?;
+    let run_id = state.run_id.clone().unwrap_or_else(resume::new_run_id);
     run(
         &game,
         &config,
         dir,
+        &run_id,
         Start::Resumed(model, Box::new(state)),
         on_event,
     )
@@ -145,9 +163,12 @@ fn run<G: Game>(
     game: &G,
     config: &Config,
     dir: &Path,
+    run_id: &str,
     start: Start<G::Model>,
     mut on_event: impl FnMut(Event<'_>),
 ) -> Result<RunFiles> {
+    // A stop request now waits for the driver's checkpoint.
+    let _training = drive::Training::begin();
     let evals_path = dir.join("evals.csv");
     // Evaluations are few: evals.csv is rewritten after each. Episodes are many: scores.csv
     // is rewritten at each checkpoint, from the scoreboard, which holds the only copy.
@@ -170,14 +191,21 @@ fn run<G: Game>(
     let details = game.details();
     let mut saver = |snapshot: &Snapshot<'_, G::Model>| -> Result<()> {
         let progress = TrainingProgress::of(snapshot.board, snapshot.steps);
-        let metadata = Metadata::new(details.clone(), config, progress);
+        let metadata = Metadata {
+            run_id: Some(run_id.to_string()),
+            ..Metadata::new(details.clone(), config, progress)
+        };
         if snapshot.kind == SnapshotKind::BestEvaluation {
             return checkpoint::save(dir, checkpoint::BEST, snapshot.model, &metadata);
         }
         // The resume file first: it is the point a restart continues from; the files a person
         // reads follow it.
         if let Some(state) = &snapshot.resume {
-            resume::save(&dir.join(resume::RESUME_FILE), snapshot.model, state)?;
+            let state = ResumeState {
+                run_id: Some(run_id.to_string()),
+                ..state.clone()
+            };
+            resume::save(&dir.join(resume::RESUME_FILE), snapshot.model, &state)?;
         }
         checkpoint::save(dir, checkpoint::LATEST, snapshot.model, &metadata)?;
         let scores = scores_csv(&snapshot.board.records);

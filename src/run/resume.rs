@@ -10,6 +10,7 @@ use crate::error::{Error, Result};
 use crate::files::write_atomic_with;
 use crate::policy::ActorCritic;
 use crate::run::drive::{ResumeState, RESUME_FORMAT_VERSION};
+use crate::text::quote;
 use candle_core::{DType, Device, Tensor};
 use std::collections::HashMap;
 use std::path::Path;
@@ -36,6 +37,84 @@ pub fn save(path: &Path, model: &impl ActorCritic, state: &ResumeState) -> Resul
         candle_core::safetensors::save(&tensors, tmp).map_err(std::io::Error::other)?;
         std::fs::File::open(tmp)?.sync_all()
     })
+}
+
+/// A fresh run id: 16 hex digits from the operating system's randomness (through the
+/// standard library's hash keys, which it seeds from there; no run's numbers depend on it).
+pub fn new_run_id() -> String {
+    use std::hash::{BuildHasher, Hasher};
+    let mut hasher = std::collections::hash_map::RandomState::new().build_hasher();
+    hasher.write_u128(
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos()),
+    );
+    format!("{:016x}", hasher.finish())
+}
+
+/// The run-length keys a resume may change (through the command line); every other key of a
+/// run's config stays what the run started with.
+const LIMIT_KEYS: [&str; 2] = ["max_steps", "max_episodes"];
+
+/// Refuses a resume point that does not belong to the run folder `dir`: one whose run id
+/// differs from the folder's `checkpoint.json` (a resume file copied from another run), or
+/// whose config differs from the folder's `config.toml` in a key other than the limits (the
+/// file edited since, or the resume file copied).
+pub fn check_belongs(dir: &Path, state: &ResumeState) -> Result<()> {
+    let resume_path = dir.join(RESUME_FILE);
+    let metadata_path = dir.join(crate::run::checkpoint::METADATA_FILE);
+    let folder_run_id = std::fs::read(&metadata_path)
+        .ok()
+        .and_then(|text| serde_json::from_slice::<serde_json::Value>(&text).ok())
+        .and_then(|json| json.get("run_id")?.as_str().map(String::from));
+    if let (Some(saved), Some(folder)) = (&state.run_id, &folder_run_id) {
+        if saved != folder {
+            return Err(Error::bad_file(
+                &resume_path,
+                format!(
+                    "belongs to run {saved}, but this folder's checkpoint.json is of run {folder} (copied from another folder?); resume a folder with its own resume file"
+                ),
+            ));
+        }
+    }
+    let config_path = dir.join("config.toml");
+    let Ok(text) = std::fs::read_to_string(&config_path) else {
+        // No config.toml: the resume rewrites it.
+        return Ok(());
+    };
+    let written: toml::Table = toml::from_str(&text).map_err(|e| {
+        Error::bad_file(&config_path, format!("not a valid config: {}", e.message()))
+    })?;
+    let saved: toml::Table = toml::from_str(&state.config.to_toml()).expect("a config reads back");
+    let mut keys: Vec<&String> = written.keys().chain(saved.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    let differing: Vec<String> = keys
+        .into_iter()
+        .filter(|k| !LIMIT_KEYS.contains(&k.as_str()) && written.get(*k) != saved.get(*k))
+        .map(|k| {
+            let show =
+                |v: Option<&toml::Value>| v.map_or("(none)".into(), |v| quote(&v.to_string()));
+            format!(
+                "{k}: {} in the run, {} in the file",
+                show(saved.get(k)),
+                show(written.get(k))
+            )
+        })
+        .collect();
+    if let Some(first) = differing.first() {
+        let more = match differing.len() {
+            1 => String::new(),
+            n => format!(" and {} more", n - 1),
+        };
+        return Err(Error::bad_file(
+            &config_path,
+            format!(
+                "differs from the run's own config ({first}{more}); a resumed run keeps the settings it started with: restore the file, or train a new run from it with `--config`; the limits change with `a2c resume --max-steps` or `--episodes`"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Reads a resume file: the saved weights by name, and the state.

@@ -1,11 +1,14 @@
-//! Many seeds in one command: the same Pendulum config trained once per seed, the seeds run
-//! concurrently over the machine's cores, each in a run folder of its own, and each scored
-//! at the end by one long deterministic evaluation of its latest and of its best-evaluated
-//! weights on the same start states, so that the seeds can be compared and summarised.
+//! Many seeds in one command: the same config trained once per seed, the seeds run
+//! concurrently over the machine's cores ([`train_seeds`]), each in a run folder of its own.
+//! A Pendulum seed is scored at the end by one long deterministic evaluation of its latest
+//! and of its best-evaluated weights on the same start states, so that the seeds can be
+//! compared and summarised (the trading agent's seeds are judged by a backtest, in
+//! `crate::backtest::seeds`).
 
 use super::checkpoint::{self, BEST};
 use super::drive::{stop_requested, Event};
 use super::eval::{EvalEnvs, EvalSummary};
+use super::folder::{create_run_folder, RunFolder};
 use super::pendulum::{self, train_pendulum};
 use crate::config::Config;
 use crate::env::EnvSpec;
@@ -26,7 +29,7 @@ pub struct FinalEvaluation {
     pub seed: u64,
 }
 
-/// One seed's run and its final evaluations.
+/// One Pendulum seed's run and its final evaluations.
 #[derive(Debug, Clone)]
 pub struct SeedResult {
     /// The seed.
@@ -45,11 +48,11 @@ pub struct SeedResult {
     pub curve: Vec<(u64, f64)>,
 }
 
-/// What became of the seeds of [`train_seeds`].
+/// What became of the seeds of [`train_seeds`], each seed's result an `R`.
 #[derive(Debug)]
-pub struct SeedsOutcome {
+pub struct SeedsOutcome<R> {
     /// The seeds that trained to the end and were evaluated, in the order they were given.
-    pub done: Vec<SeedResult>,
+    pub done: Vec<R>,
     /// The seeds that failed, with their error (an interrupted seed's is
     /// [`Error::Interrupted`]: its folder can be resumed).
     pub failed: Vec<(u64, Error)>,
@@ -57,20 +60,18 @@ pub struct SeedsOutcome {
     pub not_started: Vec<u64>,
 }
 
-/// Trains `config` once for each of `seeds` into `root/seedN`, `threads` seeds at a time, and
-/// evaluates each as `evaluation` says. `on_done` sees each seed's result as it finishes
-/// (from the thread that ran it). A seed that fails does not stop the others; a requested
-/// stop (Ctrl-C) stops the running seeds after their checkpoint and starts no more.
-pub fn train_seeds(
-    config: &Config,
+/// Runs `run_seed` once for each of `seeds`, `threads` seeds at a time. `on_done` sees each
+/// seed's result as it finishes (from the thread that ran it). A seed that fails does not
+/// stop the others; a requested stop (Ctrl-C) stops the running seeds after their checkpoint
+/// and starts no more.
+pub fn train_seeds<R: Send>(
     seeds: &[u64],
-    root: &Path,
     threads: usize,
-    evaluation: FinalEvaluation,
-    on_done: impl Fn(&SeedResult) + Sync,
-) -> SeedsOutcome {
+    run_seed: impl Fn(u64) -> Result<R> + Sync,
+    on_done: impl Fn(&R) + Sync,
+) -> SeedsOutcome<R> {
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<SeedResult>>>> =
+    let results: Mutex<Vec<Option<Result<R>>>> =
         Mutex::new((0..seeds.len()).map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..threads.clamp(1, seeds.len().max(1)) {
@@ -82,7 +83,7 @@ pub fn train_seeds(
                 let Some(&seed) = seeds.get(i) else {
                     return;
                 };
-                let result = train_one(config, seed, root, evaluation);
+                let result = run_seed(seed);
                 if let Ok(done) = &result {
                     on_done(done);
                 }
@@ -106,16 +107,23 @@ pub fn train_seeds(
     outcome
 }
 
-/// Trains and evaluates one seed.
-fn train_one(
+/// The run folder of `seed` under `root`, created and locked (so that no `a2c resume` writes
+/// it while this process trains it): `root/seedN`.
+pub fn seed_folder(root: &Path, seed: u64) -> Result<RunFolder> {
+    create_run_folder(Some(&root.join(format!("seed{seed}"))), "", false)
+}
+
+/// Trains one seed of the Pendulum `config` into `root/seedN` and evaluates its latest and
+/// best-evaluated weights as `evaluation` says.
+pub fn train_pendulum_seed(
     config: &Config,
     seed: u64,
     root: &Path,
     evaluation: FinalEvaluation,
 ) -> Result<SeedResult> {
     let config = config.apply_override(&format!("seed={seed}"))?;
-    let dir = root.join(format!("seed{seed}"));
-    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    let folder = seed_folder(root, seed)?;
+    let dir = folder.dir.clone();
     let start = Instant::now();
     let run = train_pendulum(&config, &dir, |_: Event<'_>| {}, |_| {})?;
     let wall_seconds = start.elapsed().as_secs_f64();
@@ -235,41 +243,42 @@ pub fn seeds_markdown(results: &[SeedResult], title: &str) -> String {
         ));
     }
     out.push('\n');
-    out.push_str(&summary_line("latest weights", results, |r| {
-        Some(&r.latest)
-    }));
+    let latest = mean_returns(results, |r| Some(&r.latest));
+    out.push_str(&summary_line("latest weights", &latest, 1));
     if results.iter().all(|r| r.best.is_some()) {
-        out.push_str(&summary_line("best-evaluated weights", results, |r| {
-            r.best.as_ref()
-        }));
+        let best = mean_returns(results, |r| r.best.as_ref());
+        out.push_str(&summary_line("best-evaluated weights", &best, 1));
     }
     out
 }
 
-/// One line: the mean over seeds of their evaluations, its standard error across seeds, and
-/// the worst seed.
-pub fn summary_line(
-    what: &str,
-    results: &[SeedResult],
-    pick: impl Fn(&SeedResult) -> Option<&EvalSummary>,
-) -> String {
-    let values: Vec<(u64, f64)> = results
-        .iter()
-        .filter_map(|r| pick(r).map(|s| (r.seed, s.mean_return)))
-        .collect();
+/// One line: the mean over seeds of one figure per seed (`(seed, value)`), its standard
+/// error across seeds, and the worst (lowest) seed, with `decimals` decimals.
+pub fn summary_line(what: &str, values: &[(u64, f64)], decimals: usize) -> String {
     let Some(&(worst_seed, worst)) = values.iter().min_by(|a, b| a.1.total_cmp(&b.1)) else {
         return String::new();
     };
     let means: Vec<f64> = values.iter().map(|v| v.1).collect();
     let summary = Sample::of(&means);
     let error = summary.standard_error().map_or(String::new(), |se| {
-        format!(" +- {se:.1} (standard error across seeds)")
+        format!(" +- {se:.decimals$} (standard error across seeds)")
     });
     format!(
-        "{what}: mean over {} seeds {:.1}{error}; worst seed {worst_seed}: {worst:.1}\n",
+        "{what}: mean over {} seeds {:.decimals$}{error}; worst seed {worst_seed}: {worst:.decimals$}\n",
         values.len(),
         summary.mean
     )
+}
+
+/// The mean returns that `pick` finds in `results`, by seed.
+fn mean_returns(
+    results: &[SeedResult],
+    pick: impl Fn(&SeedResult) -> Option<&EvalSummary>,
+) -> Vec<(u64, f64)> {
+    results
+        .iter()
+        .filter_map(|r| pick(r).map(|s| (r.seed, s.mean_return)))
+        .collect()
 }
 
 #[cfg(test)]
@@ -307,7 +316,7 @@ mod tests {
     fn the_summary_gives_the_mean_its_standard_error_and_the_worst_seed() {
         // Means -150, -200, -250: mean -200, sample std 50, standard error 50 / sqrt(3).
         let results = [result(0, -150.0), result(1, -200.0), result(2, -250.0)];
-        let line = summary_line("latest", &results, |r| Some(&r.latest));
+        let line = summary_line("latest", &mean_returns(&results, |r| Some(&r.latest)), 1);
         let se = 50.0 / 3f64.sqrt();
         assert_eq!(
             line,

@@ -189,6 +189,8 @@ impl<E: Env> Ledger<E> {
             optimizers: optimizers.states(),
             observation_normalizer: model.observation_normalizer().cloned(),
             learner,
+            // The pipeline, which knows the run, stamps it.
+            run_id: None,
         }
     }
 

@@ -8,7 +8,7 @@
 //! can start again from such a state.
 //!
 //! A driver stops early, cleanly and after a checkpoint, when [`request_stop`] was called (the
-//! command line does so on Ctrl-C).
+//! command line does so on Ctrl-C, SIGTERM and SIGHUP).
 
 pub mod a3c;
 pub mod book;
@@ -26,4 +26,4 @@ pub use events::{Event, Observer, Saver, Snapshot, SnapshotKind, StepReport, Tra
 pub(crate) use ledger::{Evaluator, Ledger};
 pub use on_policy::{train_a2c, A2cRun, OnPolicyRun, PpoRun, RolloutLearner};
 pub use state::{LearnerState, ResumeState, RESUME_FORMAT_VERSION};
-pub use stop::{request_stop, stop_requested};
+pub use stop::{request_stop, stop_requested, stop_signal, training_in_progress, Training};

@@ -48,4 +48,9 @@ pub struct ResumeState {
     pub observation_normalizer: Option<RunningMeanStd>,
     /// The learner-specific state.
     pub learner: LearnerState,
+    /// The id of the run this point belongs to (also in its `checkpoint.json`), so that a
+    /// resume file copied from another run is recognised. Files from before it was kept have
+    /// none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_id: Option<String>,
 }

@@ -1,0 +1,174 @@
+//! Many seeds of the trading agent in one command (`a2c train trade --seeds A-B`): each seed
+//! trained as `a2c train trade` trains it (concurrently, by [`crate::run::seeds`]'s runner),
+//! then its mean action played over its own training dates with its own costs and exposure
+//! limit: an *in-sample* backtest, which says how well each seed fitted the years it saw and
+//! ranks the seeds, but says nothing of later years (that is `a2c backtest RUN --from ...`
+//! on dates after training).
+
+use super::{backtest, AgentPolicy, BacktestSettings, Metrics};
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::run::seeds::{seed_folder, summary_line};
+use crate::run::{checkpoint, trading};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Points of each seed's learning curve in `seeds.png` (the rolling training score sampled
+/// at the same steps for every seed, so their mean and band can be drawn).
+const CURVE_POINTS: u64 = 40;
+
+/// One trading seed's run and its in-sample backtest.
+#[derive(Debug, Clone)]
+pub struct TradeSeedResult {
+    /// The seed.
+    pub seed: u64,
+    /// Its run folder.
+    pub dir: PathBuf,
+    /// Environment steps it trained.
+    pub steps: u64,
+    /// Episodes it finished.
+    pub episodes: usize,
+    /// Seconds it trained (its backtest excluded).
+    pub wall_seconds: f64,
+    /// The rolling mean of its last training scores (`solve_window` episodes), if any ended.
+    pub final_score: Option<f64>,
+    /// Its mean action backtested over its training dates, with its costs and exposure limit.
+    pub in_sample: Metrics,
+    /// The rolling training score at [`CURVE_POINTS`] evenly spaced steps of the run.
+    pub curve: Vec<(u64, f64)>,
+}
+
+/// Trains one seed of the trading `config` on the prices of `data_dir` into `root/seedN`,
+/// then backtests it over its training dates.
+pub fn train_trade_seed(
+    config: &Config,
+    data_dir: &Path,
+    seed: u64,
+    root: &Path,
+) -> Result<TradeSeedResult> {
+    let config = config.apply_override(&format!("seed={seed}"))?;
+    let folder = seed_folder(root, seed)?;
+    let dir = folder.dir.clone();
+    let game = trading::prepare_game(&config, trading::load_market(data_dir, &config)?)?;
+    let start = Instant::now();
+    let run = trading::train_trade(&config, data_dir, game, &dir, |_| {}, |_| {})?;
+    let wall_seconds = start.elapsed().as_secs_f64();
+    if run.outcome.interrupted {
+        return Err(Error::Interrupted);
+    }
+    let agent = trading::load(&dir.join(checkpoint::METADATA_FILE))?;
+    let mut policy = AgentPolicy::new(agent, &format!("seed {seed}"));
+    let settings = BacktestSettings {
+        trading: config.trading_rules(),
+        reward: config.reward,
+    };
+    let market = trading::load_market(data_dir, &config)?.market;
+    let in_sample = backtest(&market, &mut policy, &settings, |_, _| {})?.metrics;
+    let episodes = &run.outcome.scoreboard.records;
+    Ok(TradeSeedResult {
+        seed,
+        dir,
+        steps: run.outcome.steps,
+        episodes: episodes.len(),
+        wall_seconds,
+        final_score: episodes.last().map(|e| e.rolling_mean),
+        in_sample,
+        curve: sampled_curve(
+            &episodes
+                .iter()
+                .map(|e| (e.steps, e.rolling_mean))
+                .collect::<Vec<_>>(),
+            run.outcome.steps,
+        ),
+    })
+}
+
+/// The value of the step function `points` (the last point at or before each step) at
+/// [`CURVE_POINTS`] evenly spaced steps up to `last_step`, from the first step at which it
+/// has a value.
+fn sampled_curve(points: &[(u64, f64)], last_step: u64) -> Vec<(u64, f64)> {
+    (1..=CURVE_POINTS)
+        .map(|k| last_step * k / CURVE_POINTS)
+        .filter_map(|step| {
+            let at = points.iter().take_while(|p| p.0 <= step).last()?;
+            Some((step, at.1))
+        })
+        .collect()
+}
+
+/// `seeds.csv` of a trading run: one row per seed.
+pub fn trade_seeds_csv(results: &[TradeSeedResult]) -> String {
+    let mut out = String::from(
+        "seed,steps,episodes,wall_seconds,final_score,in_sample_days,in_sample_total_return,in_sample_sharpe,in_sample_volatility,in_sample_max_drawdown,in_sample_turnover\n",
+    );
+    let number = |x: Option<f64>| x.map_or(String::new(), |x| x.to_string());
+    for r in results {
+        let m = &r.in_sample;
+        out.push_str(&format!(
+            "{},{},{},{:.3},{},{},{},{},{},{},{}\n",
+            r.seed,
+            r.steps,
+            r.episodes,
+            r.wall_seconds,
+            number(r.final_score),
+            m.days,
+            m.total_return,
+            number(m.sharpe),
+            number(m.annualised_volatility),
+            m.max_drawdown,
+            m.average_turnover,
+        ));
+    }
+    out
+}
+
+/// `seeds.md` of a trading run: the table of `seeds.csv` for people, and the Sharpe ratios'
+/// summary over seeds.
+pub fn trade_seeds_markdown(results: &[TradeSeedResult], title: &str) -> String {
+    let mut out = format!(
+        "# {title}\n\nIn sample: each seed's mean action over its own training dates, with its costs and exposure limit.\n\n\
+         | seed | steps | episodes | wall s | final training score | in-sample total return | Sharpe | volatility | max drawdown | daily turnover |\n\
+         |---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+    );
+    let percent = |x: f64| format!("{:.2}%", 100.0 * x);
+    for r in results {
+        let m = &r.in_sample;
+        out.push_str(&format!(
+            "| {} | {} | {} | {:.1} | {} | {} | {} | {} | {} | {} |\n",
+            r.seed,
+            r.steps,
+            r.episodes,
+            r.wall_seconds,
+            r.final_score.map_or("-".into(), |s| format!("{s:.2}")),
+            percent(m.total_return),
+            m.sharpe.map_or("n/a".into(), |s| format!("{s:.3}")),
+            m.annualised_volatility.map_or("n/a".into(), percent),
+            percent(m.max_drawdown),
+            percent(m.average_turnover),
+        ));
+    }
+    out.push('\n');
+    let sharpes: Vec<(u64, f64)> = results
+        .iter()
+        .filter_map(|r| r.in_sample.sharpe.map(|s| (r.seed, s)))
+        .collect();
+    out.push_str(&summary_line("in-sample Sharpe ratio", &sharpes, 3));
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_curve_holds_the_last_value_at_each_sampled_step() {
+        let points = [(30, -1.0), (50, -0.5), (95, 0.25)];
+        let curve = sampled_curve(&points, 100);
+        // Steps 2, 5, 7, ..., 100 (100 k / 40); none before 30 has a value.
+        assert_eq!(curve.len(), 29, "{curve:?}");
+        assert_eq!(curve[0], (30, -1.0));
+        assert_eq!(curve.iter().find(|p| p.0 == 50).unwrap().1, -0.5);
+        assert_eq!(curve.iter().find(|p| p.0 == 90).unwrap().1, -0.5);
+        assert_eq!(curve.last().unwrap(), &(100, 0.25));
+    }
+}

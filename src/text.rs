@@ -1,0 +1,46 @@
+//! What a message echoes of a user's input: on one line ([`one_line`]) and short ([`quote`]),
+//! so that a 10 MB value or a binary line makes a one-line error, not megabytes of output.
+
+/// The most characters of a user's text that a message quotes.
+const MOST: usize = 60;
+
+/// `text` with its line breaks and other control characters escaped, so that a message
+/// echoing a user's value stays on one line.
+pub fn one_line(text: &str) -> String {
+    text.chars()
+        .flat_map(|c| {
+            if c.is_control() {
+                c.escape_default().collect::<Vec<_>>()
+            } else {
+                vec![c]
+            }
+        })
+        .collect()
+}
+
+/// `text` on one line and cut after its first 60 characters (marked `...`).
+pub fn quote(text: &str) -> String {
+    clip(text, MOST)
+}
+
+/// `text` on one line and cut after its first `most` characters (marked `...`).
+pub fn clip(text: &str, most: usize) -> String {
+    match text.char_indices().nth(most) {
+        Some((cut, _)) => format!("{}...", one_line(&text[..cut])),
+        None => one_line(text),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quotes_are_one_short_line() {
+        assert_eq!(quote("a\nb"), "a\\nb");
+        let long = "x".repeat(10_000_000);
+        assert_eq!(quote(&long), format!("{}...", "x".repeat(60)));
+        assert_eq!(quote(&"é".repeat(61)), format!("{}...", "é".repeat(60)));
+        assert_eq!(quote(&"é".repeat(60)), "é".repeat(60));
+    }
+}
