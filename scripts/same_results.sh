@@ -32,7 +32,9 @@ old, new = sys.argv[1], sys.argv[2]
 
 def scrub(o):
     if isinstance(o, dict):
-        return {k: scrub(v) for k, v in o.items() if "wall" not in k and "elapsed" not in k}
+        # Times, and the run id that every run draws afresh, differ between equal runs.
+        return {k: scrub(v) for k, v in o.items()
+                if "wall" not in k and "elapsed" not in k and k != "run_id"}
     if isinstance(o, list):
         return [scrub(x) for x in o]
     return o
@@ -45,6 +47,8 @@ def content(path):
             i = rows[0].index("wall_seconds")
             rows = [r[:i] + r[i + 1:] for r in rows]
         return rows
+    if path.endswith(".json"):
+        return scrub(json.loads(data))
     if os.path.basename(path) == "resume.safetensors":
         n = struct.unpack("<Q", data[:8])[0]
         header, body = json.loads(data[8:8 + n]), data[8 + n:]
@@ -59,15 +63,18 @@ def content(path):
     return data
 
 different = []
+LOCK = ".a2c.lock"  # holds the writer's process id
 for root, _, files in os.walk(old):
     for f in files:
+        if f == LOCK:
+            continue
         a = os.path.join(root, f)
         b = os.path.join(new, os.path.relpath(a, old))
         if not os.path.exists(b) or content(a) != content(b):
             different.append(os.path.relpath(a, old))
 for root, _, files in os.walk(new):
     for f in files:
-        if not os.path.exists(os.path.join(old, os.path.relpath(os.path.join(root, f), new))):
+        if f != LOCK and not os.path.exists(os.path.join(old, os.path.relpath(os.path.join(root, f), new))):
             different.append(os.path.relpath(os.path.join(root, f), new) + " (new only)")
 if different:
     sys.exit("different: " + ", ".join(sorted(different)))

@@ -413,6 +413,47 @@ fn text_echoed_in_config_messages_stays_on_one_line() {
     report(failures);
 }
 
+/// A 10 MB config value, or a 100,000-character key or argument (about the most one argument
+/// may hold), is quoted short: the message stays one line (the list of keys included) of at
+/// most 2000 bytes.
+#[test]
+fn huge_values_keys_and_arguments_are_quoted_short() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("cfg.toml");
+    std::fs::write(&cfg, format!("gamma = \"{}\"\n", "9".repeat(10_000_000))).unwrap();
+    let huge = "9".repeat(100_000);
+    let cases: Vec<(String, Vec<String>)> = vec![
+        (
+            "a config value".into(),
+            vec!["--config".into(), arg(&cfg).into()],
+        ),
+        (
+            "a --set value".into(),
+            vec!["--set".into(), format!("gamma={huge}")],
+        ),
+        (
+            "a --set key".into(),
+            vec!["--set".into(), format!("g{huge}=1")],
+        ),
+        ("an argument".into(), vec!["--seed".into(), huge.clone()]),
+    ];
+    let mut failures = Vec::new();
+    for (name, args) in cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let check = |o: &Output| {
+            check_bad_input(o, &[])?;
+            match o.stderr.len() {
+                n if n > 2000 => Err(format!("{n} bytes on stderr")),
+                _ => Ok(()),
+            }
+        };
+        if let Err(e) = train_refused(tmp.path(), &args, check) {
+            failures.push(format!("{name}: {e}"));
+        }
+    }
+    report(failures);
+}
+
 /// The `config.toml` of a run, given back to `a2c train pendulum --config` as its header
 /// says, gives the same config: here an a2c-preset run, which has no solve threshold.
 #[test]

@@ -263,3 +263,45 @@ fn many_trading_seeds_write_one_folder_each_and_an_in_sample_summary() {
     let stdout = text(&out.stdout);
     assert!(stdout.contains("--from 2006-07-01"), "{stdout}");
 }
+
+#[test]
+fn sigterm_stops_a_trading_run_with_its_checkpoint_and_says_it_cannot_be_resumed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let mut args = vec![
+        "train".to_string(),
+        "trade".into(),
+        "--preset".into(),
+        "a2c".into(),
+        "--universe".into(),
+        "3".into(),
+        "--max-steps".into(),
+        "100000000".into(),
+        "--out".into(),
+        dir.to_str().unwrap().into(),
+    ];
+    args.extend(SMALL.iter().map(|s| s.to_string()));
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_a2c"))
+        .args(&args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !dir.join("config.toml").exists() {
+        assert!(start.elapsed().as_secs() < 60, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let pid = child.id().to_string();
+    std::process::Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(143));
+    assert!(dir.join("checkpoint.safetensors").exists());
+    let stdout = text(&out.stdout);
+    assert!(stdout.contains("cannot be resumed"), "{stdout}");
+    assert!(!stdout.contains("resume.safetensors"), "{stdout}");
+}

@@ -6,6 +6,7 @@ use crate::files::write_atomic;
 use crate::run::eval::EvalEnvs;
 use crate::run::EvalSummary;
 use crate::run::{self, checkpoint, pendulum};
+use indicatif::ProgressBar;
 use std::path::PathBuf;
 
 /// The arguments of `a2c eval`.
@@ -58,11 +59,17 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let ckpt = pendulum::load(&checkpoint::chosen(&checkpoint, best)?)?;
     let spec = &ckpt.metadata.details.env;
     let env = spec.make();
+    // Seconds for the default 1000 episodes, minutes for a million: a spinner says it runs.
+    let spinner = ProgressBar::new_spinner();
+    spinner.set_message(format!("evaluating {episodes} episodes"));
+    spinner.enable_steady_tick(std::time::Duration::from_millis(200));
     let summary = if stochastic {
-        run::evaluate(&ckpt.model, &mut spec.make(), episodes, false, seed)?
+        run::evaluate(&ckpt.model, &mut spec.make(), episodes, false, seed)
     } else {
-        EvalEnvs::new(|| spec.make(), episodes).evaluate(&ckpt.model, episodes, seed)?
+        EvalEnvs::new(|| spec.make(), episodes).evaluate(&ckpt.model, episodes, seed)
     };
+    spinner.finish_and_clear();
+    let summary = summary?;
     if let Some(path) = &episodes_csv {
         write_atomic(path, episodes_table(&summary).as_bytes())?;
     }

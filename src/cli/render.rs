@@ -5,6 +5,7 @@ use crate::env::{Pendulum, PendulumSettings};
 use crate::error::Result;
 use crate::report::render::{render_gif, RenderSettings};
 use crate::run::{self, checkpoint, pendulum};
+use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
 /// The arguments of `a2c render`.
@@ -74,7 +75,16 @@ pub fn run(args: RenderArgs) -> Result<()> {
         stochastic,
         label,
     };
-    let total = render_gif(&model, env, &settings, &out)?;
+    let bar = ProgressBar::new(steps as u64 + 1);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} frames  [{elapsed_precise}]")
+            .expect("a valid template"),
+    );
+    let total = render_gif(&model, env, &settings, &out, |done, _| {
+        bar.set_position(done as u64)
+    });
+    bar.finish_and_clear();
+    let total = total?;
     println!("wrote {} ({steps} steps, return {total:.1})", out.display());
     Ok(())
 }

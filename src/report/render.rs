@@ -42,13 +42,14 @@ struct Frame {
 }
 
 /// Runs `model` on `env` from a seeded reset for `settings.steps` steps (no time limit) and
-/// writes the animation to `path` at real time (one frame per 0.05 s step). Returns the sum of
-/// raw rewards.
+/// writes the animation to `path` at real time (one frame per 0.05 s step), calling
+/// `progress(done, total)` after each frame is encoded. Returns the sum of raw rewards.
 pub fn render_gif(
     model: &MlpActorCritic,
     mut env: Pendulum,
     settings: &RenderSettings,
     path: &Path,
+    progress: impl FnMut(usize, usize),
 ) -> Result<f64> {
     register_font();
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
@@ -76,7 +77,7 @@ pub fn render_gif(
     }
     let mut failure = None;
     write_atomic_with(path, |tmp| {
-        encode(&frames, settings, tmp).map_err(|e| {
+        encode(&frames, settings, tmp, progress).map_err(|e| {
             failure = Some(e.clone());
             std::io::Error::other(e)
         })
@@ -91,7 +92,12 @@ pub fn render_gif(
     Ok(total)
 }
 
-fn encode(frames: &[Frame], settings: &RenderSettings, path: &Path) -> Result<(), String> {
+fn encode(
+    frames: &[Frame],
+    settings: &RenderSettings,
+    path: &Path,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<(), String> {
     let (w, h) = SIZE;
     let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
     let mut encoder = gif::Encoder::new(std::io::BufWriter::new(file), w as u16, h as u16, &[])
@@ -100,11 +106,12 @@ fn encode(frames: &[Frame], settings: &RenderSettings, path: &Path) -> Result<()
         .set_repeat(gif::Repeat::Infinite)
         .map_err(|e| e.to_string())?;
     let mut rgb = vec![0u8; (w * h * 3) as usize];
-    for frame in frames {
+    for (i, frame) in frames.iter().enumerate() {
         draw_frame(frame, settings, &mut rgb).map_err(|e| e.to_string())?;
         let mut gif_frame = gif::Frame::from_rgb_speed(w as u16, h as u16, &rgb, 20);
         gif_frame.delay = 5; // hundredths of a second: the environment's dt
         encoder.write_frame(&gif_frame).map_err(|e| e.to_string())?;
+        progress(i + 1, frames.len());
     }
     let mut writer = encoder.into_inner().map_err(|e| e.to_string())?;
     std::io::Write::flush(&mut writer).map_err(|e| e.to_string())?;
@@ -224,6 +231,7 @@ mod tests {
             Pendulum::new(PendulumSettings::default()),
             &settings,
             &path,
+            |_, _| {},
         )
         .unwrap();
         let mut decoder = gif::DecodeOptions::new()

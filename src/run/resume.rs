@@ -120,10 +120,13 @@ pub fn check_belongs(dir: &Path, state: &ResumeState) -> Result<()> {
 /// Reads a resume file: the saved weights by name, and the state.
 pub fn load(path: &Path) -> Result<(HashMap<String, Tensor>, ResumeState)> {
     let bytes = std::fs::read(path).map_err(|e| {
-        Error::bad_file(
-            path,
-            format!("cannot read the resume file: {e} (was the run started by this version?)"),
-        )
+        let why = match e.kind() {
+            std::io::ErrorKind::NotFound => {
+                "no resume file: A3C runs keep none, and a run writes its first at its first checkpoint".to_string()
+            }
+            _ => format!("cannot read the resume file: {e}"),
+        };
+        Error::bad_file(path, why)
     })?;
     let mut tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
         .map_err(|e| Error::bad_file(path, format!("not a valid resume file: {e}")))?;
