@@ -24,10 +24,7 @@ fn main() -> ExitCode {
         // usage and the hint that follow it repeat what --help says).
         Err(e) if !e.use_stderr() => e.exit(),
         Err(e) => {
-            let text = e.render().to_string();
-            let first = text.lines().next().unwrap_or("error: bad arguments");
-            // clap quotes the argument whole; a huge one is cut.
-            eprintln!("{}", a2c::text::clip(first, 300));
+            eprintln!("{}", one_line_parse_error(&e));
             return ExitCode::from(2);
         }
     };
@@ -91,5 +88,43 @@ fn handle_signals() {
 fn handle_signals() {
     if let Err(e) = ctrlc::set_handler(|| on_signal(SIGINT)) {
         tracing::warn!("Ctrl-C will end the process at once: {e}");
+    }
+}
+
+/// A parse error in one line: clap's first line (cut if it quotes a huge argument), then its
+/// suggestion and the accepted values, which its full message gives on lines of their own
+/// after a usage block that `--help` repeats.
+fn one_line_parse_error(e: &clap::Error) -> String {
+    use clap::error::{ContextKind, ContextValue};
+    let text = e.render().to_string();
+    let mut first = a2c::text::clip(text.lines().next().unwrap_or("error: bad arguments"), 300);
+    if e.kind() == clap::error::ErrorKind::MissingRequiredArgument {
+        if let Some(ContextValue::Strings(missing)) = e.get(ContextKind::InvalidArg) {
+            first = format!("{first} {}", missing.join(", "));
+        }
+    }
+    let mut hints = Vec::new();
+    for kind in [
+        ContextKind::SuggestedValue,
+        ContextKind::SuggestedSubcommand,
+        ContextKind::SuggestedArg,
+    ] {
+        match e.get(kind) {
+            Some(ContextValue::String(s)) => hints.push(format!("did you mean '{s}'?")),
+            Some(ContextValue::Strings(v)) if !v.is_empty() => {
+                hints.push(format!("did you mean '{}'?", v.join("' or '")))
+            }
+            _ => {}
+        }
+    }
+    if let Some(ContextValue::Strings(values)) = e.get(ContextKind::ValidValue) {
+        hints.push(format!("values: {}", values.join(", ")));
+    }
+    if let Some(ContextValue::Strings(commands)) = e.get(ContextKind::ValidSubcommand) {
+        hints.push(format!("commands: {}", commands.join(", ")));
+    }
+    match hints.is_empty() {
+        true => first,
+        false => format!("{first} ({})", hints.join(" ")),
     }
 }

@@ -562,3 +562,64 @@ fn backtest_outputs_are_checked_before_the_work() {
         assert_bad_input(&a2c(&line), needle);
     }
 }
+
+#[test]
+fn argument_errors_suggest_what_was_meant_and_say_what_is_accepted() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = |name: &str| tmp.path().join(name).to_str().unwrap().to_string();
+    for (args, needle) in [
+        (
+            vec!["train", "pendullum"],
+            "(did you mean 'pendulum'? values: pendulum, trade)",
+        ),
+        (vec!["trian"], "(did you mean 'train'?"),
+        (
+            vec!["train", "pendulum", "--episode", "3"],
+            "did you mean '--episodes'?",
+        ),
+        (
+            vec!["train", "pendulum", "--preset", "a2cc"],
+            "did you mean `a2c`?",
+        ),
+        (
+            vec!["train", "pendulum", "--preset", "trade-a2c"],
+            "is the trading game's (`a2c train trade --preset a2c`)",
+        ),
+        (
+            vec!["train", "trade", "--preset", "ppo"],
+            "is Pendulum's only",
+        ),
+        (
+            vec!["train", "pendulum", "--set", "cost_bps=10"],
+            "`cost_bps` is the trading game's setting",
+        ),
+        (
+            vec!["train", "trade", "--set", "pendulum_g=3"],
+            "`pendulum_g` is Pendulum's setting",
+        ),
+        (
+            vec!["train", "pendulum", "--seed", "-1"],
+            "expected a whole number from 0 to",
+        ),
+        (vec!["train", "pendulum", "--episodes", "-2"], "from 1 to"),
+        (vec!["replay", "trade"], "(values: pendulum)"),
+        (vec!["backtest"], "not provided: <POLICY>"),
+    ] {
+        assert_bad_input(&a2c(&args), needle);
+    }
+    // Presets in any case.
+    let upper = a2c(&[
+        "train",
+        "pendulum",
+        "--preset",
+        "A2C",
+        "--max-steps",
+        "64",
+        "--out",
+        &out("a"),
+    ]);
+    assert!(upper.status.success(), "{}", stderr(&upper));
+    assert!(std::fs::read_to_string(tmp.path().join("a/config.toml"))
+        .unwrap()
+        .contains("algorithm = \"a2c\""));
+}

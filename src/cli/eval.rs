@@ -32,7 +32,7 @@ pub struct EvalArgs {
     pub stochastic: bool,
     /// Seed of the first reset (and of the action noise). Training uses the run's own seed,
     /// so the default differs from every default training seed.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = super::toml_integer)]
     pub seed: u64,
     /// Print `{"episodes": .., "mean_return": .., "std_return": .., "standard_error": ..,
     /// "ci95": [low, high]}`.

@@ -38,7 +38,7 @@ pub struct Cli {
 pub enum EnvName {
     /// Gymnasium's Pendulum-v1 swing-up.
     Pendulum,
-    /// The stock-portfolio allocation game, with the LSTM agent (`train` only).
+    /// The stock-portfolio allocation game, with the LSTM agent.
     Trade,
 }
 
@@ -64,9 +64,21 @@ pub enum Command {
     Bench(bench::BenchArgs),
 }
 
-/// Whole numbers that a TOML config can hold (TOML integers are 64-bit signed).
-fn toml_integer() -> clap::builder::RangedU64ValueParser<u64> {
-    clap::value_parser!(u64).range(..=i64::MAX as u64)
+/// Reads a whole number that a TOML config can hold (TOML integers are 64-bit signed): 0 to
+/// `i64::MAX`, saying so for anything else (a negative number included).
+fn toml_integer(text: &str) -> std::result::Result<u64, String> {
+    text.parse::<u64>()
+        .ok()
+        .filter(|&n| n <= i64::MAX as u64)
+        .ok_or_else(|| format!("expected a whole number from 0 to {}", i64::MAX))
+}
+
+/// Reads a count of at least 1 (episodes, stocks), saying so for anything else.
+fn count(text: &str) -> std::result::Result<usize, String> {
+    text.parse::<usize>()
+        .ok()
+        .filter(|&n| n >= 1)
+        .ok_or_else(|| format!("expected a whole number from 1 to {}", usize::MAX))
 }
 
 /// Runs a parsed command line.

@@ -31,7 +31,7 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub steps: u32,
     /// Seed of the initial state.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = super::toml_integer)]
     pub seed: u64,
     /// Sample actions instead of playing the mean action.
     #[arg(long)]

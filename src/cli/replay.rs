@@ -1,6 +1,5 @@
 //! `a2c replay`: the raw Pendulum stepped through given actions, every step printed as CSV.
 
-use super::EnvName;
 use crate::env::{Env, Pendulum, PendulumSettings, PendulumVersion};
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -12,8 +11,8 @@ use std::path::{Path, PathBuf};
     printf '1.5\\n-2\\n0.25\\n' > actions.txt\n  \
     a2c replay pendulum --init-state 3.0,-0.5 --actions actions.txt")]
 pub struct ReplayArgs {
-    /// The environment.
-    pub env: EnvName,
+    /// The environment (the trading game is replayed by `a2c backtest`).
+    pub env: ReplayEnv,
     /// The initial state `THETA,THETA_DOT` (theta = 0 is upright).
     #[arg(long, value_name = "THETA,THETA_DOT", allow_hyphen_values = true)]
     pub init_state: String,
@@ -28,13 +27,17 @@ pub struct ReplayArgs {
     pub actions: PathBuf,
 }
 
+/// The environments `replay` steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReplayEnv {
+    /// Gymnasium's Pendulum-v1 swing-up.
+    Pendulum,
+}
+
 /// Runs `a2c replay`.
 pub fn run(args: ReplayArgs) -> Result<()> {
     match args.env {
-        EnvName::Pendulum => replay_pendulum(&args.init_state, args.g, args.v0, &args.actions),
-        EnvName::Trade => Err(Error::Argument(
-            "`a2c replay` steps the Pendulum only; `a2c backtest` plays a trading agent".into(),
-        )),
+        ReplayEnv::Pendulum => replay_pendulum(&args.init_state, args.g, args.v0, &args.actions),
     }
 }
 

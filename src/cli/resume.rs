@@ -18,10 +18,10 @@ pub struct ResumeArgs {
     /// The run folder (it holds resume.safetensors).
     pub run_dir: PathBuf,
     /// A new limit of environment steps, counted from the start of the run.
-    #[arg(long, value_name = "N", conflicts_with = "episodes", value_parser = toml_integer())]
+    #[arg(long, value_name = "N", conflicts_with = "episodes", value_parser = toml_integer)]
     pub max_steps: Option<u64>,
     /// A new limit of episodes, counted from the start of the run.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::count)]
     pub episodes: Option<usize>,
 }
 

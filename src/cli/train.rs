@@ -4,8 +4,8 @@
 use super::outcome;
 use super::progress::TrainingBar;
 use super::train_trade::{self, TradeArgs};
-use super::{toml_integer, EnvName};
-use crate::config::Config;
+use super::{count, toml_integer, EnvName};
+use crate::config::{Config, PENDULUM_ONLY_KEYS, TRADING_ONLY_KEYS};
 use crate::error::{Error, Result};
 use crate::policy::ActorCritic;
 use crate::run::{self, folder};
@@ -38,7 +38,7 @@ pub struct TrainArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
     /// Seed of the run (same as `--set seed=N`).
-    #[arg(long, value_parser = toml_integer())]
+    #[arg(long, value_parser = toml_integer)]
     pub seed: Option<u64>,
     /// Train one run per seed (`0-19`, `0,3,7` or a mix), as many at a time as the machine
     /// has cores, each in `OUT/seedN`, and write `OUT/seeds.csv`, `OUT/seeds.md` and
@@ -48,11 +48,11 @@ pub struct TrainArgs {
     #[arg(long, value_name = "SEEDS", conflicts_with = "seed", value_parser = parse_seed_list)]
     pub seeds: Option<SeedList>,
     /// Episodes to run at most (same as `--set max_episodes=N`).
-    #[arg(long)]
+    #[arg(long, value_parser = count)]
     pub episodes: Option<usize>,
     /// Environment steps (over all environments) to run at most (same as
     /// `--set max_steps=N`).
-    #[arg(long, value_name = "N", value_parser = toml_integer())]
+    #[arg(long, value_name = "N", value_parser = toml_integer)]
     pub max_steps: Option<u64>,
     /// Stop when a deterministic evaluation during training reaches this mean return (same
     /// as `--set target_eval_return=X`; needs `eval_every_steps`, which the a2c and a3c
@@ -106,9 +106,28 @@ impl TrainArgs {
             cfg = cfg.apply_override(&format!("target_eval_return={target:?}"))?;
         }
         for assignment in &self.overrides {
+            self.check_key_is_for_this_game(assignment)?;
             cfg = cfg.apply_override(assignment)?;
         }
         Ok((preset, cfg))
+    }
+
+    /// Refuses a `--set` of a key that means nothing for the chosen environment.
+    fn check_key_is_for_this_game(&self, assignment: &str) -> Result<()> {
+        let key = assignment.split('=').next().unwrap_or_default().trim();
+        let whose = match self.env {
+            EnvName::Pendulum if TRADING_ONLY_KEYS.contains(&key) => "the trading game's",
+            EnvName::Trade if PENDULUM_ONLY_KEYS.contains(&key) => "Pendulum's",
+            _ => return Ok(()),
+        };
+        let (this, other) = match self.env {
+            EnvName::Pendulum => ("Pendulum", "trade"),
+            EnvName::Trade => ("the trading game", "pendulum"),
+        };
+        Err(Error::Argument(format!(
+            "--set {}: `{key}` is {whose} setting (`a2c train {other}`); it means nothing for {this}",
+            crate::text::quote(assignment)
+        )))
     }
 }
 

@@ -20,7 +20,7 @@ pub struct TradeArgs {
     pub data: Option<PathBuf>,
     /// Trading only: stocks in the universe (same as `--set universe_size=N`; default: all,
     /// up to 100).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::count)]
     pub universe: Option<usize>,
     /// Trading only: the first day of data (same as `--set data_from=D`).
     #[arg(long, value_name = "YYYY-MM-DD")]

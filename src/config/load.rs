@@ -51,19 +51,15 @@ impl Config {
     /// `algorithm` key (so that a run's own `config.toml` reads back exactly, keys it leaves
     /// out included), else `book`; then the values of `file`. Returns the preset's name too.
     pub fn load(preset: Option<&str>, file: Option<&Path>) -> Result<(String, Self)> {
-        Self::load_for("", preset, file)
+        let preset = preset.map(|p| game_preset(p, Game::Pendulum)).transpose()?;
+        Self::load_for("", preset.as_deref(), file)
     }
 
     /// The config of a trading run, as [`Config::load`] but from the `trade-` presets
     /// (`--preset book` is `trade-book`). Returns the short preset name (`book`).
     pub fn load_trade(preset: Option<&str>, file: Option<&Path>) -> Result<(String, Self)> {
-        if let Some(p) = preset.filter(|p| !PRESETS.iter().any(|(n, _)| *n == format!("trade-{p}")))
-        {
-            return Err(Error::Argument(format!(
-                "unknown preset `{p}` for the trading game; its presets are: book, a2c"
-            )));
-        }
-        let (name, config) = Self::load_for("trade-", preset, file)?;
+        let preset = preset.map(|p| game_preset(p, Game::Trading)).transpose()?;
+        let (name, config) = Self::load_for("trade-", preset.as_deref(), file)?;
         Ok((name.trim_start_matches("trade-").to_string(), config))
     }
 
@@ -174,6 +170,88 @@ fn parse_table(text: &str, origin: &str) -> Result<toml::Table> {
             message: format!("not valid TOML: {}", clip(e.message(), 200)),
         }
     })
+}
+
+/// The games whose presets `--preset` names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Game {
+    Pendulum,
+    Trading,
+}
+
+impl Game {
+    /// The short names of the game's presets (the trading ones without `trade-`).
+    fn presets(self) -> Vec<&'static str> {
+        let trading = |n: &&str| n.starts_with("trade-");
+        match self {
+            Game::Pendulum => PRESETS
+                .iter()
+                .map(|(n, _)| *n)
+                .filter(|n| !trading(n))
+                .collect(),
+            Game::Trading => PRESETS
+                .iter()
+                .filter_map(|(n, _)| n.strip_prefix("trade-"))
+                .collect(),
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Game::Pendulum => "Pendulum",
+            Game::Trading => "the trading game",
+        }
+    }
+}
+
+/// The short name of the `game`'s preset that `given` names, in any case (`A2C` is `a2c`;
+/// the trading game takes `trade-a2c` for `a2c` too), or a message that suggests the nearest
+/// one or says which game the preset belongs to.
+fn game_preset(given: &str, game: Game) -> Result<String> {
+    let lower = given.to_lowercase();
+    let own = game.presets();
+    let wanted = match game {
+        Game::Trading => lower.strip_prefix("trade-").unwrap_or(&lower).to_string(),
+        Game::Pendulum => lower.clone(),
+    };
+    if own.contains(&wanted.as_str()) {
+        return Ok(wanted);
+    }
+    let listed = own.join(", ");
+    let belongs_elsewhere = match game {
+        Game::Pendulum => lower
+            .strip_prefix("trade-")
+            .filter(|short| Game::Trading.presets().contains(short))
+            .map(|short| format!("the trading game's (`a2c train trade --preset {short}`)")),
+        Game::Trading => Game::Pendulum
+            .presets()
+            .contains(&wanted.as_str())
+            .then(|| format!("Pendulum's only (`a2c train pendulum --preset {wanted}`)")),
+    };
+    if let Some(whose) = belongs_elsewhere {
+        return Err(Error::Argument(format!(
+            "preset `{}` is {whose}; {}'s presets are: {listed}",
+            quote(given),
+            game.name()
+        )));
+    }
+    let nearest = own
+        .iter()
+        .map(|n| (strsim::levenshtein(&wanted, n), *n))
+        .min()
+        .filter(|(d, _)| *d <= 2);
+    Err(Error::Argument(match nearest {
+        Some((_, n)) => format!(
+            "unknown preset `{}`; did you mean `{n}`? {}'s presets are: {listed}",
+            quote(given),
+            game.name()
+        ),
+        None => format!(
+            "unknown preset `{}`; {}'s presets are: {listed}",
+            quote(given),
+            game.name()
+        ),
+    }))
 }
 
 /// The 1-based line on which `key` is assigned in `text`, if it can be found.

@@ -15,5 +15,5 @@ pub mod settings;
 pub mod validate;
 
 pub use crate::algo::LrSchedule;
-pub use schema::{Algorithm, Config, PRESETS};
+pub use schema::{Algorithm, Config, PENDULUM_ONLY_KEYS, PRESETS, TRADING_ONLY_KEYS};
 pub use validate::MAX_GRAVITY;

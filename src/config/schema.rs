@@ -18,6 +18,36 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("trade-a2c", include_str!("../../presets/trade-a2c.toml")),
 ];
 
+/// The keys that mean something for the trading game only; `a2c train pendulum --set` refuses
+/// them.
+pub const TRADING_ONLY_KEYS: &[&str] = &[
+    "universe_size",
+    "data_from",
+    "data_to",
+    "cost_bps",
+    "max_gross_exposure",
+    "reward",
+    "random_start",
+    "lstm_units",
+    "actor_hidden_units",
+    "critic_hidden_units",
+    "initial_variance",
+    "input_scale",
+];
+
+/// The keys that mean something for Pendulum only; `a2c train trade --set` refuses them.
+pub const PENDULUM_ONLY_KEYS: &[&str] = &[
+    "pendulum_g",
+    "pendulum_version",
+    "policy_spread",
+    "hidden_layers",
+    "squash_mean",
+    "normalize_observations",
+    "observation_clip",
+    "log_std_init",
+    "sde_sample_freq",
+];
+
 /// The learner that turns experience into updates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
