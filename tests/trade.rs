@@ -305,3 +305,57 @@ fn sigterm_stops_a_trading_run_with_its_checkpoint_and_says_it_cannot_be_resumed
     assert!(stdout.contains("cannot be resumed"), "{stdout}");
     assert!(!stdout.contains("resume.safetensors"), "{stdout}");
 }
+
+#[test]
+fn the_bundled_data_needs_no_source_folder() {
+    // The binary run from an empty folder elsewhere: the data it backtests and trains on is
+    // compiled in, and nothing it prints names the folder it was built in.
+    let tmp = tempfile::tempdir().unwrap();
+    let manifest = env!("CARGO_MANIFEST_DIR");
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_a2c"))
+            .args(args)
+            .current_dir(tmp.path())
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+        let printed = format!("{}{}", text(&out.stdout), text(&out.stderr));
+        assert!(
+            !printed.contains(manifest),
+            "{args:?} names {manifest}: {printed}"
+        );
+        printed
+    };
+    let table = run(&[
+        "backtest",
+        "equal-weight",
+        "--from",
+        "2017-01-01",
+        "--cost-bps",
+        "10",
+    ]);
+    assert!(
+        table.contains("bundled:sp500") && table.contains("148.11%"),
+        "{table}"
+    );
+    run(&["backtest", "--help"]);
+    run(&["train", "--help"]);
+    let mut args = vec![
+        "train",
+        "trade",
+        "--preset",
+        "book",
+        "--max-steps",
+        "20",
+        "--out",
+        "run",
+    ];
+    args.extend(SMALL);
+    run(&args);
+    let metadata = std::fs::read_to_string(tmp.path().join("run/checkpoint.json")).unwrap();
+    assert!(
+        metadata.contains("\"data_dir\": \"bundled:sp500\""),
+        "{metadata}"
+    );
+    run(&["backtest", "run", "--from", "2017-01-01"]);
+}

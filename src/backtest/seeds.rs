@@ -8,6 +8,7 @@
 use super::{backtest, AgentPolicy, BacktestSettings, Metrics};
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::market::DataSource;
 use crate::run::seeds::{seed_folder, summary_line};
 use crate::run::{checkpoint, trading};
 use std::path::{Path, PathBuf};
@@ -38,20 +39,20 @@ pub struct TradeSeedResult {
     pub curve: Vec<(u64, f64)>,
 }
 
-/// Trains one seed of the trading `config` on the prices of `data_dir` into `root/seedN`,
+/// Trains one seed of the trading `config` on the prices of `data` into `root/seedN`,
 /// then backtests it over its training dates.
 pub fn train_trade_seed(
     config: &Config,
-    data_dir: &Path,
+    data: &DataSource,
     seed: u64,
     root: &Path,
 ) -> Result<TradeSeedResult> {
     let config = config.apply_override(&format!("seed={seed}"))?;
     let folder = seed_folder(root, seed)?;
     let dir = folder.dir.clone();
-    let game = trading::prepare_game(&config, trading::load_market(data_dir, &config)?)?;
+    let game = trading::prepare_game(&config, trading::load_market(data, &config)?)?;
     let start = Instant::now();
-    let run = trading::train_trade(&config, data_dir, game, &dir, |_| {}, |_| {})?;
+    let run = trading::train_trade(&config, data, game, &dir, |_| {}, |_| {})?;
     let wall_seconds = start.elapsed().as_secs_f64();
     if run.outcome.interrupted {
         return Err(Error::Interrupted);
@@ -62,7 +63,7 @@ pub fn train_trade_seed(
         trading: config.trading_rules(),
         reward: config.reward,
     };
-    let market = trading::load_market(data_dir, &config)?.market;
+    let market = trading::load_market(data, &config)?.market;
     let in_sample = backtest(&market, &mut policy, &settings, |_, _| {})?.metrics;
     let episodes = &run.outcome.scoreboard.records;
     Ok(TradeSeedResult {

@@ -9,15 +9,12 @@ use crate::env::portfolio::LOOKBACK;
 use crate::error::{Error, Result};
 use crate::market::file::parse_iso_date;
 use crate::market::trading::TradingRules;
-use crate::market::{load_folder, DateRange, LoadOptions, Skipped};
+use crate::market::{DataSource, DateRange, LoadOptions, Skipped};
 use crate::run::trading;
 use chrono::NaiveDate;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-
-/// The bundled data set (20 S&P 500 stocks, see its SOURCE.md), found from any working folder.
-pub const DEFAULT_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/sp500");
 
 /// The arguments of `a2c backtest`.
 #[derive(Debug, Clone, clap::Args)]
@@ -36,8 +33,9 @@ pub struct BacktestArgs {
     /// checkpoint.json), or a CSV file of dated weights.
     pub policy: String,
     /// The folder of daily price files (`*.csv` or `*.txt`, with Date and Close columns).
-    #[arg(long, value_name = "DIR", default_value = DEFAULT_DATA)]
-    pub data: PathBuf,
+    /// Default: the bundled 20 S&P 500 stocks, compiled into the program.
+    #[arg(long, value_name = "DIR")]
+    pub data: Option<PathBuf>,
     /// The first day of data; the first 100 trading days are lookback.
     #[arg(long, value_name = "YYYY-MM-DD", default_value = "2005-01-01", value_parser = parse_date)]
     pub from: NaiveDate,
@@ -233,7 +231,7 @@ impl Report {
             min_stocks: 1,
             min_days: 1,
         };
-        let loaded = load_folder(&args.data, &options)?;
+        let loaded = DataSource::from_option(args.data.clone()).load(&options)?;
         let data = &loaded.market;
         let mut policies: Vec<Box<dyn AllocationPolicy>> = match chosen {
             Chosen::Agent(checkpoint) => {
@@ -284,7 +282,7 @@ impl Report {
             "backtest of {} on {} stocks of {}, costs {} bps of turnover",
             main.name,
             main.tickers.len(),
-            self.args.data.display(),
+            DataSource::from_option(self.args.data.clone()),
             self.args.cost_bps
         );
         let _ = writeln!(
@@ -356,7 +354,7 @@ impl Report {
             .map(|s| serde_json::json!({"path": s.path, "reason": s.reason}))
             .collect();
         serde_json::json!({
-            "data": self.args.data,
+            "data": DataSource::from_option(self.args.data.clone()).label(),
             "from": self.args.from.to_string(),
             "to": self.args.to.map(|d| d.to_string()),
             "cost_bps": self.args.cost_bps,

@@ -5,6 +5,7 @@ use crate::backtest::seeds::{trade_seeds_csv, trade_seeds_markdown, train_trade_
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::write_atomic;
+use crate::market::DataSource;
 use crate::report::plot::seed_curves;
 use crate::run::seeds::{
     seeds_csv, seeds_markdown, train_pendulum_seed, train_seeds, FinalEvaluation, SeedResult,
@@ -70,7 +71,7 @@ pub fn train_trade(
     config: &Config,
     preset: &str,
     seeds: &[u64],
-    data: &Path,
+    data: &DataSource,
     out: Option<&Path>,
     overwrite: bool,
 ) -> Result<()> {

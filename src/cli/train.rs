@@ -135,7 +135,7 @@ impl TrainArgs {
 pub fn run(args: TrainArgs) -> Result<()> {
     let (preset, config) = args.config()?;
     let (out, overwrite) = (args.out.as_deref(), args.overwrite);
-    let data = args.trade.data_dir();
+    let data = args.trade.data();
     match (args.env, &args.seeds) {
         (EnvName::Pendulum, Some(seeds)) => {
             super::seeds::train(&config, &preset, &seeds.0, out, overwrite)

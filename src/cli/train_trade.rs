@@ -1,12 +1,12 @@
 //! `a2c train trade`: the options only the trading game has, and the run of the LSTM
 //! actor-critic on that game.
 
-use super::backtest::DEFAULT_DATA;
 use super::outcome::{interrupted_is_an_error, print_outcome, print_written};
 use super::progress::TrainingBar;
 use crate::config::Config;
 use crate::env::portfolio::LOOKBACK;
 use crate::error::{Error, Result};
+use crate::market::DataSource;
 use crate::policy::ActorCritic;
 use crate::run::{folder, trading};
 use std::path::{Path, PathBuf};
@@ -64,11 +64,9 @@ impl TradeArgs {
         Ok(config)
     }
 
-    /// The data folder.
-    pub fn data_dir(&self) -> PathBuf {
-        self.data
-            .clone()
-            .unwrap_or_else(|| PathBuf::from(DEFAULT_DATA))
+    /// The data: `--data DIR`, else the bundled data set.
+    pub fn data(&self) -> DataSource {
+        DataSource::from_option(self.data.clone())
     }
 }
 
@@ -76,7 +74,7 @@ impl TradeArgs {
 pub fn train(
     config: &Config,
     preset: &str,
-    data: &Path,
+    data: &DataSource,
     out: Option<&Path>,
     overwrite: bool,
 ) -> Result<()> {
@@ -86,7 +84,7 @@ pub fn train(
     if days < LOOKBACK + 2 {
         return Err(Error::Argument(format!(
             "{}: {days} trading days from {} to {}; the game needs at least {}",
-            data.display(),
+            data,
             config.data_from,
             config.data_to.as_deref().unwrap_or("the end"),
             LOOKBACK + 2
@@ -96,7 +94,7 @@ pub fn train(
     println!(
         "{} stocks of {}, {} to {} ({days} trading days, episodes of {episode_steps} steps)",
         market.n_stocks(),
-        data.display(),
+        data,
         market.dates()[0],
         market.dates()[days - 1],
     );

@@ -1,6 +1,6 @@
 //! Loading a folder of price files into a [`Market`], skipping the files that cannot be used.
 
-use super::file::{read_price_file, ticker_of, PriceSeries};
+use super::file::{parse_prices, read_price_file, ticker_of, FileProblem, PriceSeries};
 use super::Market;
 use crate::error::{Error, Result};
 use chrono::NaiveDate;
@@ -99,31 +99,111 @@ pub fn load_folder(dir: &Path, options: &LoadOptions) -> Result<Loaded> {
         .filter_map(|path| ticker_of(&path).map(|t| (path, t)))
         .collect();
     files.sort();
-    let mut usable: Vec<(PathBuf, PriceSeries)> = Vec::with_capacity(files.len());
+    let column = options.price_column.as_deref();
+    let read = files.into_iter().map(|(path, ticker)| {
+        let series = read_price_file(&path, &ticker, column);
+        (path, ticker, series)
+    });
+    assemble(dir, read, options)
+}
+
+/// The bundled data set (`data/sp500`, 20 S&P 500 stocks, see its SOURCE.md), compiled into
+/// the program so that it works wherever it is installed.
+static BUNDLED: include_dir::Dir<'static> =
+    include_dir::include_dir!("$CARGO_MANIFEST_DIR/data/sp500");
+
+/// What a run trained on the bundled data records as its data folder.
+pub const BUNDLED_LABEL: &str = "bundled:sp500";
+
+/// Where the prices come from: the bundled data set, or a folder of price files.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DataSource {
+    /// The 20 S&P 500 stocks compiled into the program.
+    Bundled,
+    /// A folder of `*.csv` or `*.txt` price files, as the user gave it.
+    Folder(PathBuf),
+}
+
+impl DataSource {
+    /// `--data DIR` if given, else the bundled data.
+    pub fn from_option(dir: Option<PathBuf>) -> Self {
+        dir.map_or(DataSource::Bundled, DataSource::Folder)
+    }
+
+    /// What a checkpoint records: the folder as given, or [`BUNDLED_LABEL`].
+    pub fn label(&self) -> PathBuf {
+        match self {
+            DataSource::Bundled => PathBuf::from(BUNDLED_LABEL),
+            DataSource::Folder(dir) => dir.clone(),
+        }
+    }
+
+    /// Loads the prices over `options`' dates, as [`load_folder`] does.
+    pub fn load(&self, options: &LoadOptions) -> Result<Loaded> {
+        match self {
+            DataSource::Folder(dir) => load_folder(dir, options),
+            DataSource::Bundled => {
+                let column = options.price_column.as_deref();
+                let mut files: Vec<&include_dir::File<'_>> = BUNDLED.files().collect();
+                files.sort_by_key(|f| f.path());
+                let read = files.into_iter().filter_map(|file| {
+                    let path = Path::new(BUNDLED_LABEL).join(file.path());
+                    let ticker = ticker_of(file.path())?;
+                    let series = parse_prices(file.contents(), &ticker, column);
+                    Some((path, ticker, series))
+                });
+                assemble(Path::new(BUNDLED_LABEL), read, options)
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for DataSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DataSource::Bundled => write!(f, "the bundled data ({BUNDLED_LABEL})"),
+            DataSource::Folder(dir) => write!(f, "{}", dir.display()),
+        }
+    }
+}
+
+/// The market of the price files `read` (each with its path, ticker and parsed series) from
+/// the data at `origin`: each cut to `options`' dates, the unusable ones skipped with a
+/// warning, or an error if too few remain.
+fn assemble(
+    origin: &Path,
+    read: impl Iterator<
+        Item = (
+            PathBuf,
+            String,
+            std::result::Result<PriceSeries, FileProblem>,
+        ),
+    >,
+    options: &LoadOptions,
+) -> Result<Loaded> {
+    let mut usable: Vec<(PathBuf, PriceSeries)> = Vec::new();
     let mut skipped = Vec::new();
     let (from, to) = (options.range.from, options.range.to);
-    for (path, ticker) in files {
-        let outcome = read_price_file(&path, &ticker, options.price_column.as_deref())
-            .map_err(|problem| problem.0)
-            .and_then(|series| {
-                if let Some((earlier, _)) = usable.iter().find(|(_, s)| s.ticker == ticker) {
-                    return Err(format!(
-                        "holds the ticker {ticker} again (already read from {})",
-                        earlier.display()
-                    ));
-                }
-                let cut = series.between(from, to);
-                if cut.dates.len() < options.min_days.max(1) {
-                    return Err(format!(
-                        "has only {} price{} {}; at least {} are needed",
-                        cut.dates.len(),
-                        if cut.dates.len() == 1 { "" } else { "s" },
-                        describe(options.range),
-                        options.min_days.max(1)
-                    ));
-                }
-                Ok(cut)
-            });
+    for (path, ticker, series) in read {
+        let outcome = series.map_err(|problem| problem.0).and_then(|series| {
+            if let Some((earlier, _)) = usable.iter().find(|(_, s)| s.ticker == ticker) {
+                return Err(format!(
+                    "holds the ticker {ticker} again (already read from {})",
+                    earlier.display()
+                ));
+            }
+            let cut = series.between(from, to);
+            if cut.dates.len() < options.min_days.max(1) {
+                return Err(format!(
+                    "has only {} price{} {}; at least {} are needed",
+                    cut.dates.len(),
+                    if cut.dates.len() == 1 { "" } else { "s" },
+                    describe(options.range),
+                    options.min_days.max(1)
+                ));
+            }
+            Ok(cut)
+        });
         match outcome {
             Ok(series) => usable.push((path, series)),
             Err(reason) => skipped.push(Skipped { path, reason }),
@@ -141,7 +221,7 @@ pub fn load_folder(dir: &Path, options: &LoadOptions) -> Result<Loaded> {
             let reasons: Vec<String> = skipped.iter().map(Skipped::to_string).collect();
             message.push_str(&format!("; skipped: {}", reasons.join("; ")));
         }
-        return Err(Error::bad_file(dir, message));
+        return Err(Error::bad_file(origin, message));
     }
     // Warned only now: when too few files remain, the error above names them all at once.
     for s in &skipped {

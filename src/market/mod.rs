@@ -8,7 +8,8 @@
 //!    price forward from the stock's last known day, and computes daily returns
 //!    `p_t / p_{t-1} - 1`, with `0` wherever a return does not exist (a stock's first day and
 //!    the days before it);
-//! 4. [`folder::load_folder`] does all of this for a folder, skipping unusable files.
+//! 4. [`folder::load_folder`] does all of this for a folder, skipping unusable files, and
+//!    [`DataSource`] for a folder or for the data set compiled into the program.
 //!
 //! [`trading`] holds the rules by which a portfolio trades on such a market (costs, exposure
 //! limit, drift), shared by the game and the backtests.
@@ -18,7 +19,7 @@ pub mod folder;
 pub mod trading;
 
 pub use file::{FileProblem, PriceSeries};
-pub use folder::{load_folder, DateRange, LoadOptions, Loaded, Skipped};
+pub use folder::{load_folder, DataSource, DateRange, LoadOptions, Loaded, Skipped, BUNDLED_LABEL};
 
 use crate::error::{Error, Result};
 use chrono::NaiveDate;

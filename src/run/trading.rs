@@ -14,7 +14,7 @@ use crate::config::{Algorithm, Config};
 use crate::env::portfolio::{Portfolio, LOOKBACK};
 use crate::env::Env;
 use crate::error::{Error, Result};
-use crate::market::{load_folder, LoadOptions, Loaded};
+use crate::market::{DataSource, LoadOptions, Loaded};
 use crate::policy::LstmActorCritic;
 use crate::rng::{run_rng, RngPurpose};
 use candle_core::{DType, Device};
@@ -25,14 +25,14 @@ use std::path::{Path, PathBuf};
 const NO_A3C: &str =
     "algorithm \"a3c\" does not train the trading agent yet; use the book or a2c preset";
 
-/// Loads the price files of `data_dir` over the days `config` asks for.
-pub fn load_market(data_dir: &Path, config: &Config) -> Result<Loaded> {
-    check_data_dir(data_dir)?;
+/// Loads the prices of `data` over the days `config` asks for.
+pub fn load_market(data: &DataSource, config: &Config) -> Result<Loaded> {
+    check_data(data)?;
     let options = LoadOptions {
         range: config.date_range(),
         ..LoadOptions::default()
     };
-    load_folder(data_dir, &options)
+    data.load(&options)
 }
 
 /// A freshly initialised trading agent for `stocks` stocks, its weights drawn from the run's
@@ -55,14 +55,14 @@ pub fn prepare_game(config: &Config, loaded: Loaded) -> Result<Portfolio> {
 }
 
 /// Refuses a data folder whose path the checkpoint's metadata (JSON text) cannot record.
-fn check_data_dir(data_dir: &Path) -> Result<()> {
-    match data_dir.to_str() {
-        Some(_) => Ok(()),
-        None => Err(Error::Argument(format!(
+fn check_data(data: &DataSource) -> Result<()> {
+    match data {
+        DataSource::Folder(dir) if dir.to_str().is_none() => Err(Error::Argument(format!(
             "{}: the data folder's path is not UTF-8 text, which a checkpoint's metadata cannot \
              record; rename the folder or link to it from a UTF-8 path",
-            data_dir.display()
+            dir.display()
         ))),
+        _ => Ok(()),
     }
 }
 
@@ -134,16 +134,16 @@ impl Game for TradingGame {
 /// and writes the run folder `dir` (see [`pipeline::train`]).
 pub fn train_trade(
     config: &Config,
-    data_dir: &Path,
+    data: &DataSource,
     game: Portfolio,
     dir: &Path,
     on_event: impl FnMut(Event<'_>),
     on_start: impl FnOnce(&LstmActorCritic),
 ) -> Result<RunFiles> {
-    check_data_dir(data_dir)?;
+    check_data(data)?;
     let game = TradingGame {
         game,
-        data_dir: data_dir.to_path_buf(),
+        data_dir: data.label(),
     };
     pipeline::train(&game, config, dir, on_event, on_start)
 }
@@ -151,7 +151,8 @@ pub fn train_trade(
 /// The trading part of a checkpoint's metadata.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TradingDetails {
-    /// The data folder the agent was trained on.
+    /// The data folder the agent was trained on, as given, or `bundled:sp500` for the data
+    /// compiled into the program.
     pub data_dir: PathBuf,
     /// The stocks of the agent's universe, in the order of its actions (when the config
     /// draws fewer than all stocks, the first `universe_size` of the data, alphabetically).
