@@ -4,7 +4,9 @@
 # one), the episodes, steps and seconds of the run, and the final deterministic eval return
 # over 100 episodes (eval seed 1000, the `a2c eval` default).
 # Usage: scripts/seeds.sh PRESET [OUT_ROOT] [-- extra `a2c train` arguments]
+# Needs python3 (it reads each run's JSON metadata).
 set -euo pipefail
+command -v python3 >/dev/null || { echo "scripts/seeds.sh needs python3 (it reads the runs' JSON)" >&2; exit 1; }
 preset=${1:?usage: scripts/seeds.sh PRESET [OUT_ROOT] [-- ARGS]}
 root=${2:-runs/seeds-$preset}
 shift $(( $# >= 2 ? 2 : 1 ))

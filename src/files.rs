@@ -39,16 +39,27 @@ pub fn remove_temporaries_in_flight() {
     }
 }
 
-/// Removes the temporary files of [`temporary_path`] that earlier processes left in `dir` (a
-/// process killed while writing leaves its temporary behind). Only for a folder no other
-/// process is writing, such as a run folder whose lock this process holds.
+/// Removes the temporary files of [`temporary_path`] that ended processes left in `dir` (a
+/// process killed while writing leaves its temporary behind). Where the system lists its
+/// processes (`/proc`), a temporary of a process still running is left alone; elsewhere this
+/// is only for a folder no other process writes, such as a run folder whose lock this process
+/// holds.
 pub fn remove_stale_temporaries(dir: &Path) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
+    let processes = Path::new("/proc");
     for entry in entries.filter_map(|e| e.ok()) {
         let name = entry.file_name().to_string_lossy().into_owned();
-        if name.starts_with('.') && name.contains(".tmp-") && entry.path().is_file() {
+        let Some(writer) = name
+            .strip_prefix('.')
+            .and_then(|n| n.split_once(".tmp-"))
+            .map(|(_, rest)| rest.split('.').next().unwrap_or_default().to_string())
+        else {
+            continue;
+        };
+        let alive = processes.is_dir() && processes.join(&writer).exists();
+        if !alive && entry.path().is_file() {
             let _ = std::fs::remove_file(entry.path());
         }
     }

@@ -63,6 +63,11 @@ fn on_signal(signal: i32) {
         15 => "SIGTERM",
         _ => "Ctrl-C",
     };
+    if signal == 1 {
+        // The terminal has hung up: what is printed from now on would fail to be written,
+        // and a failed print panics; it goes nowhere instead.
+        silence_output();
+    }
     // Not eprintln!: after SIGHUP the terminal may be gone, and a failed write must not panic.
     let _ = writeln!(
         std::io::stderr(),
@@ -70,6 +75,25 @@ fn on_signal(signal: i32) {
     );
     a2c::run::request_stop(signal);
 }
+
+/// Points standard output and standard error at /dev/null.
+#[cfg(unix)]
+fn silence_output() {
+    use std::os::fd::AsRawFd;
+    if let Ok(null) = std::fs::OpenOptions::new().write(true).open("/dev/null") {
+        for fd in [1, 2] {
+            // SAFETY: dup2 on two open descriptors; `null` outlives the call, and the
+            // duplicates stay valid after it is closed.
+            unsafe {
+                libc::dup2(null.as_raw_fd(), fd);
+            }
+        }
+    }
+}
+
+/// Nothing to silence where there is no SIGHUP.
+#[cfg(not(unix))]
+fn silence_output() {}
 
 /// Sends Ctrl-C, SIGTERM and SIGHUP to [`on_signal`], from a thread of their own.
 #[cfg(unix)]

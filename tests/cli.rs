@@ -1,9 +1,7 @@
 //! The command line end to end: a short training run and everything that reads its folder,
 //! `replay` against hand-computed steps, reproducibility, and bad input of every kind.
 
-mod common;
-
-use common::{a2c, scores_without_wall_time, text};
+use crate::common::{a2c, scores_without_wall_time, text};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;

@@ -1,5 +1,5 @@
 //! Finite-difference checks of the actor and critic gradients, against an independent
-//! plain-Rust implementation of the reference networks and losses (SPEC.md section 1), and an
+//! plain-Rust implementation of the reference networks and losses (docs/reference.md section 1), and an
 //! end-to-end check that one book update moves every weight by Keras-Adam's first step.
 
 use a2c::algo::{BookLearner, Transition};
@@ -103,7 +103,7 @@ fn actor_distribution(w: &Weights, s: &[f64]) -> (f64, f64) {
     (m, v)
 }
 
-/// The book's actor loss for one transition, written from SPEC.md without the library.
+/// The book's actor loss for one transition, written from docs/reference.md section 1 without the library.
 fn reference_actor_loss(w: &Weights, s: &[f64], a: f64, adv: f64, kind: LogDensity) -> f64 {
     let (m, v) = actor_distribution(w, s);
     let pdf = (-(a - m).powi(2) / (2.0 * v)).exp() / (2.0 * PI * v).sqrt();

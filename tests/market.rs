@@ -1,5 +1,5 @@
 //! The market data and the portfolio game end to end: the game on the bundled data against an
-//! independent reimplementation of SPEC.md section 3, and the loader on the layouts and the
+//! independent reimplementation of docs/reference.md section 3, and the loader on the layouts and the
 //! corrupt files of real dumps.
 
 use a2c::env::portfolio::{Portfolio, PortfolioSettings};
@@ -13,7 +13,7 @@ fn bundled() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("data/sp500")
 }
 
-/// SPEC.md section 3, written again from scratch with the standard library only: read every
+/// docs/reference.md section 3, written again from scratch with the standard library only: read every
 /// `TICKER.csv` (`Date,Close`), keep the closes from 2005-01-01 on, outer-join on the sorted
 /// dates, carry missing prices forward, take `p_t / p_{t-1} - 1` (0 where it does not exist).
 /// Returns the sorted tickers and the return matrix, one row per day.

@@ -5,12 +5,10 @@
 //! not the folder's own. Also the numerical guard: a NaN stops training with a message naming
 //! the step and the quantity, and the last checkpoint stays intact.
 
-mod common;
-
+use crate::common::{a2c, scores_without_wall_time, text};
 use a2c::config::Config;
 use a2c::env::{BoxSpace, Env, Pendulum, PendulumSettings, Step, TimeLimit};
 use a2c::run::{self, drive, pendulum};
-use common::{a2c, scores_without_wall_time, text};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -306,8 +304,12 @@ fn resume_refuses_a_foreign_resume_file_and_an_edited_config() {
         "{}",
         text(&out.stderr)
     );
-    // Its own file back, and a new limit: the run continues and config.toml says so.
+    // Its own file back, and a new limit: the run continues and config.toml says so. A key
+    // the file lacks (a config.toml written before the key existed) takes its default.
     std::fs::write(a.join(run::resume::RESUME_FILE), own).unwrap();
+    let older = config.replace("sde_sample_freq = 0\n", "");
+    assert_ne!(older, config);
+    std::fs::write(a.join("config.toml"), older).unwrap();
     let out = resume(&a);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let config = std::fs::read_to_string(a.join("config.toml")).unwrap();

@@ -564,7 +564,7 @@ fn bad_train_options_are_refused_naming_the_key() {
         (&["--set", "=0.5"], &["--set =0.5:", "unknown key ``"]),
         (&["--set", "gamma="], &["--set gamma=:", "`gamma`"]),
         (&["--set", "gamma=0.5=0.6"], &["`gamma`"]),
-        (&["--episodes", "0"], &["max_episodes", "from 1 to"]),
+        (&["--episodes", "0"], &["--episodes", "from 1 to"]),
         (
             &["--target=-inf"],
             &["target_eval_return", "expected a finite mean return"],
@@ -794,7 +794,7 @@ fn parser_cases(tmp: &Path) -> Vec<(Vec<String>, &'static [&'static str])> {
         (train(&["--episodes", "1.5"]), &["--episodes", "1.5"]),
         (
             train(&["--seed", "99999999999999999999"]),
-            &["--seed", "too large"],
+            &["--seed", "from 0 to 9223372036854775807"],
         ),
         (train(&["--target", "high"]), &["--target", "high"]),
         (owned(&["train", "cartpole"]), &["cartpole"]),

@@ -1,9 +1,7 @@
 //! The trading agent end to end through the binary: `a2c train trade` writes a run folder that
 //! `a2c backtest` judges, the same seed gives the same run, and bad input is explained.
 
-mod common;
-
-use common::{a2c, scores_without_wall_time, text};
+use crate::common::{a2c, scores_without_wall_time, text};
 use std::path::Path;
 
 /// A small network and a short period keep the runs to seconds; the code paths are the

@@ -3,7 +3,7 @@
 //! and weights for the same seed, and different ones for another seed.
 //!
 //! The network here is the book's MLP over the flattened 100-day window, so that the learner and
-//! the game are checked together on a small, fast model; the LSTM agent of SPEC.md section 3
+//! the game are checked together on a small, fast model; the LSTM agent of docs/reference.md section 3
 //! has its own same-seed test in `tests/trade.rs` (`the_same_seed_gives_the_same_a2c_run`).
 
 use a2c::config::Config;

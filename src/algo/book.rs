@@ -1,4 +1,4 @@
-//! The reference ("book") learner of SPEC.md section 1.
+//! The reference ("book") learner of docs/reference.md section 1.
 //!
 //! After every environment step the transition is appended to a replay deque (the oldest is
 //! dropped when it is full); then `batch_size` transitions (one in the book) are drawn uniformly

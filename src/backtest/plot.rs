@@ -1,7 +1,7 @@
 //! The picture of a backtest: equity curves (top) and drawdowns (bottom) of several policies.
 
 use super::metrics::drawdowns;
-use super::BacktestResult;
+use super::{BacktestResult, Baseline};
 use crate::error::Result;
 use crate::report::plot::draw_png;
 use crate::report::register_font;
@@ -9,13 +9,16 @@ use chrono::{Datelike, NaiveDate};
 use plotters::prelude::*;
 use std::path::Path;
 
-/// Line colours, one per policy in order (matplotlib's first four).
-const COLOURS: [RGBColor; 4] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(100, 100, 100),
-];
+/// The line colour of a policy, the same in every plot (matplotlib's first colours): each
+/// baseline its own, any other policy (an agent, a weights file) blue.
+fn colour_of(policy: &str) -> RGBColor {
+    match Baseline::from_name(policy) {
+        Some(Baseline::EqualWeight) => RGBColor(255, 127, 14),
+        Some(Baseline::BuyAndHold) => RGBColor(44, 160, 44),
+        Some(Baseline::Cash) => RGBColor(100, 100, 100),
+        None => RGBColor(31, 119, 180),
+    }
+}
 
 /// Draws the equity curve and the drawdown of each result as a PNG at `path`, one colour per
 /// result (thin lines: plotters draws thick ones with spikes at sharp turns).
@@ -55,8 +58,8 @@ pub fn equity_and_drawdowns(results: &[BacktestResult], title: &str, path: &Path
             .y_desc("equity (start = 1)")
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
-        for (i, (r, s)) in results.iter().zip(&series).enumerate() {
-            let colour = COLOURS[i % COLOURS.len()];
+        for (r, s) in results.iter().zip(&series) {
+            let colour = colour_of(&r.name);
             equity
                 .draw_series(LineSeries::new(
                     s.iter().map(|p| (p.0, p.1)),
@@ -83,8 +86,8 @@ pub fn equity_and_drawdowns(results: &[BacktestResult], title: &str, path: &Path
             .y_desc("drawdown (%)")
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
-        for (i, s) in series.iter().enumerate() {
-            let colour = COLOURS[i % COLOURS.len()];
+        for (r, s) in results.iter().zip(&series) {
+            let colour = colour_of(&r.name);
             dd.draw_series(LineSeries::new(
                 s.iter().map(|p| (p.0, p.2)),
                 colour.stroke_width(1),

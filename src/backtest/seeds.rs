@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use crate::market::DataSource;
 use crate::run::seeds::{seed_folder, summary_line};
 use crate::run::{checkpoint, trading};
+use chrono::NaiveDate;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -35,6 +36,8 @@ pub struct TradeSeedResult {
     pub final_score: Option<f64>,
     /// Its mean action backtested over its training dates, with its costs and exposure limit.
     pub in_sample: Metrics,
+    /// The day that backtest lost everything, if it did (then it has no ratios).
+    pub ruined_on: Option<NaiveDate>,
     /// The rolling training score at [`CURVE_POINTS`] evenly spaced steps of the run.
     pub curve: Vec<(u64, f64)>,
 }
@@ -64,7 +67,7 @@ pub fn train_trade_seed(
         reward: config.reward,
     };
     let market = trading::load_market(data, &config)?.market;
-    let in_sample = backtest(&market, &mut policy, &settings, |_, _| {})?.metrics;
+    let backtested = backtest(&market, &mut policy, &settings, |_, _| {})?;
     let episodes = &run.outcome.scoreboard.records;
     Ok(TradeSeedResult {
         seed,
@@ -73,7 +76,8 @@ pub fn train_trade_seed(
         episodes: episodes.len(),
         wall_seconds,
         final_score: episodes.last().map(|e| e.rolling_mean),
-        in_sample,
+        in_sample: backtested.metrics,
+        ruined_on: backtested.ruined_on,
         curve: sampled_curve(
             &episodes
                 .iter()
@@ -100,13 +104,13 @@ fn sampled_curve(points: &[(u64, f64)], last_step: u64) -> Vec<(u64, f64)> {
 /// `seeds.csv` of a trading run: one row per seed.
 pub fn trade_seeds_csv(results: &[TradeSeedResult]) -> String {
     let mut out = String::from(
-        "seed,steps,episodes,wall_seconds,final_score,in_sample_days,in_sample_total_return,in_sample_sharpe,in_sample_volatility,in_sample_max_drawdown,in_sample_turnover\n",
+        "seed,steps,episodes,wall_seconds,final_score,in_sample_days,in_sample_total_return,in_sample_sharpe,in_sample_volatility,in_sample_max_drawdown,in_sample_turnover,in_sample_ruined_on\n",
     );
     let number = |x: Option<f64>| x.map_or(String::new(), |x| x.to_string());
     for r in results {
         let m = &r.in_sample;
         out.push_str(&format!(
-            "{},{},{},{:.3},{},{},{},{},{},{},{}\n",
+            "{},{},{},{:.3},{},{},{},{},{},{},{},{}\n",
             r.seed,
             r.steps,
             r.episodes,
@@ -118,6 +122,7 @@ pub fn trade_seeds_csv(results: &[TradeSeedResult]) -> String {
             number(m.annualised_volatility),
             m.max_drawdown,
             m.average_turnover,
+            r.ruined_on.map_or(String::new(), |d| d.to_string()),
         ));
     }
     out
@@ -142,7 +147,11 @@ pub fn trade_seeds_markdown(results: &[TradeSeedResult], title: &str) -> String 
             r.wall_seconds,
             r.final_score.map_or("-".into(), |s| format!("{s:.2}")),
             percent(m.total_return),
-            m.sharpe.map_or("n/a".into(), |s| format!("{s:.3}")),
+            match (r.ruined_on, m.sharpe) {
+                (Some(day), _) => format!("ruined {day}"),
+                (None, Some(s)) => format!("{s:.3}"),
+                (None, None) => "n/a".into(),
+            },
             m.annualised_volatility.map_or("n/a".into(), percent),
             percent(m.max_drawdown),
             percent(m.average_turnover),
@@ -154,6 +163,20 @@ pub fn trade_seeds_markdown(results: &[TradeSeedResult], title: &str) -> String 
         .filter_map(|r| r.in_sample.sharpe.map(|s| (r.seed, s)))
         .collect();
     out.push_str(&summary_line("in-sample Sharpe ratio", &sharpes, 3));
+    let without: Vec<String> = results
+        .iter()
+        .filter(|r| r.in_sample.sharpe.is_none())
+        .map(|r| match r.ruined_on {
+            Some(day) => format!("seed {} (ruined {day})", r.seed),
+            None => format!("seed {}", r.seed),
+        })
+        .collect();
+    if !without.is_empty() {
+        out.push_str(&format!(
+            "without a Sharpe ratio, so not in that mean: {}\n",
+            without.join(", ")
+        ));
+    }
     out
 }
 

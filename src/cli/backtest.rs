@@ -63,10 +63,10 @@ pub struct BacktestArgs {
 pub fn run(args: BacktestArgs) -> Result<()> {
     // Checked before the work, so that a typo costs nothing.
     if let Some(path) = &args.daily {
-        check_output(path, "--daily", "csv")?;
+        super::check_output(path, "--daily", "csv")?;
     }
     if let Some(path) = &args.plot {
-        check_output(path, "--plot", "png")?;
+        super::check_output(path, "--plot", "png")?;
     }
     let report = Report::compute(&args)?;
     if args.json {
@@ -74,8 +74,14 @@ pub fn run(args: BacktestArgs) -> Result<()> {
     } else {
         print!("{}", report.table());
     }
+    // Where the files went; on stderr with --json, whose stdout is the JSON alone.
+    let wrote = |path: &Path| match args.json {
+        true => eprintln!("wrote {}", path.display()),
+        false => println!("wrote {}", path.display()),
+    };
     if let Some(path) = &args.daily {
         report.results[0].write_daily_csv(path)?;
+        wrote(path);
     }
     if let Some(path) = &args.plot {
         let title = format!(
@@ -83,29 +89,9 @@ pub fn run(args: BacktestArgs) -> Result<()> {
             report.results[0].name, args.cost_bps
         );
         equity_and_drawdowns(&report.results, &title, path)?;
+        wrote(path);
     }
     Ok(())
-}
-
-/// Refuses an output path (of option `flag`) that cannot be written as a `.extension` file:
-/// another extension, a folder, or a parent folder that does not exist.
-fn check_output(path: &Path, flag: &str, extension: &str) -> Result<()> {
-    let refuse = |why: String| Err(Error::Argument(format!("{flag} {}: {why}", path.display())));
-    if !path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case(extension))
-    {
-        return refuse(format!("expected a file name ending in .{extension}"));
-    }
-    if path.is_dir() {
-        return refuse("is a folder; expected a file name".into());
-    }
-    match path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        Some(parent) if !parent.is_dir() => {
-            refuse(format!("the folder {} does not exist", parent.display()))
-        }
-        _ => Ok(()),
-    }
 }
 
 /// Parses a `--from` or `--to` date.
@@ -187,9 +173,9 @@ impl Report {
             let config = &checkpoint.metadata.config;
             let trained_to = config.data_to.as_deref().unwrap_or("the end of its data");
             notes.push(format!(
-                "agent: {} ({:?}, seed {}), trained on {} from {} to {trained_to}, {} steps",
+                "agent: {} ({}, seed {}), trained on {} from {} to {trained_to}, {} steps",
                 checkpoint.path.display(),
-                config.algorithm,
+                config.algorithm.name(),
                 config.seed,
                 checkpoint.metadata.details.data_dir.display(),
                 config.data_from,

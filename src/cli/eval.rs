@@ -56,6 +56,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
         episodes_csv,
     } = args;
     let episodes = episodes as usize;
+    if let Some(path) = &episodes_csv {
+        super::check_output(path, "--episodes-csv", "csv")?;
+    }
     let ckpt = pendulum::load(&checkpoint::chosen(&checkpoint, best)?)?;
     let spec = &ckpt.metadata.details.env;
     let env = spec.make();

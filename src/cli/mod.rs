@@ -18,8 +18,9 @@ mod seeds;
 mod train;
 mod train_trade;
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use clap::{Parser, Subcommand, ValueEnum};
+use std::path::Path;
 
 /// Advantage actor-critic (A2C) for continuous actions: train, evaluate, render and replay.
 #[derive(Debug, Parser)]
@@ -79,6 +80,27 @@ fn count(text: &str) -> std::result::Result<usize, String> {
         .ok()
         .filter(|&n| n >= 1)
         .ok_or_else(|| format!("expected a whole number from 1 to {}", usize::MAX))
+}
+
+/// Refuses an output path (of option `flag`) that cannot be written as a `.extension` file:
+/// another extension, a folder, or a parent folder that does not exist.
+pub(super) fn check_output(path: &Path, flag: &str, extension: &str) -> Result<()> {
+    let refuse = |why: String| Err(Error::Argument(format!("{flag} {}: {why}", path.display())));
+    if !path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case(extension))
+    {
+        return refuse(format!("expected a file name ending in .{extension}"));
+    }
+    if path.is_dir() {
+        return refuse("is a folder; expected a file name".into());
+    }
+    match path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(parent) if !parent.is_dir() => {
+            refuse(format!("the folder {} does not exist", parent.display()))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// Runs a parsed command line.

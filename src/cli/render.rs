@@ -49,6 +49,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         seed,
         stochastic,
     } = args;
+    super::check_output(&out, "--out", "gif")?;
     let (model, env, label) = if random {
         let cfg = Config::preset("book")?;
         let env = Pendulum::new(PendulumSettings::default());

@@ -30,6 +30,9 @@ pub fn train(
     out: Option<&Path>,
     overwrite: bool,
 ) -> Result<()> {
+    // Until the summary is written, a stop request lets the running seeds checkpoint and the
+    // finished ones be summarised.
+    let _training = crate::run::Training::begin();
     let folder = folder::create_run_folder(out, &format!("pendulum-{preset}-seeds"), overwrite)?;
     let root = folder.dir.clone();
     let outcome = run_seeds(
@@ -77,6 +80,7 @@ pub fn train_trade(
 ) -> Result<()> {
     // The data and the settings are checked once, before any folder is made.
     trading::prepare_game(config, trading::load_market(data, config)?)?;
+    let _training = crate::run::Training::begin();
     let folder = folder::create_run_folder(out, &format!("trade-{preset}-seeds"), overwrite)?;
     let root = folder.dir.clone();
     let outcome = run_seeds(
@@ -150,9 +154,6 @@ fn run_seeds<R: Send>(
         seeds.len(),
         root.display()
     );
-    // A stop request lets the running seeds checkpoint and the summary of the finished ones
-    // be written.
-    let _training = crate::run::Training::begin();
     let outcome = train_seeds(seeds, threads, run_seed, |r| {
         bar.inc(1);
         bar.set_message(message(r));

@@ -65,6 +65,18 @@ pub enum Algorithm {
     Ppo,
 }
 
+impl Algorithm {
+    /// The learner's name as people write it: `book`, `A2C`, `A3C`, `PPO`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::Book => "book",
+            Algorithm::A2c => "A2C",
+            Algorithm::A3c => "A3C",
+            Algorithm::Ppo => "PPO",
+        }
+    }
+}
+
 /// Defaults of the keys that the book preset does not set (so older config files and
 /// checkpoints still load). Each key, and its default, is documented on its field of `Config`.
 mod defaults {

@@ -1,4 +1,4 @@
-//! The stock-portfolio allocation game of SPEC.md section 3.
+//! The stock-portfolio allocation game of docs/reference.md section 3.
 //!
 //! At each reset a universe of `N` stocks is drawn from a [`Market`]. The agent sees the last
 //! [`LOOKBACK`] days of the universe's daily returns and answers with an allocation in

@@ -1,6 +1,6 @@
 //! Market data: folders of daily price files turned into an aligned matrix of daily returns.
 //!
-//! The path of the data, as SPEC.md section 3 fixes it:
+//! The path of the data, as docs/reference.md section 3 fixes it:
 //!
 //! 1. [`mod@file`] reads each stock's prices and checks them;
 //! 2. each stock is cut to the date range *before* anything else ([`PriceSeries::between`]);
@@ -41,7 +41,7 @@ pub struct Market {
 }
 
 impl Market {
-    /// Aligns price series as SPEC.md section 3 says: an outer join on the sorted union of
+    /// Aligns price series as docs/reference.md section 3 says: an outer join on the sorted union of
     /// their dates, missing prices carried forward, returns `p_t / p_{t-1} - 1`, and `0` for
     /// returns that do not exist. The columns are sorted by ticker.
     ///

@@ -1,4 +1,4 @@
-//! The trading agent of SPEC.md section 3: a shared LSTM trunk under a Gaussian actor head and
+//! The trading agent of docs/reference.md section 3: a shared LSTM trunk under a Gaussian actor head and
 //! a critic head.
 //!
 //! ```text
@@ -7,7 +7,7 @@
 //! features -> Dense(30, relu) -> value: Dense(1, linear)
 //! ```
 //!
-//! The mean is not scaled (the action bound is 1). The relu layers are he_uniform, as SPEC.md
+//! The mean is not scaled (the action bound is 1). The relu layers are he_uniform, as docs/reference.md
 //! says; the output layers, for which it names no initialiser, take Keras's default,
 //! glorot_uniform. Both heads read the trunk's features, so both losses shape the LSTM layers
 //! (see [`ActorCritic`] for which optimiser updates them).

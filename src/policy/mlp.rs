@@ -1,4 +1,4 @@
-//! The Gaussian MLP actor-critic of SPEC.md section 1 ([`MlpActorCritic`]): an actor of relu
+//! The Gaussian MLP actor-critic of docs/reference.md section 1 ([`MlpActorCritic`]): an actor of relu
 //! hidden layers under a mean head and a spread (a variance head or a learned log standard
 //! deviation, see [`Spread`]), a critic of its own relu hidden layers under a value head, and
 //! optional running statistics that normalise the observations both see.
@@ -81,7 +81,7 @@ pub struct MlpCritic {
     value: Dense,
 }
 
-/// The actor and the critic of SPEC.md section 1 (they share no weights), and optionally the
+/// The actor and the critic of docs/reference.md section 1 (they share no weights), and optionally the
 /// running statistics that normalise observations before either sees them.
 #[derive(Debug, Clone)]
 pub struct MlpActorCritic {

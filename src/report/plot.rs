@@ -56,11 +56,13 @@ pub fn learning_curve(
             "score (sum of rewards x reward_scale)",
         )?;
         let light = RGBColor(120, 160, 220);
+        // A run of a few long episodes (trading) has few points: draw them large enough to see.
+        let size = if records.len() < 20 { 4 } else { 1 };
         chart
             .draw_series(
                 records
                     .iter()
-                    .map(|r| Circle::new((r.steps as f64, r.score), 1, light.filled())),
+                    .map(|r| Circle::new((r.steps as f64, r.score), size, light.filled())),
             )?
             .label("episode score")
             .legend(move |(x, y)| Circle::new((x + 10, y), 2, light.filled()));
@@ -71,10 +73,15 @@ pub fn learning_curve(
             .enumerate()
             .filter(|(i, r)| records.get(i + 1).is_none_or(|next| next.steps != r.steps))
             .map(|(_, r)| (r.steps as f64, r.rolling_mean));
+        let rolling: Vec<(f64, f64)> = rolling.collect();
         chart
-            .draw_series(LineSeries::new(rolling, BLUE.stroke_width(3)))?
+            .draw_series(LineSeries::new(rolling.clone(), BLUE.stroke_width(3)))?
             .label("rolling mean")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(3)));
+        if rolling.len() < 20 {
+            // A line of one point is nothing: mark each point.
+            chart.draw_series(rolling.iter().map(|&p| Circle::new(p, 3, BLUE.filled())))?;
+        }
         if !eval_points.is_empty() {
             let orange = RGBColor(230, 120, 0);
             chart
@@ -185,9 +192,13 @@ fn steps_chart<'a, 'b>(
     y_desc: &str,
 ) -> std::result::Result<StepsChart<'a, 'b>, Box<dyn std::error::Error>> {
     root.fill(&WHITE)?;
+    // Whole numbers on a value axis that spans more than a few units (returns of hundreds);
+    // the room on the right keeps the last step label from being cut.
+    let decimals = if y.end - y.start > 20.0 { 0 } else { 2 };
     let mut chart = ChartBuilder::on(root)
         .caption(title, ("sans-serif", 22))
         .margin(12)
+        .margin_right(40)
         .x_label_area_size(40)
         .y_label_area_size(60)
         .build_cartesian_2d(x, y)?;
@@ -196,6 +207,7 @@ fn steps_chart<'a, 'b>(
         .x_desc("environment steps")
         .y_desc(y_desc)
         .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.decimals$}"))
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
     Ok(chart)

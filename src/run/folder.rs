@@ -110,19 +110,12 @@ pub fn create_run_folder(
                 dir.display()
             )))
         }
-        Some(dir) => dir.to_path_buf(),
-        None => {
-            let root = Path::new("runs");
-            (1..)
-                .map(|i| match i {
-                    1 => root.join(base),
-                    i => root.join(format!("{base}-{i}")),
-                })
-                .find(|p| !p.exists())
-                .expect("some suffix is free")
+        Some(dir) => {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+            dir.to_path_buf()
         }
+        None => fresh_folder(Path::new("runs"), base)?,
     };
-    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
     // Checked under the lock, so two commands started together cannot both find it empty.
     let lock = FolderLock::take(&dir)?;
     let others = |dir: &Path| -> Result<Vec<String>> {
@@ -135,7 +128,9 @@ pub fn create_run_folder(
     };
     let found = others(&dir)?;
     if !found.is_empty() {
-        let holds_a_run = found.iter().any(|n| n == "config.toml" || n == "seeds.csv");
+        let holds_a_run = found
+            .iter()
+            .any(|n| n == "config.toml" || n == "seeds.csv" || is_seed_folder(&dir, n));
         if !(overwrite && holds_a_run) {
             let advice = if holds_a_run {
                 "it holds another run: choose a new folder, `a2c resume` it, or add --overwrite to replace it"
@@ -152,16 +147,38 @@ pub fn create_run_folder(
     Ok(RunFolder { dir, lock })
 }
 
+/// `root/BASE`, or `root/BASE-2`, `root/BASE-3`, ...: the first that this call creates (so
+/// that two commands started together never pick the same one).
+fn fresh_folder(root: &Path, base: &str) -> Result<PathBuf> {
+    std::fs::create_dir_all(root).map_err(|e| Error::io(root, e))?;
+    for i in 1.. {
+        let dir = match i {
+            1 => root.join(base),
+            i => root.join(format!("{base}-{i}")),
+        };
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(Error::io(&dir, e)),
+        }
+    }
+    unreachable!("some suffix is free")
+}
+
+/// Whether `name` in `dir` is the `seedN` folder of a `--seeds` run (it holds a run).
+fn is_seed_folder(dir: &Path, name: &str) -> bool {
+    name.strip_prefix("seed")
+        .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+        && dir.join(name).join("config.toml").is_file()
+}
+
 /// Removes, of the entries `found` in `dir`, the files a run writes and the `seedN` folders of
-/// a `--seeds` run.
+/// a `--seeds` run (each only once its lock is taken: none is being resumed).
 fn remove_run_files(dir: &Path, found: &[String]) -> Result<()> {
     for name in found {
         let path = dir.join(name);
-        let is_seed_folder = name
-            .strip_prefix("seed")
-            .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
-            && path.join("config.toml").is_file();
-        let removed = if is_seed_folder {
+        let removed = if is_seed_folder(dir, name) {
+            let _lock = FolderLock::take(&path)?;
             std::fs::remove_dir_all(&path)
         } else if RUN_FILES.contains(&name.as_str()) {
             std::fs::remove_file(&path)

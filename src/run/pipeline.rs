@@ -117,8 +117,12 @@ pub fn resume<G: Game>(
     }
     let board = Scoreboard::restored(&config, state.board.clone());
     if board.should_stop(state.steps) {
+        let advice = match board.stopped_by_a_limit(state.steps) {
+            true => "give a larger --max-steps or --episodes to train it further",
+            false => "its stopping rule holds, so it is finished; train a new run to go further",
+        };
         return Err(Error::NothingToDo(format!(
-            "{}: the run has already stopped ({}); give a larger --max-steps or --episodes to train it further",
+            "{}: the run has already stopped ({}); {advice}",
             dir.display(),
             board.stop_reason(state.steps)
         )));
@@ -273,7 +277,7 @@ fn finish_run(
     outcome: TrainingOutcome,
 ) -> Result<RunFiles> {
     let board = &outcome.scoreboard;
-    let title = format!("{title}, {:?}, seed {}", config.algorithm, config.seed);
+    let title = format!("{title}, {}, seed {}", config.algorithm.name(), config.seed);
     crate::report::plot::learning_curve(
         &board.records,
         &board.evals,

@@ -6,11 +6,12 @@
 //! replay deque. One file, written atomically, so a run killed at any moment leaves either the
 //! previous resume point or the new one, never a mixture.
 
+use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::write_atomic_with;
 use crate::policy::ActorCritic;
 use crate::run::drive::{ResumeState, RESUME_FORMAT_VERSION};
-use crate::text::quote;
+use crate::text::{clip, quote};
 use candle_core::{DType, Device, Tensor};
 use std::collections::HashMap;
 use std::path::Path;
@@ -82,10 +83,18 @@ pub fn check_belongs(dir: &Path, state: &ResumeState) -> Result<()> {
         // No config.toml: the resume rewrites it.
         return Ok(());
     };
-    let written: toml::Table = toml::from_str(&text).map_err(|e| {
-        Error::bad_file(&config_path, format!("not a valid config: {}", e.message()))
+    // Read as a config, so that a key added since the file was written takes its default,
+    // as it did when the resume file was read; then both are compared key by key.
+    let written: Config = toml::from_str(&text).map_err(|e| {
+        Error::bad_file(
+            &config_path,
+            format!("not a valid config: {}", clip(e.message(), 200)),
+        )
     })?;
-    let saved: toml::Table = toml::from_str(&state.config.to_toml()).expect("a config reads back");
+    let table = |config: &Config| -> toml::Table {
+        toml::from_str(&config.to_toml()).expect("a config reads back")
+    };
+    let (written, saved) = (table(&written), table(&state.config));
     let mut keys: Vec<&String> = written.keys().chain(saved.keys()).collect();
     keys.sort();
     keys.dedup();

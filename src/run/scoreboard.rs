@@ -146,6 +146,14 @@ impl Scoreboard {
             || (self.max_steps > 0 && steps >= self.max_steps)
     }
 
+    /// Whether the run stops after `steps` steps because of its step or episode limit only
+    /// (a larger limit would let it go on), not because it was solved or reached its target.
+    pub fn stopped_by_a_limit(&self, steps: u64) -> bool {
+        self.should_stop(steps)
+            && self.solved_at_episode.is_none()
+            && self.target_reached_at_step.is_none()
+    }
+
     /// Why the run stopped, in words.
     pub fn stop_reason(&self, steps: u64) -> String {
         if let Some(episode) = self.solved_at_episode {

@@ -1,4 +1,4 @@
-//! Trading runs: the LSTM actor-critic of SPEC.md section 3 on the portfolio game, trained by
+//! Trading runs: the LSTM actor-critic of docs/reference.md section 3 on the portfolio game, trained by
 //! the book learner or by A2C, as a [`Game`] of the run pipeline, and its checkpoints.
 //!
 //! The run folder holds what a Pendulum run's does (`config.toml`, `scores.csv`,

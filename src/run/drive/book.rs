@@ -1,4 +1,4 @@
-//! The book learner's driver (SPEC.md section 1): one environment, one update per step on a
+//! The book learner's driver (docs/reference.md section 1): one environment, one update per step on a
 //! transition replayed from the deque.
 
 use super::{
@@ -14,7 +14,7 @@ use crate::policy::{ActorCritic, MlpActorCritic};
 use crate::rng::{run_rng, RngPurpose, RngState};
 use rand_chacha::ChaCha8Rng;
 
-/// The book learner's run: one environment, one update per step (SPEC.md section 1).
+/// The book learner's run: one environment, one update per step (docs/reference.md section 1).
 pub struct BookRun<E, M = MlpActorCritic> {
     env: E,
     learner: BookLearner<M>,

@@ -1,0 +1,16 @@
+//! The integration tests, in one crate so that the library and its dependencies are linked
+//! into one test binary rather than one per file (each file is a module of its subject; run
+//! one with `cargo test --test integration resume::`).
+
+mod architecture;
+mod backtest;
+mod cli;
+mod common;
+mod evaluation;
+mod fuzz;
+mod gradients;
+mod market;
+mod resume;
+mod robustness;
+mod trade;
+mod trading_repro;
