@@ -28,7 +28,8 @@ pub enum Spread {
     /// drawn afresh every `sde_sample_freq` steps. Given the state, the action is Gaussian
     /// with variance `sum_j latent_j^2 exp(2 log_std_j)` per coordinate (plus
     /// [`SDE_MIN_VARIANCE`]); the features enter it without gradient, as Stable-Baselines3's
-    /// default (`learn_features = False`).
+    /// default (`learn_features = False`). Outside the rollout collector (a stochastic `eval`
+    /// or `render`), actions are drawn from that Gaussian directly.
     StateDependent,
 }
 

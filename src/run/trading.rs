@@ -15,7 +15,7 @@ use crate::env::portfolio::{Portfolio, LOOKBACK};
 use crate::env::Env;
 use crate::error::{Error, Result};
 use crate::market::{DataSource, LoadOptions, Loaded};
-use crate::policy::LstmActorCritic;
+use crate::policy::{LstmActorCritic, Spread};
 use crate::rng::{run_rng, RngPurpose};
 use candle_core::{DType, Device};
 use serde::{Deserialize, Serialize};
@@ -74,6 +74,10 @@ fn check_config(config: &Config) -> Result<()> {
         _ if config.normalize_observations => refuse(
             "normalize_observations = true is not supported by the trading agent (input_scale \
              scales its returns instead)",
+        ),
+        _ if config.policy_spread == Spread::StateDependent => refuse(
+            "policy_spread = \"state_dependent\" (gSDE) is for the Pendulum actor; the trading \
+             agent's spread is its variance head (initial_variance)",
         ),
         _ => Ok(()),
     }
