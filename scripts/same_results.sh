@@ -66,7 +66,8 @@ different = []
 LOCK = ".a2c.lock"  # holds the writer's process id
 for root, _, files in os.walk(old):
     for f in files:
-        if f == LOCK:
+        # The lock holds a process id; TensorBoard events carry wall times.
+        if f == LOCK or f.startswith("events.out.tfevents."):
             continue
         a = os.path.join(root, f)
         b = os.path.join(new, os.path.relpath(a, old))
@@ -74,7 +75,7 @@ for root, _, files in os.walk(old):
             different.append(os.path.relpath(a, old))
 for root, _, files in os.walk(new):
     for f in files:
-        if f != LOCK and not os.path.exists(os.path.join(old, os.path.relpath(os.path.join(root, f), new))):
+        if f != LOCK and not f.startswith("events.out.tfevents.") and not os.path.exists(os.path.join(old, os.path.relpath(os.path.join(root, f), new))):
             different.append(os.path.relpath(os.path.join(root, f), new) + " (new only)")
 if different:
     sys.exit("different: " + ", ".join(sorted(different)))

@@ -306,7 +306,10 @@ fn eval_damaged(damage: impl FnOnce(&Path)) -> Output {
     std::fs::create_dir(&dir).unwrap();
     for entry in std::fs::read_dir(trained_run()).unwrap() {
         let entry = entry.unwrap();
-        std::fs::copy(entry.path(), dir.join(entry.file_name())).unwrap();
+        // The files; not the tb/ folder, which eval does not read.
+        if entry.path().is_file() {
+            std::fs::copy(entry.path(), dir.join(entry.file_name())).unwrap();
+        }
     }
     damage(&dir);
     a2c(&["eval", dir.to_str().unwrap(), "--episodes", "1"])

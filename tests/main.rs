@@ -12,5 +12,6 @@ mod gradients;
 mod market;
 mod resume;
 mod robustness;
+mod tensorboard;
 mod trade;
 mod trading_repro;

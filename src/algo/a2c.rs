@@ -22,9 +22,10 @@
 
 use crate::algo::rollout::{gae, Rollout};
 use crate::algo::shared::{
-    finite_value, Gradients, Losses, NetworkOptimizers, OptimizationSettings, TrunkUpdates,
+    finite_value, mean_entropy, Gradients, Losses, NetworkOptimizers, OptimizationSettings,
+    TrunkUpdates,
 };
-use crate::policy::{actor_loss, critic_loss, ActorCritic, LogDensity, MlpActorCritic};
+use crate::policy::{actor_loss, critic_loss, values_of, ActorCritic, LogDensity, MlpActorCritic};
 use candle_core::{backprop::GradStore, Result};
 
 /// The settings of the A2C learner and its rollout collector (see [`crate::config::Config`]
@@ -102,6 +103,8 @@ fn backward(
     let losses = Losses {
         actor: finite_value(&policy_loss, "actor loss")?,
         critic: finite_value(&value_loss, "critic loss")?,
+        entropy: Some(mean_entropy(&values_of(&variance)?, model.action_size())),
+        grad_norm: None,
     };
     let total = (&policy_loss + value_loss.affine(settings.value_loss_coef, 0.0)?)?;
     Ok((total.backward()?, losses))
@@ -133,7 +136,10 @@ impl<M: ActorCritic> A2cLearner<M> {
     /// One update on `rollout`.
     pub fn update(&mut self, rollout: &Rollout) -> Result<Losses> {
         let (grads, losses) = backward(&self.model, rollout, &self.settings)?;
-        self.optimizers.apply(&self.optimizers.gradients(&grads))?;
-        Ok(losses)
+        let grad_norm = self.optimizers.apply(&self.optimizers.gradients(&grads))?;
+        Ok(Losses {
+            grad_norm,
+            ..losses
+        })
     }
 }

@@ -187,10 +187,12 @@ impl<M: ActorCritic> BookLearner<M> {
         // the gradient of its own loss, for half the graph bookkeeping of two passes.
         let grads = (&critic_loss + &actor_loss)?.backward()?;
         let gradients = self.optimizers.gradients(&grads);
-        self.optimizers.apply(&gradients)?;
+        let grad_norm = self.optimizers.apply(&gradients)?;
         Ok(Losses {
             actor: actor_value,
             critic: critic_value,
+            entropy: None,
+            grad_norm,
         })
     }
 
@@ -213,6 +215,7 @@ impl<M: ActorCritic> BookLearner<M> {
         Ok(Losses {
             actor: actor_value,
             critic: critic_value,
+            ..Losses::default()
         })
     }
 

@@ -20,7 +20,7 @@
 use crate::algo::a2c::A2cSettings;
 use crate::algo::rollout::{gae, Rollout};
 use crate::algo::shared::{
-    finite_value, Losses, NetworkOptimizers, OptimizationSettings, TrunkUpdates,
+    finite_value, mean_entropy, Losses, NetworkOptimizers, OptimizationSettings, TrunkUpdates,
 };
 use crate::policy::{
     clipped_surrogate_loss, clipped_value_loss, critic_loss, log_probs, values_of, ActorCritic,
@@ -86,10 +86,7 @@ impl<M: ActorCritic> PpoLearner<M> {
         let kind = s.rollout.log_density;
         let old_log_probs = log_probs(&mean, &variance, &rollout.actions, rows, kind);
         let mut order: Vec<usize> = (0..rows).collect();
-        let mut losses = Losses {
-            actor: 0.0,
-            critic: 0.0,
-        };
+        let mut losses = Losses::default();
         for _ in 0..s.epochs {
             order.shuffle(rng);
             for batch in order.chunks(s.minibatch_size.max(1)) {
@@ -142,14 +139,18 @@ impl<M: ActorCritic> PpoLearner<M> {
             Some(clip) => clipped_value_loss(&values, &batch.returns, &batch.old_values, clip)?,
             None => critic_loss(&values, &batch.returns)?,
         };
-        let losses = Losses {
-            actor: finite_value(&policy_loss, "actor loss")?,
-            critic: finite_value(&value_loss, "critic loss")?,
-        };
+        let actor = finite_value(&policy_loss, "actor loss")?;
+        let critic = finite_value(&value_loss, "critic loss")?;
+        let entropy = mean_entropy(&values_of(&variance)?, self.model.action_size());
         let total: Tensor = (&policy_loss + value_loss.affine(s.rollout.value_loss_coef, 0.0)?)?;
         let grads = total.backward()?;
-        self.optimizers.apply(&self.optimizers.gradients(&grads))?;
-        Ok(losses)
+        let grad_norm = self.optimizers.apply(&self.optimizers.gradients(&grads))?;
+        Ok(Losses {
+            actor,
+            critic,
+            entropy: Some(entropy),
+            grad_norm,
+        })
     }
 }
 

@@ -30,13 +30,26 @@ pub struct OptimizationSettings {
     pub max_grad_norm: f64,
 }
 
-/// The losses of one update.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The losses of one update, and what else it measured on the way.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Losses {
     /// The actor's loss.
     pub actor: f64,
     /// The critic's loss.
     pub critic: f64,
+    /// The policy's mean entropy over the batch (sum over action coordinates), where the
+    /// learner computes it (A2C, PPO: its last minibatch).
+    pub entropy: Option<f64>,
+    /// The global gradient norm before clipping, where clipping is on (it is measured then).
+    pub grad_norm: Option<f64>,
+}
+
+/// The mean over rows of the entropy of the Gaussians with these variances (row after row,
+/// `per_row` coordinates each, summed within a row).
+pub(crate) fn mean_entropy(variances: &[f64], per_row: usize) -> f64 {
+    let rows = (variances.len() / per_row.max(1)).max(1);
+    let total: f64 = variances.iter().map(|&v| crate::policy::entropy(v).0).sum();
+    total / rows as f64
 }
 
 /// The value of the scalar `loss`, or a [`NonFinite`] error if it is NaN or infinite.
@@ -162,7 +175,7 @@ impl NetworkOptimizers {
     /// the norm limit when one is set.
     pub fn apply_actor(&mut self, grads: &GradStore) -> Result<()> {
         let gradients = self.actor.gradients(grads);
-        let scale = self.clip_scale(&gradients)?;
+        let (scale, _) = self.clip_scale(&gradients)?;
         self.actor.apply(&gradients, scale)
     }
 
@@ -170,32 +183,42 @@ impl NetworkOptimizers {
     /// to the norm limit when one is set.
     pub fn apply_critic(&mut self, grads: &GradStore) -> Result<()> {
         let gradients = self.critic.gradients(grads);
-        let scale = self.clip_scale(&gradients)?;
+        let (scale, _) = self.clip_scale(&gradients)?;
         self.critic.apply(&gradients, scale)
     }
 
     /// The factor that brings `gradients` down to the global norm limit (1 when within it, or
-    /// when there is no limit).
-    fn clip_scale(&self, gradients: &[Option<Tensor>]) -> Result<f64> {
+    /// when there is no limit), and their norm where a limit made it be measured.
+    fn clip_scale(&self, gradients: &[Option<Tensor>]) -> Result<(f64, Option<f64>)> {
         if self.max_grad_norm > 0.0 {
             let norm = global_norm(gradients)?;
-            if norm > self.max_grad_norm {
-                return Ok(self.max_grad_norm / norm);
-            }
+            let scale = if norm > self.max_grad_norm {
+                self.max_grad_norm / norm
+            } else {
+                1.0
+            };
+            return Ok((scale, Some(norm)));
         }
-        Ok(1.0)
+        Ok((1.0, None))
     }
 
-    /// Applies `gradients`, scaled down to the global norm limit when one is set.
-    pub fn apply(&mut self, gradients: &Gradients) -> Result<()> {
+    /// Applies `gradients`, scaled down to the global norm limit when one is set; returns
+    /// their global norm before clipping where the limit measured it.
+    pub fn apply(&mut self, gradients: &Gradients) -> Result<Option<f64>> {
         let all: Vec<Option<Tensor>> = gradients
             .actor
             .iter()
             .chain(&gradients.critic)
             .cloned()
             .collect();
-        let scale = self.clip_scale(&all)?;
+        let (scale, norm) = self.clip_scale(&all)?;
         self.actor.apply(&gradients.actor, scale)?;
-        self.critic.apply(&gradients.critic, scale)
+        self.critic.apply(&gradients.critic, scale)?;
+        Ok(norm)
+    }
+
+    /// The actor's learning rate now (after the schedule).
+    pub fn actor_learning_rate(&self) -> f64 {
+        self.actor.settings().lr
     }
 }

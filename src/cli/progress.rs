@@ -126,9 +126,11 @@ impl TrainingBar {
             (Status::Trading { last_episode, .. }, Event::Episode(record)) => {
                 *last_episode = format!("  episode {} scored {:.2}", record.episode, record.score);
             }
-            // A Pendulum bar moves by episodes only; a trading run makes no evaluations.
+            // A Pendulum bar moves by episodes only; a trading run makes no evaluations; the
+            // losses go to TensorBoard.
             (Status::Pendulum { .. }, Event::Step(_))
-            | (Status::Trading { .. }, Event::Evaluation(_)) => {}
+            | (Status::Trading { .. }, Event::Evaluation(_))
+            | (_, Event::Update(_)) => {}
         }
     }
 

@@ -327,6 +327,13 @@ pub struct Config {
     /// writes only the final one. Default: 50000.
     #[serde(default = "defaults::checkpoint_every_steps")]
     pub checkpoint_every_steps: u64,
+    /// Write TensorBoard event files into the run folder's `tb/` (`tensorboard --logdir
+    /// runs/`): every episode's score and rolling mean, every evaluation's mean and standard
+    /// error, and for A2C and PPO, at most every 1000 steps, the losses, the policy's entropy,
+    /// the learning rate, the gradient norm (where clipping is on) and the steps per second.
+    /// Default: true.
+    #[serde(default = "defaults::yes")]
+    pub tensorboard: bool,
     /// A3C only: worker threads, each with its own environments and model copy, 1 to 256.
     /// Default: 1.
     #[serde(default = "defaults::one")]

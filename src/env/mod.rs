@@ -113,6 +113,12 @@ pub trait Env {
     fn status(&self) -> Option<String> {
         None
     }
+
+    /// Numbers about the current episode worth logging, by name (the trading game: the
+    /// portfolio's value and its 20-day Sharpe ratio), or none (the default).
+    fn metrics(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
 }
 
 /// Truncates episodes of the wrapped environment after `max_episode_steps` steps.
@@ -181,6 +187,10 @@ impl<E: Env> Env for TimeLimit<E> {
 
     fn status(&self) -> Option<String> {
         self.inner.status()
+    }
+
+    fn metrics(&self) -> Vec<(&'static str, f64)> {
+        self.inner.metrics()
     }
 
     fn snapshot(&self) -> Option<serde_json::Value> {

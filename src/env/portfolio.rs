@@ -397,6 +397,14 @@ impl Env for Portfolio {
     fn status(&self) -> Option<String> {
         Some(self.status.describe())
     }
+
+    fn metrics(&self) -> Vec<(&'static str, f64)> {
+        let mut metrics = vec![("portfolio/value", self.status.value)];
+        if self.status.days >= SHARPE_WINDOW {
+            metrics.push(("portfolio/sharpe_20d", self.status.last_sharpe));
+        }
+        metrics
+    }
 }
 
 #[cfg(test)]

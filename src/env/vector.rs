@@ -81,6 +81,11 @@ impl<E: Env> VecEnv<E> {
         self.envs[0].status()
     }
 
+    /// The first environment's [`Env::metrics`].
+    pub fn metrics(&self) -> Vec<(&'static str, f64)> {
+        self.envs[0].metrics()
+    }
+
     /// The snapshots of every environment, or `None` if one of them cannot be saved.
     pub fn snapshot(&self) -> Option<Vec<serde_json::Value>> {
         self.envs.iter().map(Env::snapshot).collect()

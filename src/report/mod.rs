@@ -2,6 +2,7 @@
 
 pub mod plot;
 pub mod render;
+pub mod tensorboard;
 
 use std::sync::Once;
 

@@ -4,6 +4,7 @@
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::{remove_stale_temporaries, write_atomic};
+use crate::report::tensorboard::TB_DIR;
 use std::fs::{File, TryLockError};
 use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
@@ -29,13 +30,18 @@ const RUN_FILES: &[&str] = &[
     "seeds.png",
 ];
 
-/// The files of [`RUN_FILES`] that `dir` holds, in that order: what a run there wrote.
+/// The files of [`RUN_FILES`] that `dir` holds, in that order, and its TensorBoard folder:
+/// what a run there wrote.
 pub fn files_in(dir: &Path) -> Vec<&'static str> {
-    RUN_FILES
+    let mut files: Vec<&'static str> = RUN_FILES
         .iter()
         .copied()
         .filter(|name| dir.join(name).is_file())
-        .collect()
+        .collect();
+    if dir.join(TB_DIR).is_dir() {
+        files.push("tb/");
+    }
+    files
 }
 
 /// The only writer of a run folder: an advisory lock on its [`LOCK_FILE`], held until this
@@ -179,6 +185,8 @@ fn remove_run_files(dir: &Path, found: &[String]) -> Result<()> {
         let path = dir.join(name);
         let removed = if is_seed_folder(dir, name) {
             let _lock = FolderLock::take(&path)?;
+            std::fs::remove_dir_all(&path)
+        } else if name == TB_DIR && path.is_dir() {
             std::fs::remove_dir_all(&path)
         } else if RUN_FILES.contains(&name.as_str()) {
             std::fs::remove_file(&path)

@@ -17,6 +17,7 @@ pub mod pipeline;
 pub mod resume;
 pub mod scoreboard;
 pub mod seeds;
+pub mod tb_log;
 pub mod trading;
 
 pub use crate::env::EnvSpec;

@@ -10,6 +10,7 @@ use super::drive::{
 use super::folder::{write_run_config, FolderLock};
 use super::resume;
 use super::scoreboard::Scoreboard;
+use super::tb_log::TensorBoardLog;
 use crate::config::{Algorithm, Config};
 use crate::env::Env;
 use crate::error::{Error, Result};
@@ -180,7 +181,15 @@ fn run<G: Game>(
         Start::Fresh(_) => Vec::new(),
         Start::Resumed(_, state) => state.board.evals.clone(),
     };
+    let log = match config.tensorboard {
+        true => Some(TensorBoardLog::create(dir)?),
+        false => None,
+    };
+    let log = std::cell::RefCell::new(log);
     let mut observer = |event: Event<'_>| -> Result<()> {
+        if let Some(log) = log.borrow_mut().as_mut() {
+            log.log(&event)?;
+        }
         let evaluation = match &event {
             Event::Evaluation(record) => Some((*record).clone()),
             _ => None,
@@ -212,6 +221,9 @@ fn run<G: Game>(
             resume::save(&dir.join(resume::RESUME_FILE), snapshot.model, &state)?;
         }
         checkpoint::save(dir, checkpoint::LATEST, snapshot.model, &metadata)?;
+        if let Some(log) = log.borrow_mut().as_mut() {
+            log.flush()?;
+        }
         let scores = scores_csv(&snapshot.board.records);
         write_atomic(&dir.join("scores.csv"), scores.as_bytes())
     };

@@ -119,6 +119,7 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
                     reward,
                     episode_score: score,
                     status: self.env.status(),
+                    metrics: self.env.metrics(),
                 }))?;
                 self.ledger
                     .evaluate_if_due(&self.learner.model, self.steps, observer, saver)?;

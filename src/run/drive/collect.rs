@@ -132,6 +132,11 @@ impl<E: Env> RolloutCollector<E> {
         self.envs.status()
     }
 
+    /// The first environment's [`Env::metrics`].
+    pub fn metrics(&self) -> Vec<(&'static str, f64)> {
+        self.envs.metrics()
+    }
+
     /// Collects `settings.n_steps` steps of every environment with `model`, updating the
     /// model's observation statistics (if it normalises) with every observation it sees.
     pub fn collect(

@@ -2,6 +2,7 @@
 //! snapshots it hands to the checkpoint writer.
 
 use super::ResumeState;
+use crate::algo::Losses;
 use crate::error::Result;
 use crate::policy::MlpActorCritic;
 use crate::records::{EpisodeRecord, EvalRecord};
@@ -17,6 +18,19 @@ pub enum Event<'a> {
     /// Training went on (after every step of the book learner, every rollout of A2C): for
     /// progress displays within long episodes.
     Step(StepReport),
+    /// A2C or PPO updated on a rollout: its losses and measurements, for TensorBoard.
+    Update(UpdateReport),
+}
+
+/// What one update measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateReport {
+    /// Environment steps since the start of the run.
+    pub steps: u64,
+    /// The update's losses, entropy and gradient norm.
+    pub losses: Losses,
+    /// The actor's learning rate of the update.
+    pub learning_rate: f64,
 }
 
 /// Where training stands within an episode.
@@ -30,6 +44,8 @@ pub struct StepReport {
     pub episode_score: f64,
     /// The first environment's own account of its episode ([`crate::env::Env::status`]).
     pub status: Option<String>,
+    /// The first environment's numbers about its episode ([`crate::env::Env::metrics`]).
+    pub metrics: Vec<(&'static str, f64)>,
 }
 
 /// The outcome of a training loop.

@@ -22,7 +22,9 @@ pub mod stop;
 pub use a3c::train_a3c;
 pub use book::{train_book, BookRun};
 pub use collect::{CollectorState, FinishedEpisode, RolloutCollector};
-pub use events::{Event, Observer, Saver, Snapshot, SnapshotKind, StepReport, TrainingOutcome};
+pub use events::{
+    Event, Observer, Saver, Snapshot, SnapshotKind, StepReport, TrainingOutcome, UpdateReport,
+};
 pub(crate) use ledger::{Evaluator, Ledger};
 pub use on_policy::{train_a2c, A2cRun, OnPolicyRun, PpoRun, RolloutLearner};
 pub use state::{LearnerState, ResumeState, RESUME_FORMAT_VERSION};

@@ -4,7 +4,7 @@
 
 use super::{
     stop_requested, Event, LearnerState, Ledger, Observer, ResumeState, RolloutCollector, Saver,
-    StepReport, TrainingOutcome,
+    StepReport, TrainingOutcome, UpdateReport,
 };
 use crate::algo::{A2cLearner, Losses, NetworkOptimizers, PpoLearner, PpoSettings, Rollout};
 use crate::config::Config;
@@ -172,14 +172,22 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
                 observer(Event::Episode(record))?;
             }
             let steps = self.collector.steps();
-            self.learner
+            let learning_rate = self.learner.optimizers().actor_learning_rate();
+            let losses = self
+                .learner
                 .update(&rollout, before / rollout_size, config.seed)
                 .map_err(|e| self.ledger.checkpoints.error(e, steps))?;
+            observer(Event::Update(UpdateReport {
+                steps,
+                losses,
+                learning_rate,
+            }))?;
             observer(Event::Step(StepReport {
                 steps,
                 reward: self.collector.last_reward(),
                 episode_score: self.collector.running_score(),
                 status: self.collector.status(),
+                metrics: self.collector.metrics(),
             }))?;
             self.ledger
                 .evaluate_if_due(self.learner.model(), steps, observer, saver)?;
