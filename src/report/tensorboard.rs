@@ -91,7 +91,9 @@ fn now() -> f64 {
 /// TFRecord's masked CRC-32C of `bytes`.
 pub fn masked_crc(bytes: &[u8]) -> u32 {
     // `(crc >> 15) | (crc << 17)` is a rotation by 15.
-    crc32c::crc32c(bytes).rotate_right(15).wrapping_add(0xa282_ead8)
+    crc32c::crc32c(bytes)
+        .rotate_right(15)
+        .wrapping_add(0xa282_ead8)
 }
 
 fn put_varint(out: &mut Vec<u8>, mut value: u64) {
