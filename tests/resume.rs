@@ -21,8 +21,10 @@ fn train_args<'a>(dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
     args
 }
 
-/// Every file of the run folder is readable and complete.
-fn assert_folder_complete(dir: &Path) {
+/// Every file of the run folder is readable and complete, and, unless `killed` (a process
+/// killed while writing leaves its temporary behind, for the next writer to remove), no
+/// temporary file is left.
+fn assert_folder_complete(dir: &Path, killed: bool) {
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
     Config::preset("book")
         .unwrap()
@@ -41,7 +43,7 @@ fn assert_folder_complete(dir: &Path) {
     for entry in std::fs::read_dir(dir).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().into_owned();
         let temporary = name.starts_with('.') && name != run::folder::LOCK_FILE;
-        assert!(!temporary, "temporary file {name} left behind");
+        assert!(killed || !temporary, "temporary file {name} left behind");
     }
 }
 
@@ -94,12 +96,12 @@ fn check_resume_matches(name: &str, extra: &[&str], signal: &str) {
         None if status.success() => return,
         None => {}
     }
-    assert_folder_complete(&cut);
+    assert_folder_complete(&cut, clean_stop.is_none());
     // A killed writer may leave a half-written temporary; the next writer removes it.
     std::fs::write(cut.join(".checkpoint.tmp-4194305.json"), "{\"half\": ").unwrap();
     let out = a2c(&["resume", cut.to_str().unwrap()]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    assert_folder_complete(&cut);
+    assert_folder_complete(&cut, false);
     assert_eq!(
         scores_without_wall_time(&full),
         scores_without_wall_time(&cut),

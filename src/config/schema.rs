@@ -329,8 +329,9 @@ pub struct Config {
     pub checkpoint_every_steps: u64,
     /// Write TensorBoard event files into the run folder's `tb/` (`tensorboard --logdir
     /// runs/`): every episode's score and rolling mean, every evaluation's mean and standard
-    /// error, and for A2C and PPO, at most every 1000 steps, the losses, the policy's entropy,
-    /// the learning rate, the gradient norm (where clipping is on) and the steps per second.
+    /// error, and at most every 1000 steps the losses, the policy's entropy (A2C, PPO), the
+    /// learning rate, the gradient norm (where clipping is on) and the steps per second (the
+    /// book learner, A2C and PPO; A3C's workers log episodes and evaluations only).
     /// Default: true.
     #[serde(default = "defaults::yes")]
     pub tensorboard: bool,

@@ -3,7 +3,7 @@
 
 use super::{
     stop_requested, Event, LearnerState, Ledger, Observer, ResumeState, Saver, StepReport,
-    TrainingOutcome,
+    TrainingOutcome, UpdateReport,
 };
 use crate::algo::{BookLearner, Transition};
 use crate::config::Config;
@@ -111,9 +111,16 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
                 };
                 observation = transition.next_observation.clone();
                 let steps = self.steps;
-                self.learner
+                let learning_rate = self.learner.optimizers.actor_learning_rate();
+                let losses = self
+                    .learner
                     .observe_and_train(transition, &mut self.rng)
                     .map_err(|e| self.ledger.checkpoints.error(e, steps))?;
+                observer(Event::Update(UpdateReport {
+                    steps,
+                    losses,
+                    learning_rate,
+                }))?;
                 observer(Event::Step(StepReport {
                     steps,
                     reward,

@@ -18,7 +18,8 @@ pub enum Event<'a> {
     /// Training went on (after every step of the book learner, every rollout of A2C): for
     /// progress displays within long episodes.
     Step(StepReport),
-    /// A2C or PPO updated on a rollout: its losses and measurements, for TensorBoard.
+    /// A learner updated (the book learner after every step, A2C and PPO after every
+    /// rollout): its losses and measurements, for TensorBoard.
     Update(UpdateReport),
 }
 
