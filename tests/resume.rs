@@ -47,9 +47,9 @@ fn assert_folder_complete(dir: &Path, killed: bool) {
     }
 }
 
-/// Starts a run, waits until its first checkpoint exists plus a random delay, sends
-/// `signal`, and waits for the process to end.
-fn interrupt(dir: &Path, extra: &[&str], signal: &str, seed: u64) -> std::process::ExitStatus {
+/// Starts a training run with `extra` into `dir` and returns it once its first resume point
+/// exists (it must not end before).
+fn start_until_checkpoint(dir: &Path, extra: &[&str]) -> std::process::Child {
     let mut child = Command::new(env!("CARGO_BIN_EXE_a2c"))
         .args(train_args(dir, extra))
         .stdout(Stdio::null())
@@ -67,6 +67,13 @@ fn interrupt(dir: &Path, extra: &[&str], signal: &str, seed: u64) -> std::proces
         }
         std::thread::sleep(Duration::from_millis(5));
     }
+    child
+}
+
+/// Starts a run, waits until its first checkpoint exists plus a random delay, sends
+/// `signal`, and waits for the process to end.
+fn interrupt(dir: &Path, extra: &[&str], signal: &str, seed: u64) -> std::process::ExitStatus {
+    let mut child = start_until_checkpoint(dir, extra);
     let delay = rand_chacha::ChaCha8Rng::seed_from_u64(seed).random_range(0..300);
     std::thread::sleep(Duration::from_millis(delay));
     let pid = child.id().to_string();
@@ -74,6 +81,42 @@ fn interrupt(dir: &Path, extra: &[&str], signal: &str, seed: u64) -> std::proces
     assert!(sent.success());
     child.wait().unwrap()
 }
+
+/// An a2c run of 60,000 steps with a checkpoint every 4,000.
+const A2C_RUN: [&str; 6] = [
+    "--preset",
+    "a2c",
+    "--max-steps",
+    "60000",
+    "--set",
+    "checkpoint_every_steps=4000",
+];
+
+/// A PPO run of rollouts of 4 x 256 transitions, two epochs of 64-transition minibatches and
+/// a checkpoint every second rollout: the minibatch order of every update must come back
+/// after an interruption.
+const PPO_RUN: [&str; 10] = [
+    "--preset",
+    "ppo",
+    "--max-steps",
+    "16384",
+    "--set",
+    "n_steps=256",
+    "--set",
+    "ppo_epochs=2",
+    "--set",
+    "checkpoint_every_steps=2048",
+];
+
+/// A book run of 60 episodes with a checkpoint every 1,000 steps.
+const BOOK_RUN: [&str; 6] = [
+    "--preset",
+    "book",
+    "--episodes",
+    "60",
+    "--set",
+    "checkpoint_every_steps=1000",
+];
 
 fn check_resume_matches(name: &str, extra: &[&str], signal: &str) {
     let tmp = tempfile::tempdir().unwrap();
@@ -113,15 +156,7 @@ fn check_resume_matches(name: &str, extra: &[&str], signal: &str) {
 
 #[test]
 fn a2c_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
-    let extra = [
-        "--preset",
-        "a2c",
-        "--max-steps",
-        "60000",
-        "--set",
-        "checkpoint_every_steps=4000",
-    ];
-    check_resume_matches("a2c-kill", &extra, "-KILL");
+    check_resume_matches("a2c-kill", &A2C_RUN, "-KILL");
 }
 
 #[test]
@@ -145,101 +180,34 @@ fn gsde_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
 
 #[test]
 fn ppo_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
-    // Rollouts of 4 x 256 transitions, two epochs of 64-transition minibatches, a checkpoint
-    // every second rollout: the minibatch order of every update must come back after a kill.
-    let extra = [
-        "--preset",
-        "ppo",
-        "--max-steps",
-        "16384",
-        "--set",
-        "n_steps=256",
-        "--set",
-        "ppo_epochs=2",
-        "--set",
-        "checkpoint_every_steps=2048",
-    ];
-    check_resume_matches("ppo-kill", &extra, "-KILL");
+    check_resume_matches("ppo-kill", &PPO_RUN, "-KILL");
 }
 
 #[test]
 fn book_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
-    let extra = [
-        "--preset",
-        "book",
-        "--episodes",
-        "60",
-        "--set",
-        "checkpoint_every_steps=1000",
-    ];
-    check_resume_matches("book-kill", &extra, "-KILL");
+    check_resume_matches("book-kill", &BOOK_RUN, "-KILL");
 }
 
 #[test]
 fn ctrl_c_stops_cleanly_with_a_checkpoint_and_resume_finishes_the_run() {
-    let extra = [
-        "--preset",
-        "a2c",
-        "--max-steps",
-        "60000",
-        "--set",
-        "checkpoint_every_steps=4000",
-    ];
-    check_resume_matches("a2c-int", &extra, "-INT");
+    check_resume_matches("a2c-int", &A2C_RUN, "-INT");
 }
 
 #[test]
 fn sigterm_stops_cleanly_with_a_checkpoint_and_resume_finishes_the_run() {
-    let extra = [
-        "--preset",
-        "ppo",
-        "--max-steps",
-        "16384",
-        "--set",
-        "n_steps=256",
-        "--set",
-        "ppo_epochs=2",
-        "--set",
-        "checkpoint_every_steps=2048",
-    ];
-    check_resume_matches("ppo-term", &extra, "-TERM");
+    check_resume_matches("ppo-term", &PPO_RUN, "-TERM");
 }
 
 #[test]
 fn sighup_stops_cleanly_with_a_checkpoint_and_resume_finishes_the_run() {
-    let extra = [
-        "--preset",
-        "book",
-        "--episodes",
-        "60",
-        "--set",
-        "checkpoint_every_steps=1000",
-    ];
-    check_resume_matches("book-hup", &extra, "-HUP");
-}
-
-/// Starts a long run into `dir` and returns it once its first resume point exists.
-fn long_run(dir: &Path) -> std::process::Child {
-    let args = train_args(dir, &["--preset", "a2c", "--max-steps", "100000000"]);
-    let child = Command::new(env!("CARGO_BIN_EXE_a2c"))
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    while !dir.join(run::resume::RESUME_FILE).exists() {
-        assert!(start.elapsed() < Duration::from_secs(60), "no checkpoint");
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    child
+    check_resume_matches("book-hup", &BOOK_RUN, "-HUP");
 }
 
 #[test]
 fn a_run_folder_has_one_writer() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    let mut child = long_run(&dir);
+    let mut child = start_until_checkpoint(&dir, &["--preset", "a2c", "--max-steps", "100000000"]);
     let pid = child.id().to_string();
     let second = a2c(&train_args(
         &dir,

@@ -96,25 +96,40 @@ fn read_events(path: &Path) -> (Option<String>, Vec<Scalar>) {
     (version, scalars)
 }
 
-#[test]
-fn a_runs_event_file_says_what_its_csv_files_say() {
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("run");
-    let out = a2c(&[
+/// Trains the a2c preset on Pendulum into `dir` with `extra` arguments.
+fn train_a2c(dir: &Path, extra: &[&str]) {
+    let mut args = vec![
         "train",
         "pendulum",
         "--preset",
         "a2c",
-        "--max-steps",
-        "12000",
-        "--set",
-        "eval_every_steps=4000",
-        "--set",
-        "eval_episodes=5",
         "--out",
         dir.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let out = a2c(&args);
     assert!(out.status.success(), "{}", text(&out.stderr));
+}
+
+/// The rows of a CSV file of numbers, without its header.
+fn numbers(path: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn a_runs_event_file_says_what_its_csv_files_say() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let evaluations = ["--set", "eval_every_steps=4000", "--set", "eval_episodes=5"];
+    train_a2c(
+        &dir,
+        &[["--max-steps", "12000"].as_slice(), &evaluations].concat(),
+    );
     let files: Vec<_> = std::fs::read_dir(dir.join("tb")).unwrap().collect();
     assert_eq!(files.len(), 1);
     let (version, scalars) = read_events(&files[0].as_ref().unwrap().path());
@@ -124,12 +139,7 @@ fn a_runs_event_file_says_what_its_csv_files_say() {
         by_tag.entry(tag).or_default().push((*step, *value));
     }
     // Every episode of scores.csv: its steps, score and rolling mean.
-    let scores = std::fs::read_to_string(dir.join("scores.csv")).unwrap();
-    let rows: Vec<Vec<f64>> = scores
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
+    let rows = numbers(&dir.join("scores.csv"));
     let logged = &by_tag["episode/score"];
     assert_eq!(logged.len(), rows.len());
     for ((step, score), row) in logged.iter().zip(&rows) {
@@ -142,12 +152,7 @@ fn a_runs_event_file_says_what_its_csv_files_say() {
         rows.iter().map(|r| r[3] as f32).collect::<Vec<_>>()
     );
     // Every evaluation of evals.csv.
-    let evals = std::fs::read_to_string(dir.join("evals.csv")).unwrap();
-    let evals: Vec<Vec<f64>> = evals
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
+    let evals = numbers(&dir.join("evals.csv"));
     let logged: Vec<(u64, f32)> = by_tag["eval/mean_return"].clone();
     let expected: Vec<(u64, f32)> = evals.iter().map(|e| (e[0] as u64, e[2] as f32)).collect();
     assert_eq!(logged, expected);
@@ -175,18 +180,6 @@ fn a_runs_event_file_says_what_its_csv_files_say() {
 fn tensorboard_is_off_with_its_key() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    let out = a2c(&[
-        "train",
-        "pendulum",
-        "--preset",
-        "a2c",
-        "--max-steps",
-        "1000",
-        "--set",
-        "tensorboard=false",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
+    train_a2c(&dir, &["--max-steps", "1000", "--set", "tensorboard=false"]);
     assert!(!dir.join("tb").exists());
 }
