@@ -8,7 +8,7 @@
 use super::{backtest, AgentPolicy, BacktestSettings, Metrics};
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::market::DataSource;
+use crate::market::{DataSource, Market};
 use crate::run::seeds::{seed_folder, summary_line};
 use crate::run::{checkpoint, trading};
 use chrono::NaiveDate;
@@ -42,18 +42,19 @@ pub struct TradeSeedResult {
     pub curve: Vec<(u64, f64)>,
 }
 
-/// Trains one seed of the trading `config` on the prices of `data` into `root/seedN`,
-/// then backtests it over its training dates.
+/// Trains one seed of the trading `config` on `market` (the prices of `data` over the
+/// config's dates) into `root/seedN`, then backtests it over those dates.
 pub fn train_trade_seed(
     config: &Config,
     data: &DataSource,
+    market: &Market,
     seed: u64,
     root: &Path,
 ) -> Result<TradeSeedResult> {
     let config = config.apply_override(&format!("seed={seed}"))?;
     let folder = seed_folder(root, seed)?;
     let dir = folder.dir.clone();
-    let game = trading::prepare_game(&config, trading::load_market(data, &config)?)?;
+    let game = trading::prepare_game(&config, market.clone())?;
     let start = Instant::now();
     let run = trading::train_trade(&config, data, game, &dir, |_| {}, |_| {})?;
     let wall_seconds = start.elapsed().as_secs_f64();
@@ -66,8 +67,7 @@ pub fn train_trade_seed(
         trading: config.trading_rules(),
         reward: config.reward,
     };
-    let market = trading::load_market(data, &config)?.market;
-    let backtested = backtest(&market, &mut policy, &settings, |_, _| {})?;
+    let backtested = backtest(market, &mut policy, &settings, |_, _| {})?;
     let episodes = &run.outcome.scoreboard.records;
     Ok(TradeSeedResult {
         seed,

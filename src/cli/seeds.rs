@@ -78,8 +78,9 @@ pub fn train_trade(
     out: Option<&Path>,
     overwrite: bool,
 ) -> Result<()> {
-    // The data and the settings are checked once, before any folder is made.
-    trading::prepare_game(config, trading::load_market(data, config)?)?;
+    // The data is read, and the settings checked, once, before any folder is made.
+    let market = trading::load_market(data, config)?.market;
+    trading::prepare_game(config, market.clone())?;
     let _training = crate::run::Training::begin();
     let folder = folder::create_run_folder(out, &format!("trade-{preset}-seeds"), overwrite)?;
     let root = folder.dir.clone();
@@ -87,7 +88,7 @@ pub fn train_trade(
         preset,
         seeds,
         &root,
-        |seed| train_trade_seed(config, data, seed, &root),
+        |seed| train_trade_seed(config, data, &market, seed, &root),
         |r| {
             let sharpe = r
                 .in_sample

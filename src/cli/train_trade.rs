@@ -98,7 +98,7 @@ pub fn train(
         market.dates()[0],
         market.dates()[days - 1],
     );
-    let game = trading::prepare_game(config, loaded)?;
+    let game = trading::prepare_game(config, loaded.market)?;
     let base = format!("trade-{preset}-seed{}", config.seed);
     let folder = folder::create_run_folder(out, &base, overwrite)?;
     let dir = &folder.dir;

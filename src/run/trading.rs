@@ -14,7 +14,7 @@ use crate::config::{Algorithm, Config};
 use crate::env::portfolio::{Portfolio, LOOKBACK};
 use crate::env::Env;
 use crate::error::{Error, Result};
-use crate::market::{DataSource, LoadOptions, Loaded};
+use crate::market::{DataSource, LoadOptions, Loaded, Market};
 use crate::policy::{LstmActorCritic, Spread};
 use crate::rng::{run_rng, RngPurpose};
 use candle_core::{DType, Device};
@@ -47,11 +47,10 @@ pub fn new_model(config: &Config, stocks: usize) -> Result<LstmActorCritic> {
     )?)
 }
 
-/// The game of `config` on the market of `loaded`, after refusing the settings a trading run
-/// cannot honour.
-pub fn prepare_game(config: &Config, loaded: Loaded) -> Result<Portfolio> {
+/// The game of `config` on `market`, after refusing the settings a trading run cannot honour.
+pub fn prepare_game(config: &Config, market: Market) -> Result<Portfolio> {
     check_config(config)?;
-    Portfolio::new(loaded.market, config.portfolio_settings())
+    Portfolio::new(market, config.portfolio_settings())
 }
 
 /// Refuses a data folder whose path the checkpoint's metadata (JSON text) cannot record.
