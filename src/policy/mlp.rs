@@ -4,7 +4,7 @@
 //! optional running statistics that normalise the observations both see.
 
 use super::layers::{named_vars_of, MIN_VARIANCE, SDE_MIN_VARIANCE};
-use super::model::ActorCritic;
+use super::model::{ActorCritic, Basis};
 use super::tensors::rows_tensor;
 use crate::nn::{summary, Activation, Dense, RunningMeanStd, SummaryRow};
 use candle_core::{DType, Device, Result, Tensor, Var};
@@ -107,6 +107,12 @@ fn through(layers: &[Dense], x: &Tensor) -> Result<Tensor> {
 impl MlpActor {
     /// Mean and variance, each `(batch, action_size)`, for a batch of (prepared) observations.
     pub fn forward(&self, observations: &Tensor) -> Result<(Tensor, Tensor)> {
+        let (mean, variance, _) = self.forward_with_features(observations)?;
+        Ok((mean, variance))
+    }
+
+    /// [`forward`](Self::forward), and the last hidden layer's features `(batch, latent)`.
+    fn forward_with_features(&self, observations: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
         let h = through(&self.hidden, observations)?;
         let mean = match self.mean.activation {
             Activation::Tanh => self.mean.forward(&h)?.affine(self.action_bound, 0.0)?,
@@ -127,20 +133,19 @@ impl MlpActor {
                     .affine(1.0, SDE_MIN_VARIANCE)?
             }
         };
-        Ok((mean, variance))
+        Ok((mean, variance, h))
     }
 
-    /// For [`Spread::StateDependent`]: the features `(batch, latent)` at a batch of (prepared)
-    /// observations and the standard deviations `(latent, action_size)` of the exploration
-    /// matrix's entries.
-    fn exploration_basis(&self, observations: &Tensor) -> Result<Option<(Tensor, Tensor)>> {
-        match &self.spread {
-            SpreadParams::StateDependent(log_std) => Ok(Some((
-                through(&self.hidden, observations)?,
-                log_std.as_tensor().exp()?,
-            ))),
-            _ => Ok(None),
-        }
+    /// Mean, variance and, for [`Spread::StateDependent`], the exploration basis: the features
+    /// `(batch, latent)` and the standard deviations `(latent, action_size)` of the
+    /// exploration matrix's entries; one pass through the hidden layers.
+    fn forward_with_basis(&self, observations: &Tensor) -> Result<(Tensor, Tensor, Basis)> {
+        let (mean, variance, h) = self.forward_with_features(observations)?;
+        let basis = match &self.spread {
+            SpreadParams::StateDependent(log_std) => Some((h, log_std.as_tensor().exp()?)),
+            _ => None,
+        };
+        Ok((mean, variance, basis))
     }
 
     /// The dense layers, input first.
@@ -372,8 +377,9 @@ impl ActorCritic for MlpActorCritic {
         self.critic.forward(input)
     }
 
-    fn exploration_basis(&self, input: &Tensor) -> Result<Option<(Tensor, Tensor)>> {
-        self.actor.exploration_basis(input)
+    fn policy_value_and_basis(&self, input: &Tensor) -> Result<(Tensor, Tensor, Tensor, Basis)> {
+        let (mean, variance, basis) = self.actor.forward_with_basis(input)?;
+        Ok((mean, variance, self.critic.forward(input)?, basis))
     }
 
     fn actor_named_vars(&self) -> Vec<(String, Var)> {

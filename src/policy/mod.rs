@@ -25,5 +25,5 @@ pub use gaussian::{actor_loss, critic_loss, entropy, log_density, LogDensity};
 pub use layers::MIN_VARIANCE;
 pub use lstm::{LstmActorCritic, LstmShape};
 pub use mlp::{MlpActor, MlpActorCritic, MlpCritic, MlpShape, Spread};
-pub use model::{sample_gaussian, state_dependent_sample, ActorCritic};
+pub use model::{sample_gaussian, state_dependent_sample, ActorCritic, Basis};
 pub use tensors::{rows_tensor, values_of};

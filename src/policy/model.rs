@@ -39,13 +39,16 @@ pub trait ActorCritic: Send {
         Ok((mean, variance, self.value(input)?))
     }
 
-    /// For state-dependent exploration (gSDE, see [`crate::policy::Spread::StateDependent`]):
-    /// the features `(batch, latent)` at an input tensor that the action noise is a linear
-    /// function of, and the standard deviations `(latent, action_size)` of the exploration
-    /// matrix's entries. `None` (the default) where each step's noise is drawn on its own
+    /// What the rollout collector needs at an input tensor, from one forward pass: the mean,
+    /// the variance and the value of [`policy_and_value`](Self::policy_and_value), and for
+    /// state-dependent exploration (gSDE, see [`crate::policy::Spread::StateDependent`]) its
+    /// basis: the features `(batch, latent)` the action noise is a linear function of, and
+    /// the standard deviations `(latent, action_size)` of the exploration matrix's entries.
+    /// The basis is `None` (the default) where each step's noise is drawn on its own
     /// ([`sample_gaussian`]).
-    fn exploration_basis(&self, _input: &Tensor) -> Result<Option<(Tensor, Tensor)>> {
-        Ok(None)
+    fn policy_value_and_basis(&self, input: &Tensor) -> Result<(Tensor, Tensor, Tensor, Basis)> {
+        let (mean, variance, value) = self.policy_and_value(input)?;
+        Ok((mean, variance, value, None))
     }
 
     /// The variables that feed both the actor and the critic, with their checkpoint names.
@@ -138,6 +141,10 @@ pub trait ActorCritic: Send {
     /// Keras-style summaries of the networks.
     fn summary(&self) -> String;
 }
+
+/// gSDE's exploration basis (see [`ActorCritic::policy_value_and_basis`]): the features
+/// `(batch, latent)` and the standard deviations `(latent, action_size)`, or `None`.
+pub type Basis = Option<(Tensor, Tensor)>;
 
 /// One draw of the Gaussian with `mean` and `variance` per coordinate:
 /// `mean + sqrt(variance) * eps`, with one `eps ~ N(0, 1)` drawn from `rng` per coordinate, in

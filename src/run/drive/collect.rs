@@ -164,9 +164,9 @@ impl<E: Env> RolloutCollector<E> {
             }
             let observations = model.normalized(&self.observations);
             let input = model.input_tensor(&observations)?;
-            let (mean, variance, values) = model.policy_and_value(&input)?;
+            let (mean, variance, values, basis) = model.policy_value_and_basis(&input)?;
             let values = values_of(&values)?;
-            let raw = match model.exploration_basis(&input)? {
+            let raw = match basis {
                 None => sample_gaussian(&values_of(&mean)?, &values_of(&variance)?, &mut self.rng),
                 Some((latent, std)) => {
                     let (latent, std) = (values_of(&latent)?, values_of(&std)?);
@@ -341,8 +341,8 @@ mod tests {
                     let input = model
                         .input_tensor(&rollout.observations[t * 6..(t + 1) * 6])
                         .unwrap();
-                    let (mean, _) = model.policy(&input).unwrap();
-                    let (latent, std) = model.exploration_basis(&input).unwrap().unwrap();
+                    let (mean, _, _, basis) = model.policy_value_and_basis(&input).unwrap();
+                    let (latent, std) = basis.unwrap();
                     let values = |x: &candle_core::Tensor| values_of(x).unwrap();
                     let replayed = state_dependent_sample(
                         &values(&mean),
