@@ -14,9 +14,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn train_args<'a>(dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
-    let mut args = vec!["train", "pendulum"];
-    args.extend_from_slice(extra);
+/// `a2c train` with `run` (the game, then its options) into `dir`.
+fn train_args<'a>(dir: &'a Path, run: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec!["train"];
+    args.extend_from_slice(run);
     args.extend(["--out", dir.to_str().unwrap()]);
     args
 }
@@ -38,7 +39,10 @@ fn assert_folder_complete(dir: &Path, killed: bool) {
         assert_eq!(fields.len(), 5, "incomplete line {line:?}");
         assert!(fields.iter().all(|f| f.parse::<f64>().is_ok()), "{line:?}");
     }
-    pendulum::load(dir).unwrap();
+    match run::trading::is_trading_checkpoint(dir) {
+        true => drop(run::trading::load(dir).unwrap()),
+        false => drop(pendulum::load(dir).unwrap()),
+    }
     run::resume::load(&dir.join(run::resume::RESUME_FILE)).unwrap();
     for entry in std::fs::read_dir(dir).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().into_owned();
@@ -83,7 +87,8 @@ fn interrupt(dir: &Path, extra: &[&str], signal: &str, seed: u64) -> std::proces
 }
 
 /// An a2c run of 60,000 steps with a checkpoint every 4,000.
-const A2C_RUN: [&str; 6] = [
+const A2C_RUN: [&str; 7] = [
+    "pendulum",
     "--preset",
     "a2c",
     "--max-steps",
@@ -95,7 +100,8 @@ const A2C_RUN: [&str; 6] = [
 /// A PPO run of rollouts of 4 x 256 transitions, two epochs of 64-transition minibatches and
 /// a checkpoint every second rollout: the minibatch order of every update must come back
 /// after an interruption.
-const PPO_RUN: [&str; 10] = [
+const PPO_RUN: [&str; 11] = [
+    "pendulum",
     "--preset",
     "ppo",
     "--max-steps",
@@ -109,7 +115,8 @@ const PPO_RUN: [&str; 10] = [
 ];
 
 /// A book run of 60 episodes with a checkpoint every 1,000 steps.
-const BOOK_RUN: [&str; 6] = [
+const BOOK_RUN: [&str; 7] = [
+    "pendulum",
     "--preset",
     "book",
     "--episodes",
@@ -164,6 +171,7 @@ fn gsde_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
     // Exploration matrices drawn every 5 steps in rollouts of 8: a checkpoint falls inside a
     // matrix's span, so the draws must come back from the resume file.
     let extra = [
+        "pendulum",
         "--preset",
         "a2c",
         "--max-steps",
@@ -188,6 +196,55 @@ fn book_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
     check_resume_matches("book-kill", &BOOK_RUN, "-KILL");
 }
 
+/// A small trading agent (the book's code paths) on universes of 5 of the 20 stocks, drawn at
+/// every reset, over 18 months (episodes of 276 days), with a checkpoint every 50 steps, so
+/// that signals and checkpoints fall inside episodes and the replay deque spans several
+/// universes.
+const SMALL_TRADER: [&str; 13] = [
+    "--universe",
+    "5",
+    "--to",
+    "2006-06-30",
+    "--set",
+    "lstm_units=[6, 5]",
+    "--set",
+    "actor_hidden_units=7",
+    "--set",
+    "critic_hidden_units=4",
+    "--set",
+    "checkpoint_every_steps=50",
+    "--seed=3",
+];
+
+/// The trading book learner, 6 episodes of one update per day, or trading A2C, 6,000 steps of
+/// 8 environments of 252-day episodes at random starts.
+fn trading_run(preset: &'static str) -> Vec<&'static str> {
+    let limit = match preset {
+        "book" => ["--episodes", "6"],
+        _ => ["--max-steps", "6000"],
+    };
+    let mut run = vec!["trade", "--preset", preset];
+    run.extend(limit);
+    run.extend(SMALL_TRADER);
+    run
+}
+
+#[test]
+fn trading_book_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
+    check_resume_matches("trade-book-kill", &trading_run("book"), "-KILL");
+}
+
+#[test]
+fn trading_a2c_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
+    check_resume_matches("trade-a2c-kill", &trading_run("a2c"), "-KILL");
+}
+
+#[test]
+fn trading_runs_stop_on_ctrl_c_and_sigterm_inside_an_episode_and_resume_exactly() {
+    check_resume_matches("trade-book-term", &trading_run("book"), "-TERM");
+    check_resume_matches("trade-a2c-int", &trading_run("a2c"), "-INT");
+}
+
 #[test]
 fn ctrl_c_stops_cleanly_with_a_checkpoint_and_resume_finishes_the_run() {
     check_resume_matches("a2c-int", &A2C_RUN, "-INT");
@@ -207,14 +264,20 @@ fn sighup_stops_cleanly_with_a_checkpoint_and_resume_finishes_the_run() {
 fn a_run_folder_has_one_writer() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    let mut child = start_until_checkpoint(&dir, &["--preset", "a2c", "--max-steps", "100000000"]);
+    let mut child = start_until_checkpoint(
+        &dir,
+        &["pendulum", "--preset", "a2c", "--max-steps", "100000000"],
+    );
     let pid = child.id().to_string();
     let second = a2c(&train_args(
         &dir,
-        &["--preset", "a2c", "--max-steps", "2000"],
+        &["pendulum", "--preset", "a2c", "--max-steps", "2000"],
     ));
     let resumed = a2c(&["resume", dir.to_str().unwrap(), "--max-steps", "200000000"]);
-    let overwriting = a2c(&train_args(&dir, &["--overwrite", "--max-steps", "2000"]));
+    let overwriting = a2c(&train_args(
+        &dir,
+        &["pendulum", "--overwrite", "--max-steps", "2000"],
+    ));
     Command::new("kill").args(["-TERM", &pid]).status().unwrap();
     assert_eq!(child.wait().unwrap().code(), Some(143));
     for out in [second, resumed, overwriting] {
@@ -236,7 +299,15 @@ fn resume_refuses_a_foreign_resume_file_and_an_edited_config() {
     for (dir, seed) in [(&a, "1"), (&b, "2")] {
         let args = train_args(
             dir,
-            &["--preset", "a2c", "--max-steps", "4096", "--seed", seed],
+            &[
+                "pendulum",
+                "--preset",
+                "a2c",
+                "--max-steps",
+                "4096",
+                "--seed",
+                seed,
+            ],
         );
         assert!(a2c(&args).status.success());
     }
@@ -293,7 +364,10 @@ fn resume_refuses_a_folder_without_a_resume_file_and_a3c_runs() {
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("resume.safetensors"));
     let dir = tmp.path().join("a3c");
-    let args = train_args(&dir, &["--preset", "a3c", "--max-steps", "2000"]);
+    let args = train_args(
+        &dir,
+        &["pendulum", "--preset", "a3c", "--max-steps", "2000"],
+    );
     assert!(a2c(&args).status.success());
     // A3C writes weights but no resume point.
     assert!(!dir.join(run::resume::RESUME_FILE).exists());

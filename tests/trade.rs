@@ -96,7 +96,7 @@ fn a_book_run_writes_its_folder_and_is_backtested_out_of_sample() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(text(&out.stdout).contains("in-sample results"));
 
-    // Pendulum's commands refuse it, naming the one that plays it; so does resume.
+    // Pendulum's commands refuse it, naming the one that plays it.
     let out = a2c(&["eval", dir_arg]);
     assert_eq!(out.status.code(), Some(2));
     assert!(
@@ -104,12 +104,13 @@ fn a_book_run_writes_its_folder_and_is_backtested_out_of_sample() {
         "{}",
         text(&out.stderr)
     );
+    // Resume continues trading runs; this one has reached its limit.
     let out = a2c(&["resume", dir_arg]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(0));
     assert!(
-        text(&out.stderr).contains("cannot be resumed yet"),
+        text(&out.stdout).contains("already stopped"),
         "{}",
-        text(&out.stderr)
+        text(&out.stdout)
     );
 
     // A folder that is not a trading run is refused with the reason.
@@ -177,6 +178,27 @@ fn ppo_trains_the_lstm_agent_reproducibly() {
 }
 
 #[test]
+fn a3c_trains_the_trading_agent_on_worker_threads_and_is_backtested() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let out = train("a3c", &dir, &["--max-steps", "256", "--universe", "4"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("checkpoint.json")).unwrap()).unwrap();
+    assert_eq!(meta["config"]["algorithm"], "a3c");
+    assert_eq!(meta["config"]["workers"], 2);
+    assert!(meta["progress"]["steps"].as_u64().unwrap() >= 256);
+    // Its updates are not reproducible, so it keeps no resume point, and says so.
+    assert!(!dir.join("resume.safetensors").exists());
+    let out = a2c(&["resume", dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("A3C"), "{}", text(&out.stderr));
+    let out = a2c(&["backtest", dir.to_str().unwrap(), "--from", "2007-01-01"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("agent"), "{}", text(&out.stdout));
+}
+
+#[test]
 fn bad_trading_input_is_explained() {
     let tmp = tempfile::tempdir().unwrap();
     let out = a2c(&["train", "pendulum", "--universe", "5"]);
@@ -186,7 +208,10 @@ fn bad_trading_input_is_explained() {
         (&["--universe", "21"], "expected 1 to 20"),
         (&["--from", "2005-13-01"], "`data_from`"),
         (&["--cost-bps=-3"], "`cost_bps`"),
-        (&["--set", "algorithm=a3c"], "a3c"),
+        (
+            &["--set", "policy_spread=state_dependent"],
+            "state_dependent",
+        ),
     ];
     for (i, (args, expected)) in cases.into_iter().enumerate() {
         let dir = tmp.path().join(i.to_string());
@@ -263,7 +288,7 @@ fn many_trading_seeds_write_one_folder_each_and_an_in_sample_summary() {
 }
 
 #[test]
-fn sigterm_stops_a_trading_run_with_its_checkpoint_and_says_it_cannot_be_resumed() {
+fn sigterm_stops_a_trading_run_with_a_resume_point_and_says_how_to_continue() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     let mut args = vec![
@@ -300,8 +325,11 @@ fn sigterm_stops_a_trading_run_with_its_checkpoint_and_says_it_cannot_be_resumed
     assert_eq!(out.status.code(), Some(143));
     assert!(dir.join("checkpoint.safetensors").exists());
     let stdout = text(&out.stdout);
-    assert!(stdout.contains("cannot be resumed"), "{stdout}");
-    assert!(!stdout.contains("resume.safetensors"), "{stdout}");
+    assert!(
+        stdout.contains(&format!("`a2c resume {}` continues", dir.display())),
+        "{stdout}"
+    );
+    assert!(stdout.contains("resume.safetensors"), "{stdout}");
 }
 
 #[test]

@@ -28,17 +28,23 @@ pub fn print_outcome(outcome: &TrainingOutcome, after_interrupt: &str) {
     }
 }
 
+/// What continues the run of `result`, for the line that reports an interruption.
+pub fn resume_advice(result: &RunFiles) -> String {
+    match result.dir.join(RESUME_FILE).exists() {
+        true => format!("`a2c resume {}` continues", result.dir.display()),
+        // A3C keeps no resume point (its workers are not reproducible).
+        false => "this run cannot be resumed (A3C keeps no resume point); its weights are in \
+                  checkpoint.safetensors"
+            .into(),
+    }
+}
+
 /// Prints how a Pendulum run ended and where it wrote; an interrupted run is
 /// [`Error::Interrupted`].
 pub fn print_pendulum_run(result: &RunFiles) -> Result<()> {
     let outcome = &result.outcome;
     let board = &outcome.scoreboard;
-    let resume = if result.dir.join(RESUME_FILE).exists() {
-        format!("`a2c resume {}` continues", result.dir.display())
-    } else {
-        // A3C keeps no resume point (its workers are not reproducible).
-        "this run cannot be resumed (A3C keeps no resume point); its weights are in checkpoint.safetensors".into()
-    };
+    let resume = resume_advice(result);
     print_outcome(outcome, &resume);
     if let Some(eval) = board.evals.last() {
         println!("last evaluation {}", describe(eval));

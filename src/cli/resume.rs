@@ -1,10 +1,14 @@
-//! `a2c resume`: a Pendulum run continued from its resume file, optionally with new limits.
+//! `a2c resume`: a Pendulum or trading run continued from its resume file, optionally with new
+//! limits.
 
 use super::outcome;
 use super::progress::TrainingBar;
 use super::toml_integer;
-use crate::error::{Error, Result};
-use crate::run;
+use super::train_trade;
+use crate::config::Config;
+use crate::error::Result;
+use crate::market::Market;
+use crate::run::{self, Event};
 use std::cell::RefCell;
 use std::path::PathBuf;
 
@@ -13,7 +17,8 @@ use std::path::PathBuf;
 #[command(allow_negative_numbers = true)]
 #[command(after_help = "Examples:\n  \
     a2c resume runs/pendulum-a2c-seed0\n  \
-    a2c resume runs/pendulum-book-seed0 --episodes 4000")]
+    a2c resume runs/pendulum-book-seed0 --episodes 4000\n  \
+    a2c resume runs/trade-a2c-seed0 --max-steps 40000")]
 pub struct ResumeArgs {
     /// The run folder (it holds resume.safetensors).
     pub run_dir: PathBuf,
@@ -32,35 +37,43 @@ pub fn run(args: ResumeArgs) -> Result<()> {
         max_steps,
         episodes,
     } = args;
-    if run::trading::is_trading_checkpoint(&dir) {
-        return Err(Error::Argument(format!(
-            "{}: trading runs cannot be resumed yet (the game does not save its state); start a new run",
-            dir.display()
-        )));
-    }
-    // Both closures reach the bar: the first creates it once the saved config is known.
+    let edit_config = |config: Config| -> Result<Config> {
+        let mut config = config;
+        if let Some(steps) = max_steps {
+            config = config.apply_override(&format!("max_steps={steps}"))?;
+        }
+        if let Some(episodes) = episodes {
+            config = config.apply_override(&format!("max_episodes={episodes}"))?;
+        }
+        Ok(config)
+    };
+    // The closures reach the bar: one creates it once the saved config (and, for trading, the
+    // prices) are known.
     let bar: RefCell<Option<TrainingBar>> = RefCell::new(None);
-    let result = run::resume_pendulum(
-        &dir,
-        |config| {
-            let mut config = config;
-            if let Some(steps) = max_steps {
-                config = config.apply_override(&format!("max_steps={steps}"))?;
-            }
-            if let Some(episodes) = episodes {
-                config = config.apply_override(&format!("max_episodes={episodes}"))?;
-            }
+    let show = |event: Event<'_>| {
+        if let Some(bar) = bar.borrow_mut().as_mut() {
+            bar.show(event);
+        }
+    };
+    let trading = run::trading::is_trading_checkpoint(&dir);
+    let result = if trading {
+        let on_market = |market: &Market, config: &Config| {
+            *bar.borrow_mut() = Some(train_trade::trading_bar(market, config));
+        };
+        run::trading::resume_trade(&dir, edit_config, on_market, show)
+    } else {
+        let edit_config = |config: Config| {
+            let config = edit_config(config)?;
             *bar.borrow_mut() = Some(TrainingBar::pendulum(&config));
             Ok(config)
-        },
-        |event| {
-            if let Some(bar) = bar.borrow_mut().as_mut() {
-                bar.show(event);
-            }
-        },
-    );
+        };
+        run::resume_pendulum(&dir, edit_config, show)
+    };
     if let Some(bar) = bar.borrow().as_ref() {
         bar.finish();
     }
-    outcome::print_pendulum_run(&result?)
+    match trading {
+        true => train_trade::print_trading_run(&result?),
+        false => outcome::print_pendulum_run(&result?),
+    }
 }

@@ -1,14 +1,14 @@
 //! `a2c train trade`: the options only the trading game has, and the run of the LSTM
 //! actor-critic on that game.
 
-use super::outcome::{interrupted_is_an_error, print_outcome, print_written};
+use super::outcome::{interrupted_is_an_error, print_outcome, print_written, resume_advice};
 use super::progress::TrainingBar;
 use crate::config::Config;
 use crate::env::portfolio::LOOKBACK;
 use crate::error::{Error, Result};
-use crate::market::DataSource;
+use crate::market::{DataSource, Market};
 use crate::policy::ActorCritic;
-use crate::run::{folder, trading};
+use crate::run::{folder, trading, RunFiles};
 use std::path::{Path, PathBuf};
 
 /// The options of `a2c train` that only the trading game has.
@@ -90,40 +90,53 @@ pub fn train(
             LOOKBACK + 2
         )));
     }
-    let episode_steps = (days - LOOKBACK - 1).min(config.max_episode_steps) as u64;
     println!(
-        "{} stocks of {}, {} to {} ({days} trading days, episodes of {episode_steps} steps)",
+        "{} stocks of {}, {} to {} ({days} trading days, episodes of {} steps)",
         market.n_stocks(),
         data,
         market.dates()[0],
         market.dates()[days - 1],
+        episode_steps(market, config),
     );
+    let mut bar = trading_bar(market, config);
     let game = trading::prepare_game(config, loaded.market)?;
     let base = format!("trade-{preset}-seed{}", config.seed);
     let folder = folder::create_run_folder(out, &base, overwrite)?;
-    let dir = &folder.dir;
-    let total = if config.max_steps > 0 {
-        config.max_steps
-    } else {
-        (config.max_episodes as u64).saturating_mul(episode_steps)
-    };
-    let mut bar = TrainingBar::trading(total, config.reward);
     let result = trading::train_trade(
         config,
         data,
         game,
-        dir,
+        &folder.dir,
         |event| bar.show(event),
         |model| println!("{}", model.summary()),
     );
     bar.finish();
-    let result = result?;
+    print_trading_run(&result?)
+}
+
+/// Steps of one episode of `config`'s game on `market`.
+fn episode_steps(market: &Market, config: &Config) -> u64 {
+    let windows = market.n_days().saturating_sub(LOOKBACK + 1);
+    windows.min(config.max_episode_steps) as u64
+}
+
+/// The progress bar of a trading run of `config` on `market`: up to the step limit, or the
+/// episode limit's steps.
+pub fn trading_bar(market: &Market, config: &Config) -> TrainingBar {
+    let total = match config.max_steps {
+        0 => (config.max_episodes as u64).saturating_mul(episode_steps(market, config)),
+        limit => limit,
+    };
+    TrainingBar::trading(total, config.reward)
+}
+
+/// Prints how a trading run ended, where it wrote, and how to resume and backtest it; an
+/// interrupted run is [`Error::Interrupted`](crate::error::Error::Interrupted).
+pub fn print_trading_run(result: &RunFiles) -> Result<()> {
     let outcome = &result.outcome;
-    print_outcome(
-        outcome,
-        "trading runs cannot be resumed yet; its weights are in checkpoint.safetensors",
-    );
-    print_written(&result);
+    let resume = resume_advice(result);
+    print_outcome(outcome, &resume);
+    print_written(result);
     println!(
         "backtest it: a2c backtest {} --from 2017-01-01 --cost-bps 10",
         result.dir.display()

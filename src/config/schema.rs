@@ -16,6 +16,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("ppo", include_str!("../../presets/ppo.toml")),
     ("trade-book", include_str!("../../presets/trade-book.toml")),
     ("trade-a2c", include_str!("../../presets/trade-a2c.toml")),
+    ("trade-a3c", include_str!("../../presets/trade-a3c.toml")),
 ];
 
 /// The keys that mean something for the trading game only; `a2c train pendulum --set` refuses

@@ -107,6 +107,21 @@ pub trait Env {
         Err(format!("{} cannot restore a saved state", self.id()))
     }
 
+    /// A short key for the observation the environment returned last (from `reset` or
+    /// `step`), from which [`Env::observations_from_keys`] rebuilds it exactly, or `None` (the
+    /// default) where the observation is its own shortest description. The book learner's
+    /// resume file stores its replay deque's observations as keys where there are any (the
+    /// trading game's: a window index and a universe instead of 100 days of returns).
+    fn observation_key(&self) -> Option<serde_json::Value> {
+        None
+    }
+
+    /// The observations that `keys` from [`Env::observation_key`] describe, in order.
+    fn observations_from_keys(&self, keys: &[serde_json::Value]) -> Result<Vec<Vec<f64>>, String> {
+        let _ = keys;
+        Err(format!("{} has no observation keys", self.id()))
+    }
+
     /// A short account of the current episode for a progress display (the trading game: the
     /// portfolio's rolling Sharpe ratio and value, whatever the reward), or `None` (the
     /// default) where the reward says it all.
@@ -191,6 +206,14 @@ impl<E: Env> Env for TimeLimit<E> {
 
     fn metrics(&self) -> Vec<(&'static str, f64)> {
         self.inner.metrics()
+    }
+
+    fn observation_key(&self) -> Option<serde_json::Value> {
+        self.inner.observation_key()
+    }
+
+    fn observations_from_keys(&self, keys: &[serde_json::Value]) -> Result<Vec<Vec<f64>>, String> {
+        self.inner.observations_from_keys(keys)
     }
 
     fn snapshot(&self) -> Option<serde_json::Value> {

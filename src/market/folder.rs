@@ -130,6 +130,14 @@ impl DataSource {
         dir.map_or(DataSource::Bundled, DataSource::Folder)
     }
 
+    /// The source a checkpoint's record names (the inverse of [`DataSource::label`]).
+    pub fn from_label(label: &Path) -> Self {
+        match label == Path::new(BUNDLED_LABEL) {
+            true => DataSource::Bundled,
+            false => DataSource::Folder(label.to_path_buf()),
+        }
+    }
+
     /// What a checkpoint records: the folder as given, or [`BUNDLED_LABEL`].
     pub fn label(&self) -> PathBuf {
         match self {

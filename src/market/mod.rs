@@ -260,6 +260,29 @@ impl Market {
             .count()
     }
 
+    /// One line that tells these prices from others: the shape, the first and last day, and
+    /// a CRC-32C checksum of the tickers and every return (their bits, so that any change
+    /// shows), for example `20 stocks x 4529 days, 2005-01-03 to 2022-12-30, checksum
+    /// 1a2b3c4d`.
+    pub fn fingerprint(&self) -> String {
+        let mut checksum = 0;
+        for ticker in &self.tickers {
+            checksum = crc32c::crc32c_append(checksum, ticker.as_bytes());
+            checksum = crc32c::crc32c_append(checksum, &[0]);
+        }
+        for r in &self.returns {
+            checksum = crc32c::crc32c_append(checksum, &r.to_bits().to_le_bytes());
+        }
+        let day = |d: Option<&NaiveDate>| d.map_or("-".to_string(), |d| d.to_string());
+        format!(
+            "{} stocks x {} days, {} to {}, checksum {checksum:08x}",
+            self.n_stocks(),
+            self.n_days(),
+            day(self.dates.first()),
+            day(self.dates.last())
+        )
+    }
+
     /// Number of trading days (rows).
     pub fn n_days(&self) -> usize {
         self.dates.len()

@@ -85,7 +85,7 @@ impl TradingRules {
 }
 
 /// What one day of trading did, all as fractions of the portfolio's value before the day.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Trade {
     /// `sum_i w_i r_i`: the return before costs.
     pub gross_return: f64,
@@ -98,7 +98,7 @@ pub struct Trade {
 }
 
 /// The weights a portfolio holds between trades, starting in cash.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Account {
     holdings: Vec<f64>,
 }

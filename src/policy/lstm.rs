@@ -222,6 +222,22 @@ impl ActorCritic for LstmActorCritic {
         named_vars_of(&[&self.critic_hidden, &self.value])
     }
 
+    fn deep_copy(&self) -> Result<Self> {
+        Ok(Self {
+            trunk: self
+                .trunk
+                .iter()
+                .map(Lstm::deep_copy)
+                .collect::<Result<_>>()?,
+            actor_hidden: self.actor_hidden.deep_copy()?,
+            mean: self.mean.deep_copy()?,
+            variance: self.variance.deep_copy()?,
+            critic_hidden: self.critic_hidden.deep_copy()?,
+            value: self.value.deep_copy()?,
+            shape: self.shape.clone(),
+        })
+    }
+
     fn summary(&self) -> String {
         let mut trunk = vec![SummaryRow {
             layer: format!("input (returns x {})", self.shape.input_scale),
@@ -348,5 +364,28 @@ mod tests {
         let t = m.input_tensor(&vec![0.01; 200]).unwrap();
         let values: Vec<f32> = t.flatten_all().unwrap().to_vec1().unwrap();
         assert!(values.iter().all(|v| (*v - 0.5).abs() < 1e-6));
+    }
+
+    #[test]
+    fn a_deep_copy_owns_its_weights_and_copy_from_brings_them_back() {
+        let original = model(book(2), 0);
+        let mut copy = original.deep_copy().unwrap();
+        let values = |m: &LstmActorCritic| -> Vec<Vec<f32>> {
+            m.named_vars()
+                .iter()
+                .map(|(_, v)| v.as_tensor().flatten_all().unwrap().to_vec1().unwrap())
+                .collect()
+        };
+        assert_eq!(values(&copy), values(&original));
+        // Moving every weight of the copy leaves the original as it was.
+        for (_, var) in copy.named_vars() {
+            var.set(&(var.as_tensor() + 1.0).unwrap()).unwrap();
+        }
+        let (moved, kept) = (values(&copy), values(&original));
+        for (m, k) in moved.iter().flatten().zip(kept.iter().flatten()) {
+            assert_eq!(*m, *k + 1.0);
+        }
+        copy.copy_from(&original).unwrap();
+        assert_eq!(values(&copy), values(&original));
     }
 }

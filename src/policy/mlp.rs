@@ -270,50 +270,6 @@ impl MlpActorCritic {
         })
     }
 
-    /// An independent copy: same weights and statistics, its own memory (A3C's workers each
-    /// hold one).
-    pub fn deep_copy(&self) -> Result<Self> {
-        // `clone` would share the variables' storage.
-        let copy_all = |layers: &[Dense]| -> Result<Vec<Dense>> {
-            layers.iter().map(Dense::deep_copy).collect()
-        };
-        let spread = match &self.actor.spread {
-            SpreadParams::Head(head) => SpreadParams::Head(head.deep_copy()?),
-            SpreadParams::LogStd(v) => {
-                SpreadParams::LogStd(Var::from_tensor(&v.as_tensor().copy()?)?)
-            }
-            SpreadParams::StateDependent(v) => {
-                SpreadParams::StateDependent(Var::from_tensor(&v.as_tensor().copy()?)?)
-            }
-        };
-        Ok(Self {
-            actor: MlpActor {
-                hidden: copy_all(&self.actor.hidden)?,
-                mean: self.actor.mean.deep_copy()?,
-                spread,
-                action_bound: self.actor.action_bound,
-            },
-            critic: MlpCritic {
-                hidden: copy_all(&self.critic.hidden)?,
-                value: self.critic.value.deep_copy()?,
-            },
-            observation_normalizer: self.observation_normalizer.clone(),
-            observation_clip: self.observation_clip,
-            shape: self.shape.clone(),
-        })
-    }
-
-    /// Overwrites this model's weights and observation statistics with `other`'s (which must
-    /// have the same shape).
-    pub fn copy_from(&mut self, other: &MlpActorCritic) -> Result<()> {
-        for ((_, mine), (_, theirs)) in self.named_vars().iter().zip(other.named_vars()) {
-            mine.set(theirs.as_tensor())?;
-        }
-        self.observation_normalizer
-            .clone_from(&other.observation_normalizer);
-        Ok(())
-    }
-
     /// The shape it was built with.
     pub fn shape(&self) -> &MlpShape {
         &self.shape
@@ -418,6 +374,37 @@ impl ActorCritic for MlpActorCritic {
             None => self.input_tensor(observations),
             Some(_) => self.input_tensor(&self.normalized(observations)),
         }
+    }
+
+    fn deep_copy(&self) -> Result<Self> {
+        // `clone` would share the variables' storage.
+        let copy_all = |layers: &[Dense]| -> Result<Vec<Dense>> {
+            layers.iter().map(Dense::deep_copy).collect()
+        };
+        let spread = match &self.actor.spread {
+            SpreadParams::Head(head) => SpreadParams::Head(head.deep_copy()?),
+            SpreadParams::LogStd(v) => {
+                SpreadParams::LogStd(Var::from_tensor(&v.as_tensor().copy()?)?)
+            }
+            SpreadParams::StateDependent(v) => {
+                SpreadParams::StateDependent(Var::from_tensor(&v.as_tensor().copy()?)?)
+            }
+        };
+        Ok(Self {
+            actor: MlpActor {
+                hidden: copy_all(&self.actor.hidden)?,
+                mean: self.actor.mean.deep_copy()?,
+                spread,
+                action_bound: self.actor.action_bound,
+            },
+            critic: MlpCritic {
+                hidden: copy_all(&self.critic.hidden)?,
+                value: self.critic.value.deep_copy()?,
+            },
+            observation_normalizer: self.observation_normalizer.clone(),
+            observation_clip: self.observation_clip,
+            shape: self.shape.clone(),
+        })
     }
 
     fn summary(&self) -> String {

@@ -140,6 +140,30 @@ pub trait ActorCritic: Send {
 
     /// Keras-style summaries of the networks.
     fn summary(&self) -> String;
+
+    /// An independent copy: the same weights and statistics in memory of its own (A3C's
+    /// workers each hold one; `clone` would share the variables' storage).
+    fn deep_copy(&self) -> Result<Self>
+    where
+        Self: Sized;
+
+    /// Overwrites this model's weights and observation statistics with `other`'s, which has
+    /// the same shape.
+    fn copy_from(&mut self, other: &Self) -> Result<()>
+    where
+        Self: Sized,
+    {
+        for ((_, mine), (_, theirs)) in self.named_vars().iter().zip(other.named_vars()) {
+            mine.set(theirs.as_tensor())?;
+        }
+        if let (Some(mine), Some(theirs)) = (
+            self.observation_normalizer_mut(),
+            other.observation_normalizer(),
+        ) {
+            mine.clone_from(theirs);
+        }
+        Ok(())
+    }
 }
 
 /// gSDE's exploration basis (see [`ActorCritic::policy_value_and_basis`]): the features

@@ -2,7 +2,7 @@
 //! actor-critic, as a [`Game`] of the run pipeline, and its checkpoints.
 
 use super::checkpoint::{self, Checkpoint, GameDetails};
-use super::drive::{self, Event, Observer, Saver, TrainingOutcome};
+use super::drive::Event;
 use super::pipeline::{self, Game, RunFiles};
 use crate::config::Config;
 use crate::env::{Env, EnvSpec, Pendulum, TimeLimit};
@@ -54,16 +54,6 @@ impl Game for PendulumGame {
 
     fn goals(&self, config: &Config) -> (Option<f64>, Option<f64>) {
         (config.solve_threshold, config.target_eval_return)
-    }
-
-    fn train_a3c(
-        &self,
-        model: MlpActorCritic,
-        config: &Config,
-        observer: &mut Observer<'_>,
-        saver: &mut Saver<'_>,
-    ) -> Result<(MlpActorCritic, TrainingOutcome)> {
-        drive::train_a3c(|| self.make_env(), model, config, observer, saver)
     }
 }
 

@@ -4,9 +4,7 @@
 //! names, checkpoints and resume points, the learning curve).
 
 use super::checkpoint::{self, GameDetails, Metadata, TrainingProgress};
-use super::drive::{
-    self, Event, Observer, ResumeState, Saver, Snapshot, SnapshotKind, TrainingOutcome,
-};
+use super::drive::{self, Event, ResumeState, Saver, Snapshot, SnapshotKind, TrainingOutcome};
 use super::folder::{write_run_config, FolderLock};
 use super::resume;
 use super::scoreboard::Scoreboard;
@@ -49,15 +47,6 @@ pub trait Game: Sync {
 
     /// The solve threshold and the evaluation target to mark on the learning curve.
     fn goals(&self, config: &Config) -> (Option<f64>, Option<f64>);
-
-    /// Trains `model` with A3C (see [`drive::a3c`]), where the game's agent supports it.
-    fn train_a3c(
-        &self,
-        model: Self::Model,
-        config: &Config,
-        observer: &mut Observer<'_>,
-        saver: &mut Saver<'_, Self::Model>,
-    ) -> Result<(Self::Model, TrainingOutcome)>;
 }
 
 /// The files a finished run wrote.
@@ -239,9 +228,10 @@ fn run<G: Game>(
         (Algorithm::Ppo, Start::Fresh(model)) => {
             drive::PpoRun::new(make_env, model, config).run(&mut observer, &mut saver)
         }
-        (Algorithm::A3c, Start::Fresh(model)) => game
-            .train_a3c(model, config, &mut observer, &mut saver)
-            .and_then(|(model, outcome)| save_final(&mut saver, model, outcome)),
+        (Algorithm::A3c, Start::Fresh(model)) => {
+            drive::train_a3c(make_env, model, config, &mut observer, &mut saver)
+                .and_then(|(model, outcome)| save_final(&mut saver, model, outcome))
+        }
         (Algorithm::Book, Start::Resumed(model, state)) => {
             drive::BookRun::resumed(make_env, model, config, *state)
                 .map_err(resume_error)?

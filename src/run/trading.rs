@@ -4,13 +4,14 @@
 //! The run folder holds what a Pendulum run's does (`config.toml`, `scores.csv`,
 //! `checkpoint.json` and `checkpoint.safetensors`, `learning_curve.png`); the checkpoint's
 //! game part names the data folder and the stocks in the order of the agent's actions, and
-//! [`load`] rebuilds the network from it and the config. The game cannot save its state, so a
-//! trading run has no resume file.
+//! [`load`] rebuilds the network from it and the config. The game saves its state (see
+//! `env/portfolio/saved.rs`), so a trading run keeps a resume file as a Pendulum run does, and
+//! [`resume_trade`] continues it.
 
 use super::checkpoint::{self, Checkpoint, GameDetails};
-use super::drive::{Event, Observer, Saver, TrainingOutcome};
+use super::drive::Event;
 use super::pipeline::{self, Game, RunFiles};
-use crate::config::{Algorithm, Config};
+use crate::config::Config;
 use crate::env::portfolio::{Portfolio, LOOKBACK};
 use crate::env::Env;
 use crate::error::{Error, Result};
@@ -20,10 +21,6 @@ use crate::rng::{run_rng, RngPurpose};
 use candle_core::{DType, Device};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-
-/// What A3C says when asked to train the trading agent.
-const NO_A3C: &str =
-    "algorithm \"a3c\" does not train the trading agent yet; use the book or a2c preset";
 
 /// Loads the prices of `data` over the days `config` asks for.
 pub fn load_market(data: &DataSource, config: &Config) -> Result<Loaded> {
@@ -69,7 +66,6 @@ fn check_data(data: &DataSource) -> Result<()> {
 fn check_config(config: &Config) -> Result<()> {
     let refuse = |what: &str| Err(Error::Argument(what.to_string()));
     match config.algorithm {
-        Algorithm::A3c => refuse(NO_A3C),
         _ if config.normalize_observations => refuse(
             "normalize_observations = true is not supported by the trading agent (input_scale \
              scales its returns instead)",
@@ -121,16 +117,6 @@ impl Game for TradingGame {
     fn goals(&self, _config: &Config) -> (Option<f64>, Option<f64>) {
         (None, None)
     }
-
-    fn train_a3c(
-        &self,
-        _model: LstmActorCritic,
-        _config: &Config,
-        _observer: &mut Observer<'_>,
-        _saver: &mut Saver<'_, LstmActorCritic>,
-    ) -> Result<(LstmActorCritic, TrainingOutcome)> {
-        Err(Error::Argument(NO_A3C.into()))
-    }
 }
 
 /// Trains the trading agent on `game` (from [`prepare_game`], on the prices of `data_dir`)
@@ -149,6 +135,28 @@ pub fn train_trade(
         data_dir: data.label(),
     };
     pipeline::train(&game, config, dir, on_event, on_start)
+}
+
+/// Continues the trading run in `dir` from its resume file (see [`pipeline::resume()`]), on
+/// the prices its checkpoint names: the same data source and dates, which the game checks
+/// against the prices the run played. `edit_config` may change the limits; `on_market` sees
+/// the loaded prices before training continues.
+pub fn resume_trade(
+    dir: &Path,
+    edit_config: impl FnOnce(Config) -> Result<Config>,
+    on_market: impl FnOnce(&Market, &Config),
+    on_event: impl FnMut(Event<'_>),
+) -> Result<RunFiles> {
+    let data = DataSource::from_label(&load(dir)?.metadata.details.data_dir);
+    let make_game = |config: &Config| -> Result<TradingGame> {
+        let loaded = load_market(&data, config)?;
+        on_market(&loaded.market, config);
+        Ok(TradingGame {
+            game: prepare_game(config, loaded.market)?,
+            data_dir: data.label(),
+        })
+    };
+    pipeline::resume(dir, edit_config, make_game, on_event)
 }
 
 /// The trading part of a checkpoint's metadata.

@@ -18,21 +18,21 @@ use crate::algo::{compute_gradients, A2cSettings, NetworkOptimizers, TrunkUpdate
 use crate::config::Config;
 use crate::env::{Env, VecEnv};
 use crate::error::{Error, Result};
-use crate::policy::MlpActorCritic;
+use crate::policy::ActorCritic;
 use crate::rng::{derived_seed, worker_rng, RngPurpose};
 use crate::run::scoreboard::Scoreboard;
 use std::sync::mpsc;
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
 /// The parameters and optimiser state all workers update.
-struct Shared {
-    model: MlpActorCritic,
+struct Shared<M> {
+    model: M,
     optimizers: NetworkOptimizers,
     steps: u64,
     stop: bool,
 }
 
-fn lock(shared: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
+fn lock<M>(shared: &Mutex<Shared<M>>) -> MutexGuard<'_, Shared<M>> {
     // A worker that panicked cannot leave the state half-updated in a way that matters more
     // than the panic itself, which is reported through the thread's result.
     shared.lock().unwrap_or_else(PoisonError::into_inner)
@@ -51,13 +51,13 @@ enum Message {
 
 /// Trains with A3C until a stopping rule of the config holds, and returns the shared model;
 /// `saver` sees the best-evaluated weights (the caller writes the final checkpoint).
-pub fn train_a3c<E: Env + Send>(
+pub fn train_a3c<E: Env + Send, M: ActorCritic>(
     make_env: impl Fn() -> E + Sync,
-    model: MlpActorCritic,
+    model: M,
     config: &Config,
     observer: &mut Observer<'_>,
-    saver: &mut Saver<'_>,
-) -> Result<(MlpActorCritic, TrainingOutcome)> {
+    saver: &mut Saver<'_, M>,
+) -> Result<(M, TrainingOutcome)> {
     let mut board = Scoreboard::new(config);
     let mut evaluator = Evaluator::new(&make_env, config, 0);
     let mut interrupted = false;
@@ -121,10 +121,10 @@ pub fn train_a3c<E: Env + Send>(
 }
 
 /// One worker's loop: sync, collect, compute gradients, apply them to the shared model.
-fn run_worker<E: Env>(
+fn run_worker<E: Env, M: ActorCritic>(
     worker: usize,
     make_env: &(impl Fn() -> E + Sync),
-    shared: &Mutex<Shared>,
+    shared: &Mutex<Shared<M>>,
     config: &Config,
     settings: A2cSettings,
     tx: &mpsc::Sender<Message>,
@@ -149,7 +149,7 @@ fn run_worker<E: Env>(
             if state.stop || (config.max_steps > 0 && state.steps >= config.max_steps) {
                 return Ok(());
             }
-            if let Some(stats) = &mut state.model.observation_normalizer {
+            if let Some(stats) = state.model.observation_normalizer_mut() {
                 stats.update(&rollout.raw_observations);
             }
             if config.max_steps > 0 {

@@ -1,9 +1,10 @@
 //! The book learner's driver (docs/reference.md section 1): one environment, one update per step on a
 //! transition replayed from the deque.
 
+use super::replay_keys::ReplayKeys;
 use super::{
-    stop_requested, Event, LearnerState, Ledger, Observer, ResumeState, Saver, StepReport,
-    TrainingOutcome, UpdateReport,
+    stop_requested, EpisodeInProgress, Event, LearnerState, Ledger, Observer, ResumeState, Saver,
+    StepReport, TrainingOutcome, UpdateReport,
 };
 use crate::algo::{BookLearner, Transition};
 use crate::config::Config;
@@ -18,8 +19,13 @@ use rand_chacha::ChaCha8Rng;
 pub struct BookRun<E, M = MlpActorCritic> {
     env: E,
     learner: BookLearner<M>,
+    /// The keys of the replay deque's observations, where the environment has them.
+    replay_keys: ReplayKeys,
     rng: ChaCha8Rng,
     steps: u64,
+    /// The episode in play, while the run saves or stops inside it; also the one a resume
+    /// point interrupted, until the run continues it.
+    episode: Option<EpisodeInProgress>,
     ledger: Ledger<E>,
 }
 
@@ -29,8 +35,10 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
         Self {
             env: make_env(),
             learner: BookLearner::new(model, config.book_settings(), &config.optimization()),
+            replay_keys: ReplayKeys::new(config.replay_capacity),
             rng: run_rng(config.seed, RngPurpose::Learner),
             steps: 0,
+            episode: None,
             ledger: Ledger::new(&make_env, config),
         }
     }
@@ -42,27 +50,49 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
         config: &Config,
         state: ResumeState,
     ) -> std::result::Result<Self, String> {
-        let LearnerState::Book { env, replay } = state.learner else {
+        let LearnerState::Book {
+            env,
+            replay,
+            keyed_replay,
+            episode,
+        } = state.learner
+        else {
             return Err("the saved state is not the book learner's".into());
         };
         let mut run = Self::new(&make_env, model, config);
         run.env.restore(&env)?;
         run.learner.optimizers.restore(state.optimizers)?;
+        let replay = match &keyed_replay {
+            Some(keyed) => {
+                let (transitions, keys) =
+                    ReplayKeys::restore(keyed, &run.env, config.replay_capacity)?;
+                run.replay_keys = keys;
+                transitions
+            }
+            None => replay,
+        };
         for t in replay {
             run.learner.replay.push(t);
         }
         run.rng = state.learner_rng.restore()?;
         run.steps = state.steps;
+        run.episode = episode;
         run.ledger = Ledger::resumed(&make_env, config, state.board, state.steps);
         Ok(run)
     }
 
-    /// The complete state, or `None` if the environment cannot be saved. Taken between
-    /// episodes.
+    /// The complete state, or `None` if the environment cannot be saved.
     pub fn state(&self) -> Option<ResumeState> {
+        let replay = &self.learner.replay;
+        let keyed_replay = self.replay_keys.save(replay);
         let learner = LearnerState::Book {
             env: self.env.snapshot()?,
-            replay: self.learner.replay.transitions().cloned().collect(),
+            replay: match keyed_replay {
+                Some(_) => Vec::new(),
+                None => replay.transitions().cloned().collect(),
+            },
+            keyed_replay,
+            episode: self.episode.clone(),
         };
         Some(self.ledger.resume_state(
             self.steps,
@@ -74,7 +104,8 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
     }
 
     /// Trains until a stopping rule holds (or a stop is requested); the environment's first
-    /// reset is seeded with the run's seed.
+    /// reset is seeded with the run's seed. Checkpoints and stop requests are honoured after
+    /// any update, inside episodes too (a book trading episode is thousands of updates).
     pub fn run(
         mut self,
         observer: &mut Observer<'_>,
@@ -82,10 +113,15 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
     ) -> Result<(M, TrainingOutcome)> {
         let config = self.ledger.config.clone();
         let mut interrupted = false;
-        while !self.ledger.board.should_stop(self.steps) {
-            let seed = self.ledger.board.records.is_empty().then_some(config.seed);
-            let mut observation = self.env.reset(seed);
-            let mut score = 0.0;
+        while !interrupted && !self.ledger.board.should_stop(self.steps) {
+            let (mut observation, mut score) = match self.episode.take() {
+                Some(episode) => (episode.observation, episode.score),
+                None => {
+                    let seed = self.ledger.board.records.is_empty().then_some(config.seed);
+                    (self.env.reset(seed), 0.0)
+                }
+            };
+            let mut key = self.env.observation_key();
             loop {
                 let (raw, clipped) = self.learner.model.sample(&observation, &mut self.rng)?;
                 if let Some(bad) = raw.iter().find(|a| !a.is_finite()) {
@@ -110,6 +146,9 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
                     done,
                 };
                 observation = transition.next_observation.clone();
+                let next_key = self.env.observation_key();
+                self.replay_keys.push(key, next_key.clone());
+                key = next_key;
                 let steps = self.steps;
                 let learning_rate = self.learner.optimizers.actor_learning_rate();
                 let losses = self
@@ -133,13 +172,25 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
                 if ended || (config.max_steps > 0 && self.steps >= config.max_steps) {
                     break;
                 }
+                interrupted = stop_requested();
+                if interrupted || self.ledger.checkpoints.due(self.steps) {
+                    self.episode = Some(EpisodeInProgress {
+                        observation: observation.clone(),
+                        score,
+                    });
+                    if interrupted {
+                        break;
+                    }
+                    self.save(saver)?;
+                    self.episode = None;
+                }
             }
-            observer(Event::Episode(self.ledger.board.episode(score, self.steps)))?;
-            if stop_requested() {
-                interrupted = true;
+            if interrupted {
                 break;
             }
-            if self.ledger.checkpoints.due(self.steps) {
+            observer(Event::Episode(self.ledger.board.episode(score, self.steps)))?;
+            interrupted = stop_requested();
+            if !interrupted && self.ledger.checkpoints.due(self.steps) {
                 self.save(saver)?;
             }
         }

@@ -16,6 +16,7 @@ pub mod collect;
 pub mod events;
 pub mod ledger;
 pub mod on_policy;
+pub mod replay_keys;
 pub mod state;
 pub mod stop;
 
@@ -27,5 +28,6 @@ pub use events::{
 };
 pub(crate) use ledger::{Evaluator, Ledger};
 pub use on_policy::{train_a2c, A2cRun, OnPolicyRun, PpoRun, RolloutLearner};
-pub use state::{LearnerState, ResumeState, RESUME_FORMAT_VERSION};
+pub use replay_keys::{KeyedReplay, KeyedTransition};
+pub use state::{EpisodeInProgress, LearnerState, ResumeState, RESUME_FORMAT_VERSION};
 pub use stop::{request_stop, stop_requested, stop_signal, training_in_progress, Training};

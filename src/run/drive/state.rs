@@ -2,6 +2,7 @@
 //! a run needs to continue exactly where it stopped (written by [`crate::run::resume`]).
 
 use super::collect::CollectorState;
+use super::replay_keys::KeyedReplay;
 use crate::algo::Transition;
 use crate::config::Config;
 use crate::nn::{OptimizerState, RunningMeanStd};
@@ -15,18 +16,34 @@ pub const RESUME_FORMAT_VERSION: u32 = 1;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum LearnerState {
-    /// The book learner, saved between episodes.
+    /// The book learner, saved after any update.
     Book {
         /// The environment's snapshot.
         env: serde_json::Value,
-        /// The replay deque, oldest first.
+        /// The replay deque, oldest first, where it is not saved by keys.
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
         replay: Vec<Transition>,
+        /// The replay deque by the environment's observation keys, where it has them.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        keyed_replay: Option<KeyedReplay>,
+        /// The episode the run stopped in, if it stopped inside one.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        episode: Option<EpisodeInProgress>,
     },
     /// Synchronous A2C, saved between rollouts.
     A2c {
         /// The rollout collector.
         collector: CollectorState,
     },
+}
+
+/// An episode of the book learner that a resume point interrupted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeInProgress {
+    /// The observation the environment is in.
+    pub observation: Vec<f64>,
+    /// The episode's score so far.
+    pub score: f64,
 }
 
 /// Everything but the weights that a resumed run needs.

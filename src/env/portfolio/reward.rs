@@ -1,0 +1,148 @@
+//! The rewards of the portfolio game: how a day's net portfolio return becomes the agent's
+//! reward (docs/reference.md section 3), and the state each reward keeps within an episode.
+
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// Days in the rolling Sharpe ratio of the book reward.
+pub const SHARPE_WINDOW: usize = 20;
+/// Added to the standard deviation of the rolling Sharpe ratio.
+pub const SHARPE_EPSILON: f64 = 1e-4;
+/// The default adaptation rate of the differential Sharpe ratio: a memory of about 100 days.
+pub const DEFAULT_DSR_ETA: f64 = 0.01;
+/// The smallest `1 + return` whose logarithm the log-return reward takes, so that a loss of
+/// everything gives `ln(1e-8) = -18.4` rather than minus infinity.
+pub const LOG_RETURN_FLOOR: f64 = 1e-8;
+
+/// How a step's portfolio return (net of costs) becomes a reward.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reward {
+    /// The book's: the returns of the episode so far are kept; once there are at least
+    /// [`SHARPE_WINDOW`], the reward is `mean / (std + 1e-4)` of the last 20 (population
+    /// standard deviation), and 0 before.
+    #[default]
+    RollingSharpe,
+    /// `ln(1 + return)`, the growth of the portfolio's log value (with `1 + return` floored at
+    /// [`LOG_RETURN_FLOOR`]).
+    LogReturn,
+    /// The differential Sharpe ratio of Moody and Saffell ("Learning to trade via direct
+    /// reinforcement", 2001): with exponential moving averages `A` of returns and `B` of
+    /// squared returns, both starting at 0 and updated as `A += eta (R - A)` and
+    /// `B += eta (R^2 - B)`, the reward is
+    /// `(B_prev dA - A_prev dB / 2) / (B_prev - A_prev^2)^(3/2)` with `dA = R - A_prev` and
+    /// `dB = R^2 - B_prev`: the first-order effect of this return on an exponential moving
+    /// Sharpe ratio. It is 0 while the moving variance `B_prev - A_prev^2` is not positive (the
+    /// first step).
+    DifferentialSharpe {
+        /// The adaptation rate, in `(0, 1]`; [`DEFAULT_DSR_ETA`] is a good start.
+        eta: f64,
+    },
+}
+
+/// The state a [`Reward`] needs within an episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RewardTracker {
+    reward: Reward,
+    recent: VecDeque<f64>,
+    mean: f64,
+    mean_square: f64,
+}
+
+impl RewardTracker {
+    /// A tracker at the start of an episode.
+    pub fn new(reward: Reward) -> Self {
+        Self {
+            reward,
+            recent: VecDeque::with_capacity(SHARPE_WINDOW),
+            mean: 0.0,
+            mean_square: 0.0,
+        }
+    }
+
+    /// Records the step's portfolio return and returns its reward.
+    pub fn push(&mut self, ret: f64) -> f64 {
+        match self.reward {
+            Reward::RollingSharpe => {
+                if self.recent.len() == SHARPE_WINDOW {
+                    self.recent.pop_front();
+                }
+                self.recent.push_back(ret);
+                if self.recent.len() < SHARPE_WINDOW {
+                    return 0.0;
+                }
+                let n = SHARPE_WINDOW as f64;
+                let mean = self.recent.iter().sum::<f64>() / n;
+                let variance = self.recent.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+                mean / (variance.sqrt() + SHARPE_EPSILON)
+            }
+            Reward::LogReturn => (1.0 + ret).max(LOG_RETURN_FLOOR).ln(),
+            Reward::DifferentialSharpe { eta } => {
+                let (a, b) = (self.mean, self.mean_square);
+                let (delta_a, delta_b) = (ret - a, ret * ret - b);
+                self.mean = a + eta * delta_a;
+                self.mean_square = b + eta * delta_b;
+                let variance = b - a * a;
+                if variance > 0.0 {
+                    (b * delta_a - 0.5 * a * delta_b) / variance.powf(1.5)
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+
+    #[test]
+    fn rolling_sharpe_is_zero_until_twenty_returns_then_mean_over_std() {
+        let mut tracker = RewardTracker::new(Reward::RollingSharpe);
+        // Returns 1..=19 (times 0.01) give 0; the 20th gives the Sharpe ratio of 1..=20.
+        for k in 1..20 {
+            assert_eq!(tracker.push(0.01 * k as f64), 0.0);
+        }
+        // mean = 0.105; population variance of 0.01*(1..=20) = 1e-4 * (20^2 - 1)/12 = 0.003325.
+        let expected = 0.105 / (0.003325f64.sqrt() + 1e-4);
+        assert_abs_diff_eq!(tracker.push(0.2), expected, epsilon = 1e-12);
+        // The 21st return drops the first: window 0.02..=0.21, mean 0.115, same variance.
+        let expected = 0.115 / (0.003325f64.sqrt() + 1e-4);
+        assert_abs_diff_eq!(tracker.push(0.21), expected, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn a_constant_return_has_a_sharpe_of_mean_over_epsilon() {
+        let mut tracker = RewardTracker::new(Reward::RollingSharpe);
+        let last = (0..20).map(|_| tracker.push(0.002)).last().unwrap();
+        assert_abs_diff_eq!(last, 0.002 / 1e-4, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn log_return_reward() {
+        let mut tracker = RewardTracker::new(Reward::LogReturn);
+        assert_abs_diff_eq!(tracker.push(0.1), 1.1f64.ln(), epsilon = 1e-15);
+        assert_abs_diff_eq!(tracker.push(-0.5), 0.5f64.ln(), epsilon = 1e-15);
+        assert_abs_diff_eq!(tracker.push(-3.0), 1e-8f64.ln(), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn differential_sharpe_by_hand() {
+        let mut tracker = RewardTracker::new(Reward::DifferentialSharpe { eta: 0.5 });
+        // Step 1: A = B = 0, variance 0 -> reward 0; then A = 0.5*0.1 = 0.05, B = 0.5*0.01 = 0.005.
+        assert_eq!(tracker.push(0.1), 0.0);
+        // Step 2, R = -0.1: dA = -0.15, dB = 0.01 - 0.005 = 0.005, variance 0.005 - 0.0025 =
+        // 0.0025, reward = (0.005*(-0.15) - 0.5*0.05*0.005) / 0.0025^1.5
+        //        = (-0.00075 - 0.000125) / 0.000125 = -7.
+        assert_abs_diff_eq!(tracker.push(-0.1), -7.0, epsilon = 1e-12);
+        // Then A = 0.05 - 0.075 = -0.025, B = 0.005 + 0.0025 = 0.0075.
+        // Step 3, R = 0: dA = 0.025, dB = -0.0075, variance 0.0075 - 0.000625 = 0.006875,
+        // reward = (0.0075*0.025 - 0.5*(-0.025)*(-0.0075)) / 0.006875^1.5
+        //        = (0.0001875 - 0.00009375) / 0.00057004... = 0.1644607...
+        let expected = 0.00009375 / 0.006875f64.powf(1.5);
+        assert_abs_diff_eq!(tracker.push(0.0), expected, epsilon = 1e-12);
+        assert_abs_diff_eq!(expected, 0.1644607, epsilon = 1e-7);
+    }
+}
