@@ -68,6 +68,21 @@ pub enum Error {
     /// The command had nothing to do (a resumed run that had already stopped); not a failure.
     #[error("{0}")]
     NothingToDo(String),
+    /// The ranks of a data-parallel run no longer hold the same parameters (a fault of the
+    /// machine or the MPI library: every rank applies the same averaged step).
+    #[error(
+        "the parameters of rank(s) {ranks:?} differ from rank 0's after update {update} (checksums \
+         compared every {every} updates); the ranks have diverged and the run stopped; its last \
+         checkpoint is intact",
+        every = crate::cluster::CHECKSUM_EVERY_UPDATES
+    )]
+    Diverged {
+        /// The update after which the checksums differed.
+        update: u64,
+        /// The ranks whose parameters differ from rank 0's (empty on ranks other than 0,
+        /// which learn only that some rank differs).
+        ranks: Vec<usize>,
+    },
     /// Drawing a plot or an animation failed.
     #[error("drawing {}: {message}", path.display())]
     Drawing {

@@ -31,6 +31,7 @@ pub mod algo;
 pub mod backtest;
 pub mod bench;
 pub mod cli;
+pub mod cluster;
 pub mod config;
 pub mod env;
 pub mod error;

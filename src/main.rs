@@ -28,6 +28,10 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // Under `mpirun` (with the `mpi` feature): this process is one rank of the job; the
+    // universe finalises MPI when main returns.
+    #[cfg(feature = "mpi")]
+    let _mpi = join_mpi_job();
     handle_signals();
     match a2c::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
@@ -39,10 +43,30 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
+            let code = if e.is_bad_input() { 2 } else { 1 };
+            let world = a2c::cluster::world();
+            if !world.is_distributed() {
+                eprintln!("error: {e}");
+                return ExitCode::from(code);
+            }
+            // The other ranks may be waiting for this one: end the whole job.
+            eprintln!("error (rank {} of {}): {e}", world.rank(), world.size());
+            world.abort(i32::from(code))
         }
     }
+}
+
+/// Joins the `mpirun` job this process was started in, if any: makes its ranks the
+/// cluster's world, and points the standard output of ranks other than 0 at /dev/null (rank 0
+/// prints for the job; errors still reach standard error).
+#[cfg(feature = "mpi")]
+fn join_mpi_job() -> Option<mpi::environment::Universe> {
+    let (cluster, universe) = a2c::cluster::mpi::init()?;
+    if !cluster.is_root() {
+        silence(&[1]);
+    }
+    a2c::cluster::set_world(cluster);
+    Some(universe)
 }
 
 /// Ctrl-C's signal number, and its exit status less 128.
@@ -66,7 +90,7 @@ fn on_signal(signal: i32) {
     if signal == 1 {
         // The terminal has hung up: what is printed from now on would fail to be written,
         // and a failed print panics; it goes nowhere instead.
-        silence_output();
+        silence(&[1, 2]);
     }
     // Not eprintln!: after SIGHUP the terminal may be gone, and a failed write must not panic.
     let _ = writeln!(
@@ -76,12 +100,12 @@ fn on_signal(signal: i32) {
     a2c::run::request_stop(signal);
 }
 
-/// Points standard output and standard error at /dev/null.
+/// Points the file descriptors `fds` (1: standard output, 2: standard error) at /dev/null.
 #[cfg(unix)]
-fn silence_output() {
+fn silence(fds: &[i32]) {
     use std::os::fd::AsRawFd;
     if let Ok(null) = std::fs::OpenOptions::new().write(true).open("/dev/null") {
-        for fd in [1, 2] {
+        for &fd in fds {
             // SAFETY: dup2 on two open descriptors; `null` outlives the call, and the
             // duplicates stay valid after it is closed.
             unsafe {
@@ -93,7 +117,7 @@ fn silence_output() {
 
 /// Nothing to silence where there is no SIGHUP.
 #[cfg(not(unix))]
-fn silence_output() {}
+fn silence(_fds: &[i32]) {}
 
 /// Sends Ctrl-C, SIGTERM and SIGHUP to [`on_signal`], from a thread of their own.
 #[cfg(unix)]

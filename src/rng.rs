@@ -11,7 +11,8 @@ use serde::{Deserialize, Serialize};
 pub enum RngPurpose {
     /// Initial weights.
     Weights = 0,
-    /// Action noise and replay sampling (A3C: worker `k` uses stream `Learner + 16 k`).
+    /// Action noise and replay sampling (A3C's worker `k`, or rank `k` of a data-parallel
+    /// run, uses stream `Learner + 16 k`).
     Learner = 1,
     /// Seeds of the training environments.
     Environments = 2,
@@ -27,7 +28,9 @@ pub fn run_rng(seed: u64, purpose: RngPurpose) -> ChaCha8Rng {
     stream_rng(seed, purpose as u64)
 }
 
-/// The action-noise generator of A3C's worker `worker` (stream `Learner + 16 worker`).
+/// The action-noise generator of A3C's worker `worker`, or of rank `worker` of a data-parallel
+/// run (stream `Learner + 16 worker`; worker or rank 0's is the [`RngPurpose::Learner`]
+/// stream itself).
 pub fn worker_rng(seed: u64, worker: usize) -> ChaCha8Rng {
     stream_rng(seed, RngPurpose::Learner as u64 + 16 * worker as u64)
 }

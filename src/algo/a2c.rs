@@ -25,6 +25,7 @@ use crate::algo::shared::{
     finite_value, mean_entropy, Gradients, Losses, NetworkOptimizers, OptimizationSettings,
     TrunkUpdates,
 };
+use crate::cluster::{standardize, Cluster};
 use crate::policy::{actor_loss, critic_loss, values_of, ActorCritic, LogDensity, MlpActorCritic};
 use candle_core::{backprop::GradStore, Result};
 
@@ -66,24 +67,21 @@ pub fn compute_gradients(
     rollout: &Rollout,
     settings: &A2cSettings,
 ) -> Result<(Gradients, Losses)> {
-    let (grads, losses) = backward(model, rollout, settings)?;
+    let (grads, losses) = backward(model, rollout, settings, &Cluster::single())?;
     Ok((Gradients::of(model, &grads), losses))
 }
 
-/// The backward pass of the A2C loss on `rollout`, and the two losses.
+/// The backward pass of the A2C loss on `rollout`, and the two losses; the advantages are
+/// standardised with the statistics of every rank's rollout in `cluster`.
 fn backward(
     model: &impl ActorCritic,
     rollout: &Rollout,
     settings: &A2cSettings,
+    cluster: &Cluster,
 ) -> Result<(GradStore, Losses)> {
     let (mut advantages, returns) = gae(rollout, settings.gamma, settings.gae_lambda);
-    if settings.normalize_advantage && advantages.len() > 1 {
-        let n = advantages.len() as f64;
-        let mean = advantages.iter().sum::<f64>() / n;
-        let std = (advantages.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / n).sqrt();
-        advantages
-            .iter_mut()
-            .for_each(|a| *a = (*a - mean) / (std + 1e-8));
+    if settings.normalize_advantage {
+        standardize(&mut advantages, cluster);
     }
     // The loss op sums over the batch; dividing by its size makes both terms means.
     let batch = advantages.len() as f64;
@@ -112,7 +110,8 @@ fn backward(
 
 /// The A2C learner: the model and its optimisers. A trunk shared by the actor and the critic
 /// is updated once per rollout, by the actor's optimiser, with the gradient of the combined
-/// loss.
+/// loss. In a data-parallel run each rank's learner averages its gradients with the others'
+/// (see [`crate::cluster`]).
 #[derive(Debug)]
 pub struct A2cLearner<M = MlpActorCritic> {
     /// The actor-critic being trained.
@@ -121,6 +120,8 @@ pub struct A2cLearner<M = MlpActorCritic> {
     pub optimizers: NetworkOptimizers,
     /// The learner's settings.
     pub settings: A2cSettings,
+    /// The ranks whose rollouts each update averages over (this process alone by default).
+    pub cluster: Cluster,
 }
 
 impl<M: ActorCritic> A2cLearner<M> {
@@ -130,13 +131,15 @@ impl<M: ActorCritic> A2cLearner<M> {
             optimizers: NetworkOptimizers::new(&model, optimization, TrunkUpdates::ActorOnly),
             settings,
             model,
+            cluster: Cluster::single(),
         }
     }
 
-    /// One update on `rollout`.
+    /// One update on `rollout` (with every rank's, in a data-parallel run).
     pub fn update(&mut self, rollout: &Rollout) -> Result<Losses> {
-        let (grads, losses) = backward(&self.model, rollout, &self.settings)?;
-        let grad_norm = self.optimizers.apply(&self.optimizers.gradients(&grads))?;
+        let (grads, losses) = backward(&self.model, rollout, &self.settings, &self.cluster)?;
+        let gradients = self.optimizers.gradients(&grads).averaged(&self.cluster)?;
+        let grad_norm = self.optimizers.apply(&gradients)?;
         Ok(Losses {
             grad_norm,
             ..losses

@@ -22,6 +22,7 @@ use crate::algo::rollout::{gae, Rollout};
 use crate::algo::shared::{
     finite_value, mean_entropy, Losses, NetworkOptimizers, OptimizationSettings, TrunkUpdates,
 };
+use crate::cluster::{standardize, Cluster};
 use crate::policy::{
     clipped_surrogate_loss, clipped_value_loss, critic_loss, log_probs, values_of, ActorCritic,
     MlpActorCritic, Surrogate,
@@ -58,6 +59,9 @@ pub struct PpoLearner<M = MlpActorCritic> {
     pub optimizers: NetworkOptimizers,
     /// The learner's settings.
     pub settings: PpoSettings,
+    /// The ranks whose minibatches each step averages over (this process alone by default):
+    /// minibatch `k` of an update is every rank's minibatch `k` together.
+    pub cluster: Cluster,
 }
 
 impl<M: ActorCritic> PpoLearner<M> {
@@ -67,6 +71,7 @@ impl<M: ActorCritic> PpoLearner<M> {
             optimizers: NetworkOptimizers::new(&model, optimization, TrunkUpdates::ActorOnly),
             settings,
             model,
+            cluster: Cluster::single(),
         }
     }
 
@@ -115,12 +120,9 @@ impl<M: ActorCritic> PpoLearner<M> {
         let s = self.settings;
         let n = batch.advantages.len() as f64;
         let mut advantages = batch.advantages.clone();
-        if s.rollout.normalize_advantage && advantages.len() > 1 {
-            let mean = advantages.iter().sum::<f64>() / n;
-            let std = (advantages.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / n).sqrt();
-            advantages
-                .iter_mut()
-                .for_each(|a| *a = (*a - mean) / (std + 1e-8));
+        if s.rollout.normalize_advantage {
+            // Over this minibatch of every rank.
+            standardize(&mut advantages, &self.cluster);
         }
         // The loss op sums over the minibatch; dividing by its size makes both terms means.
         let weights: Vec<f64> = advantages.iter().map(|a| a / n).collect();
@@ -144,7 +146,8 @@ impl<M: ActorCritic> PpoLearner<M> {
         let entropy = mean_entropy(&values_of(&variance)?, self.model.action_size());
         let total: Tensor = (&policy_loss + value_loss.affine(s.rollout.value_loss_coef, 0.0)?)?;
         let grads = total.backward()?;
-        let grad_norm = self.optimizers.apply(&self.optimizers.gradients(&grads))?;
+        let gradients = self.optimizers.gradients(&grads).averaged(&self.cluster)?;
+        let grad_norm = self.optimizers.apply(&gradients)?;
         Ok(Losses {
             actor,
             critic,

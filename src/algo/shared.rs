@@ -1,6 +1,7 @@
 //! What every learner shares: the losses it reports, the gradients of both networks, and the
 //! two optimisers that apply them.
 
+use crate::cluster::Cluster;
 use crate::nn::{global_norm, NonFinite, Optimizer, OptimizerSettings, OptimizerState};
 use crate::policy::ActorCritic;
 use candle_core::{backprop::GradStore, DType, Result, Tensor, Var};
@@ -86,6 +87,42 @@ impl Gradients {
             actor: pick(actor_side(model)),
             critic: pick(model.critic_named_vars()),
         }
+    }
+}
+
+impl Gradients {
+    /// The mean over the ranks of `cluster` of every rank's gradients, the same on every rank
+    /// (these gradients themselves on one process): one sum of all of them, flattened into one
+    /// buffer, then a division by the number of ranks. Every rank's loss is a mean over its
+    /// own rollout, all of one size, so the mean of the gradients is the gradient of the mean
+    /// loss over every rank's rollout.
+    pub fn averaged(self, cluster: &Cluster) -> Result<Self> {
+        if !cluster.is_distributed() {
+            return Ok(self);
+        }
+        let present = || self.actor.iter().chain(&self.critic).flatten();
+        let mut flat: Vec<f32> = Vec::new();
+        for g in present() {
+            flat.extend(g.flatten_all()?.to_dtype(DType::F32)?.to_vec1::<f32>()?);
+        }
+        cluster.sum_f32(&mut flat);
+        let ranks = cluster.size() as f32;
+        let mut offset = 0;
+        let mut mean_of = |g: &Tensor| -> Result<Tensor> {
+            let n = g.elem_count();
+            let mean: Vec<f32> = flat[offset..offset + n].iter().map(|x| x / ranks).collect();
+            offset += n;
+            Tensor::from_vec(mean, g.shape(), g.device())?.to_dtype(g.dtype())
+        };
+        let mut average = |side: &[Option<Tensor>]| -> Result<Vec<Option<Tensor>>> {
+            side.iter()
+                .map(|g| g.as_ref().map(&mut mean_of).transpose())
+                .collect()
+        };
+        Ok(Self {
+            actor: average(&self.actor)?,
+            critic: average(&self.critic)?,
+        })
     }
 }
 

@@ -5,6 +5,7 @@ use super::outcome;
 use super::progress::TrainingBar;
 use super::toml_integer;
 use super::train_trade;
+use crate::cluster;
 use crate::config::Config;
 use crate::error::Result;
 use crate::market::Market;
@@ -55,7 +56,8 @@ pub fn run(args: ResumeArgs) -> Result<()> {
             bar.show(event);
         }
     };
-    let trading = run::trading::is_trading_checkpoint(&dir);
+    // Rank 0 reads the folder (the others of a data-parallel run may run where it is not).
+    let trading = cluster::for_training().root_decides(run::trading::is_trading_checkpoint(&dir));
     let result = if trading {
         let on_market = |market: &Market, config: &Config| {
             *bar.borrow_mut() = Some(train_trade::trading_bar(market, config));

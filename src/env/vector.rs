@@ -68,7 +68,16 @@ impl<E: Env> VecEnv<E> {
     /// seeded with the `i`-th number drawn from a generator seeded by `seed`, so runs with
     /// nearby seeds do not share episodes.
     pub fn reset(&mut self, seed: u64) -> Vec<f64> {
+        self.reset_as_part(seed, 0)
+    }
+
+    /// Resets the environments as environments `first`, `first + 1`, ... of a vector of
+    /// more reset with `seed` (one rank's share of a data-parallel run's environments).
+    pub fn reset_as_part(&mut self, seed: u64, first: usize) -> Vec<f64> {
         let mut seeds = ChaCha8Rng::seed_from_u64(seed);
+        for _ in 0..first {
+            seeds.next_u64();
+        }
         let mut observations = Vec::with_capacity(self.len() * self.observation_size);
         for env in &mut self.envs {
             observations.extend(env.reset(Some(seeds.next_u64())));

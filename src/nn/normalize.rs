@@ -1,5 +1,6 @@
 //! Running estimates of mean and variance, for observation and reward normalisation.
 
+use crate::cluster::Cluster;
 use serde::{Deserialize, Serialize};
 
 /// Mean and (population) variance of every coordinate of a stream of vectors, merged batch by
@@ -33,15 +34,32 @@ impl RunningMeanStd {
     /// Merges a batch of vectors, given row after row in `rows` (`rows.len()` a multiple of
     /// the dimension).
     pub fn update(&mut self, rows: &[f64]) {
+        self.update_across(rows, &Cluster::single());
+    }
+
+    /// Merges the batch that every rank's `rows` make together, so that every rank ends with
+    /// the same statistics: the batch's count and sums first, then its squared deviations
+    /// from its mean (the two passes of one process).
+    pub fn update_across(&mut self, rows: &[f64], cluster: &Cluster) {
         let dim = self.dim();
-        let n = (rows.len() / dim) as f64;
+        let mut sums = vec![(rows.len() / dim) as f64];
+        sums.extend((0..dim).map(|j| rows.iter().skip(j).step_by(dim).sum::<f64>()));
+        cluster.sum_f64(&mut sums);
+        let n = sums[0];
         if n == 0.0 {
             return;
         }
+        let means: Vec<f64> = sums[1..].iter().map(|sum| sum / n).collect();
+        let mut squares: Vec<f64> = (0..dim)
+            .map(|j| {
+                let column = rows.iter().skip(j).step_by(dim);
+                column.map(|x| (x - means[j]).powi(2)).sum::<f64>()
+            })
+            .collect();
+        cluster.sum_f64(&mut squares);
         for j in 0..dim {
-            let column = rows.iter().skip(j).step_by(dim);
-            let batch_mean = column.clone().sum::<f64>() / n;
-            let batch_var = column.map(|x| (x - batch_mean).powi(2)).sum::<f64>() / n;
+            let batch_mean = means[j];
+            let batch_var = squares[j] / n;
             let delta = batch_mean - self.mean[j];
             let total = self.count + n;
             let m2 =
@@ -85,10 +103,16 @@ impl RewardScaler {
     /// Updates the statistics with one reward per environment and scales them in place
     /// (clipped to [-10, 10]); `dones` ends each environment's running return.
     pub fn scale(&mut self, rewards: &mut [f64], dones: &[bool]) {
+        self.scale_across(rewards, dones, &Cluster::single());
+    }
+
+    /// The same, with the statistics of every rank's environments together (see
+    /// [`RunningMeanStd::update_across`]).
+    pub fn scale_across(&mut self, rewards: &mut [f64], dones: &[bool], cluster: &Cluster) {
         for (ret, r) in self.running.iter_mut().zip(rewards.iter()) {
             *ret = *ret * self.gamma + r;
         }
-        self.returns.update(&self.running);
+        self.returns.update_across(&self.running, cluster);
         let std = (self.returns.var[0] + 1e-8).sqrt();
         for r in rewards.iter_mut() {
             *r = (*r / std).clamp(-10.0, 10.0);

@@ -1,6 +1,7 @@
 //! The run folder: choosing a fresh one, holding it as its only writer ([`FolderLock`]), and
 //! the `config.toml` that describes its run.
 
+use crate::cluster;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::{remove_stale_temporaries, write_atomic};
@@ -97,8 +98,9 @@ impl FolderLock {
 pub struct RunFolder {
     /// The folder.
     pub dir: PathBuf,
-    /// Held while the folder is written.
-    pub lock: FolderLock,
+    /// Held while the folder is written; `None` on the ranks of a data-parallel run other
+    /// than 0, which write nothing.
+    pub lock: Option<FolderLock>,
 }
 
 /// Creates a fresh run folder and takes its lock. With `requested`, that exact folder, which
@@ -109,6 +111,11 @@ pub fn create_run_folder(
     base: &str,
     overwrite: bool,
 ) -> Result<RunFolder> {
+    if !cluster::for_training().is_root() {
+        // Rank 0 makes and holds the folder.
+        let dir = requested.map_or_else(|| Path::new("runs").join(base), Path::to_path_buf);
+        return Ok(RunFolder { dir, lock: None });
+    }
     let dir = match requested {
         Some(dir) if dir.is_file() => {
             return Err(Error::Argument(format!(
@@ -150,7 +157,10 @@ pub fn create_run_folder(
         }
         remove_run_files(&dir, &found)?;
     }
-    Ok(RunFolder { dir, lock })
+    Ok(RunFolder {
+        dir,
+        lock: Some(lock),
+    })
 }
 
 /// `root/BASE`, or `root/BASE-2`, `root/BASE-3`, ...: the first that this call creates (so

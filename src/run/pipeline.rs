@@ -9,6 +9,7 @@ use super::folder::{write_run_config, FolderLock};
 use super::resume;
 use super::scoreboard::Scoreboard;
 use super::tb_log::TensorBoardLog;
+use crate::cluster;
 use crate::config::{Algorithm, Config};
 use crate::env::Env;
 use crate::error::{Error, Result};
@@ -78,9 +79,12 @@ pub fn train<G: Game>(
     on_start: impl FnOnce(&G::Model),
 ) -> Result<RunFiles> {
     game.check(config)?;
+    check_distributed(config)?;
     let model = game.new_model(config)?;
     on_start(&model);
-    write_run_config(dir, config, G::COMMAND)?;
+    if cluster::for_training().is_root() {
+        write_run_config(dir, config, G::COMMAND)?;
+    }
     let run_id = resume::new_run_id();
     run(game, config, dir, &run_id, Start::Fresh(model), on_event)
 }
@@ -94,10 +98,23 @@ pub fn resume<G: Game>(
     make_game: impl FnOnce(&Config) -> Result<G>,
     on_event: impl FnMut(Event<'_>),
 ) -> Result<RunFiles> {
-    let _lock = FolderLock::take(dir)?;
+    // In a data-parallel run rank 0 reads the folder and hands the resume file to the others,
+    // which may run where the folder is not.
+    let cluster = cluster::for_training();
+    let _lock = match cluster.is_root() {
+        true => Some(FolderLock::take(dir)?),
+        false => None,
+    };
     let path = dir.join(resume::RESUME_FILE);
-    let (tensors, mut state) = resume::load(&path)?;
-    resume::check_belongs(dir, &state)?;
+    let mut bytes = match cluster.is_root() {
+        true => resume::read(&path)?,
+        false => Vec::new(),
+    };
+    cluster.broadcast(&mut bytes);
+    let (tensors, mut state) = resume::parse(&bytes, &path)?;
+    if cluster.is_root() {
+        resume::check_belongs(dir, &state)?;
+    }
     let config = edit_config(state.config.clone())?;
     if config.algorithm == Algorithm::A3c {
         return Err(Error::Argument(format!(
@@ -120,9 +137,12 @@ pub fn resume<G: Game>(
     state.config = config.clone();
     let game = make_game(&config)?;
     game.check(&config)?;
+    check_distributed(&config)?;
     let model = restored_model(&game, &config, tensors, &state, &path)?;
     // What the run now uses (new limits included), so the folder keeps describing its run.
-    write_run_config(dir, &config, G::COMMAND)?;
+    if cluster.is_root() {
+        write_run_config(dir, &config, G::COMMAND)?;
+    }
     let run_id = state.run_id.clone().unwrap_or_else(resume::new_run_id);
     run(
         &game,
@@ -132,6 +152,21 @@ pub fn resume<G: Game>(
         Start::Resumed(model, Box::new(state)),
         on_event,
     )
+}
+
+/// Refuses what a data-parallel run cannot do: the book learner (one environment, a replay
+/// deque) and A3C (its own threads) have no ranks to average over.
+fn check_distributed(config: &Config) -> Result<()> {
+    let ranks = cluster::for_training().size();
+    match config.algorithm {
+        Algorithm::Book | Algorithm::A3c if ranks > 1 => Err(Error::Argument(format!(
+            "algorithm \"{}\" does not train on {ranks} MPI processes; data-parallel runs are \
+             for a2c and ppo (run the others without mpirun, or give seeds to the ranks with \
+             --seeds)",
+            config.algorithm.name()
+        ))),
+        _ => Ok(()),
+    }
 }
 
 /// The game's agent with the weights and observation statistics of a resume point.
@@ -163,6 +198,8 @@ fn run<G: Game>(
 ) -> Result<RunFiles> {
     // A stop request now waits for the driver's checkpoint.
     let _training = drive::Training::begin();
+    // Rank 0 alone writes (every rank of a data-parallel run trains the same model).
+    let root = cluster::for_training().is_root();
     let evals_path = dir.join("evals.csv");
     // Evaluations are few: evals.csv is rewritten after each. Episodes are many: scores.csv
     // is rewritten at each checkpoint, from the scoreboard, which holds the only copy.
@@ -170,7 +207,7 @@ fn run<G: Game>(
         Start::Fresh(_) => Vec::new(),
         Start::Resumed(_, state) => state.board.evals.clone(),
     };
-    let log = match config.tensorboard {
+    let log = match config.tensorboard && root {
         true => Some(TensorBoardLog::create(dir)?),
         false => None,
     };
@@ -184,7 +221,7 @@ fn run<G: Game>(
             _ => None,
         };
         on_event(event);
-        if let Some(record) = evaluation {
+        if let (Some(record), true) = (evaluation, root) {
             evals.push(record);
             write_atomic(&evals_path, evals_csv(&evals).as_bytes())?;
         }
@@ -192,6 +229,9 @@ fn run<G: Game>(
     };
     let details = game.details();
     let mut saver = |snapshot: &Snapshot<'_, G::Model>| -> Result<()> {
+        if !root {
+            return Ok(());
+        }
         let progress = TrainingProgress::of(snapshot.board, snapshot.steps);
         let metadata = Metadata {
             run_id: Some(run_id.to_string()),
@@ -249,6 +289,12 @@ fn run<G: Game>(
         }
     };
     let (_, outcome) = trained.map_err(|e| e.in_run_folder(dir))?;
+    if !root {
+        return Ok(RunFiles {
+            dir: dir.to_path_buf(),
+            outcome,
+        });
+    }
     finish_run(dir, config, G::TITLE, game.goals(config), outcome)
 }
 

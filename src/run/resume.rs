@@ -128,7 +128,12 @@ pub fn check_belongs(dir: &Path, state: &ResumeState) -> Result<()> {
 
 /// Reads a resume file: the saved weights by name, and the state.
 pub fn load(path: &Path) -> Result<(HashMap<String, Tensor>, ResumeState)> {
-    let bytes = std::fs::read(path).map_err(|e| {
+    parse(&read(path)?, path)
+}
+
+/// The bytes of the resume file at `path`.
+pub fn read(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| {
         let why = match e.kind() {
             std::io::ErrorKind::NotFound => {
                 "no resume file: A3C runs keep none, and a run writes its first at its first checkpoint".to_string()
@@ -136,8 +141,12 @@ pub fn load(path: &Path) -> Result<(HashMap<String, Tensor>, ResumeState)> {
             _ => format!("cannot read the resume file: {e}"),
         };
         Error::bad_file(path, why)
-    })?;
-    let mut tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
+    })
+}
+
+/// The weights and the state in `bytes`, a resume file's (read from `path`).
+pub fn parse(bytes: &[u8], path: &Path) -> Result<(HashMap<String, Tensor>, ResumeState)> {
+    let mut tensors = candle_core::safetensors::load_buffer(bytes, &Device::Cpu)
         .map_err(|e| Error::bad_file(path, format!("not a valid resume file: {e}")))?;
     let json = tensors
         .remove(STATE_TENSOR)

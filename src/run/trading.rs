@@ -11,6 +11,7 @@
 use super::checkpoint::{self, Checkpoint, GameDetails};
 use super::drive::Event;
 use super::pipeline::{self, Game, RunFiles};
+use crate::cluster;
 use crate::config::Config;
 use crate::env::portfolio::{Portfolio, LOOKBACK};
 use crate::env::Env;
@@ -147,7 +148,21 @@ pub fn resume_trade(
     on_market: impl FnOnce(&Market, &Config),
     on_event: impl FnMut(Event<'_>),
 ) -> Result<RunFiles> {
-    let data = DataSource::from_label(&load(dir)?.metadata.details.data_dir);
+    // Rank 0 reads the folder; in a data-parallel run it tells the other ranks.
+    let cluster = cluster::for_training();
+    let mut label = match cluster.is_root() {
+        true => load(dir)?
+            .metadata
+            .details
+            .data_dir
+            .to_string_lossy()
+            .into_owned(),
+        false => String::new(),
+    }
+    .into_bytes();
+    cluster.broadcast(&mut label);
+    let label = PathBuf::from(String::from_utf8_lossy(&label).into_owned());
+    let data = DataSource::from_label(&label);
     let make_game = |config: &Config| -> Result<TradingGame> {
         let loaded = load_market(&data, config)?;
         on_market(&loaded.market, config);

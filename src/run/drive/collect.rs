@@ -3,6 +3,7 @@
 //! episodes reported (see step 1 of [`crate::algo::a2c`]).
 
 use crate::algo::{A2cSettings, Rollout};
+use crate::cluster::Cluster;
 use crate::env::{Env, VecEnv, VecStep};
 use crate::nn::{NonFinite, RewardScaler};
 use crate::policy::{sample_gaussian, state_dependent_sample, values_of, ActorCritic};
@@ -57,12 +58,29 @@ pub struct RolloutCollector<E> {
     /// gSDE's exploration matrices, as standard normal draws (see [`state_dependent_sample`]).
     exploration_draws: Vec<f64>,
     settings: A2cSettings,
+    /// The ranks whose observation and reward statistics are shared (this process alone
+    /// unless the run is data-parallel).
+    cluster: Cluster,
 }
 
 impl<E: Env> RolloutCollector<E> {
     /// A collector over `envs`, reset with `seed`; action noise is drawn from `rng`.
-    pub fn new(mut envs: VecEnv<E>, seed: u64, rng: ChaCha8Rng, settings: A2cSettings) -> Self {
-        let observations = envs.reset(seed);
+    pub fn new(envs: VecEnv<E>, seed: u64, rng: ChaCha8Rng, settings: A2cSettings) -> Self {
+        Self::for_rank(envs, seed, rng, settings, Cluster::single())
+    }
+
+    /// The collector of this process's rank in `cluster`: its environments are the rank's
+    /// share of all ranks' (rank `r` of `K`, with `n` each, has environments `r n` to
+    /// `r n + n - 1` of the `K n` that `seed` resets), and the observation and reward
+    /// statistics are every rank's together.
+    pub fn for_rank(
+        mut envs: VecEnv<E>,
+        seed: u64,
+        rng: ChaCha8Rng,
+        settings: A2cSettings,
+        cluster: Cluster,
+    ) -> Self {
+        let observations = envs.reset_as_part(seed, cluster.rank() * envs.len());
         let n = envs.len();
         Self {
             envs,
@@ -76,6 +94,7 @@ impl<E: Env> RolloutCollector<E> {
             steps: 0,
             exploration_draws: Vec::new(),
             settings,
+            cluster,
         }
     }
 
@@ -160,7 +179,7 @@ impl<E: Env> RolloutCollector<E> {
         let bound = model.action_bound();
         for t in 0..s.n_steps {
             if let Some(stats) = model.observation_normalizer_mut() {
-                stats.update(&self.observations);
+                stats.update_across(&self.observations, &self.cluster);
             }
             let observations = model.normalized(&self.observations);
             let input = model.input_tensor(&observations)?;
@@ -198,7 +217,7 @@ impl<E: Env> RolloutCollector<E> {
                 }
             }
             if let Some(scaler) = &mut self.reward_scaler {
-                scaler.scale(&mut rewards, &ends);
+                scaler.scale_across(&mut rewards, &ends, &self.cluster);
             }
             if !s.time_limit_is_terminal {
                 self.bootstrap_truncations(model, &step, &mut rewards)?;

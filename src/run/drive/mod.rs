@@ -16,6 +16,7 @@ pub mod collect;
 pub mod events;
 pub mod ledger;
 pub mod on_policy;
+mod ranks;
 pub mod replay_keys;
 pub mod state;
 pub mod stop;

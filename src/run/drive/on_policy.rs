@@ -2,22 +2,25 @@
 //! collector, then one update per rollout by the learner, one gradient step for A2C
 //! ([`crate::algo::a2c`]), epochs of minibatch steps for PPO ([`crate::algo::ppo`]).
 
+use super::ranks;
 use super::{
     stop_requested, Event, LearnerState, Ledger, Observer, ResumeState, RolloutCollector, Saver,
     StepReport, TrainingOutcome, UpdateReport,
 };
 use crate::algo::{A2cLearner, Losses, NetworkOptimizers, PpoLearner, PpoSettings, Rollout};
+use crate::cluster::{self, Cluster};
 use crate::config::Config;
 use crate::env::{Env, VecEnv};
 use crate::error::Result;
 use crate::policy::{ActorCritic, MlpActorCritic};
-use crate::rng::{derived_seed, minibatch_rng, run_rng, RngPurpose};
+use crate::rng::{derived_seed, minibatch_rng, worker_rng, RngPurpose};
 
 /// What the on-policy driver needs of a learner: one update per rollout, and its model and
 /// optimisers to save and restore.
 pub trait RolloutLearner<M>: Sized {
-    /// The learner of `config`'s algorithm for `model`.
-    fn for_config(model: M, config: &Config) -> Self;
+    /// The learner of `config`'s algorithm for `model`, averaging its updates over the ranks
+    /// of `cluster`.
+    fn for_config(model: M, config: &Config, cluster: Cluster) -> Self;
     /// One update on `rollout`, the `index`-th of the run (from 0), with `seed` the run's.
     fn update(&mut self, rollout: &Rollout, index: u64, seed: u64) -> candle_core::Result<Losses>;
     /// The model being trained.
@@ -54,8 +57,9 @@ macro_rules! learner_parts {
 }
 
 impl<M: ActorCritic> RolloutLearner<M> for A2cLearner<M> {
-    fn for_config(model: M, config: &Config) -> Self {
-        A2cLearner::new(model, config.a2c_settings(), &config.optimization())
+    fn for_config(model: M, config: &Config, cluster: Cluster) -> Self {
+        let learner = A2cLearner::new(model, config.a2c_settings(), &config.optimization());
+        A2cLearner { cluster, ..learner }
     }
     fn update(
         &mut self,
@@ -69,9 +73,10 @@ impl<M: ActorCritic> RolloutLearner<M> for A2cLearner<M> {
 }
 
 impl<M: ActorCritic> RolloutLearner<M> for PpoLearner<M> {
-    fn for_config(model: M, config: &Config) -> Self {
+    fn for_config(model: M, config: &Config, cluster: Cluster) -> Self {
         let settings: PpoSettings = config.ppo_settings();
-        PpoLearner::new(model, settings, &config.optimization())
+        let learner = PpoLearner::new(model, settings, &config.optimization());
+        PpoLearner { cluster, ..learner }
     }
     /// The minibatches of update `index` are drawn from a generator of their own, a function
     /// of the run's seed and `index` alone, so a resumed run draws them as the uninterrupted
@@ -87,64 +92,98 @@ pub type A2cRun<E, M = MlpActorCritic> = OnPolicyRun<E, M, A2cLearner<M>>;
 /// A PPO run: epochs of minibatch steps per rollout.
 pub type PpoRun<E, M = MlpActorCritic> = OnPolicyRun<E, M, PpoLearner<M>>;
 
-/// An on-policy run: `n_envs` environments, one update of the learner `L` per rollout.
+/// An on-policy run: `n_envs` environments, one update of the learner `L` per rollout. In a
+/// data-parallel run ([`crate::cluster`]) each rank steps `n_envs` environments of its own and
+/// the steps counted are every rank's together.
 pub struct OnPolicyRun<E, M, L> {
     collector: RolloutCollector<E>,
     learner: L,
     ledger: Ledger<E>,
+    cluster: Cluster,
     _model: std::marker::PhantomData<M>,
 }
 
 impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
-    /// A fresh run of `model` on environments from `make_env`.
+    /// A fresh run of `model` on environments from `make_env`, on the ranks of
+    /// [`cluster::for_training`] (this process alone outside `mpirun`).
     pub fn new(make_env: impl Fn() -> E, model: M, config: &Config) -> Self {
+        let cluster = cluster::for_training();
         let envs = VecEnv::new((0..config.n_envs).map(|_| make_env()).collect());
-        let settings = config.a2c_settings();
         Self {
-            collector: RolloutCollector::new(
+            collector: RolloutCollector::for_rank(
                 envs,
                 derived_seed(config.seed, RngPurpose::Environments),
-                run_rng(config.seed, RngPurpose::Learner),
-                settings,
+                // Rank 0's is the one-process run's generator.
+                worker_rng(config.seed, cluster.rank()),
+                config.a2c_settings(),
+                cluster.clone(),
             ),
-            learner: L::for_config(model, config),
+            learner: L::for_config(model, config, cluster.clone()),
             ledger: Ledger::new(&make_env, config),
+            cluster,
             _model: std::marker::PhantomData,
         }
     }
 
-    /// A run that continues from `state`, with `model` holding the saved weights.
+    /// A run that continues from `state`, with `model` holding the saved weights; a
+    /// data-parallel run continues on as many ranks as it had.
     pub fn resumed(
         make_env: impl Fn() -> E,
         model: M,
         config: &Config,
         state: ResumeState,
     ) -> std::result::Result<Self, String> {
-        let LearnerState::A2c { collector } = state.learner else {
+        let LearnerState::A2c {
+            collector,
+            mut other_ranks,
+        } = state.learner
+        else {
             return Err("the saved state is not the A2C learner's".into());
         };
-        let steps = collector.steps;
         let mut run = Self::new(&make_env, model, config);
-        run.collector.restore(collector)?;
+        let ranks = other_ranks.len() + 1;
+        if ranks != run.cluster.size() {
+            return Err(format!(
+                "the run was trained on {ranks} process(es); resume it with as many (`mpirun -np {ranks} a2c resume ...`{})",
+                if ranks == 1 { ", or without mpirun" } else { "" }
+            ));
+        }
+        let own = match run.cluster.rank() {
+            0 => collector,
+            rank => other_ranks.swap_remove(rank - 1),
+        };
+        let steps = own.steps * ranks as u64;
+        run.collector.restore(own)?;
         run.learner.optimizers_mut().restore(state.optimizers)?;
         run.ledger = Ledger::resumed(&make_env, config, state.board, steps);
         Ok(run)
     }
 
-    /// The complete state, or `None` if an environment cannot be saved. Taken between
-    /// rollouts.
+    /// Steps so far over every rank's environments.
+    fn steps(&self) -> u64 {
+        self.collector.steps() * self.cluster.size() as u64
+    }
+
+    /// The complete state, or `None` if an environment cannot be saved; on rank 0 of a
+    /// data-parallel run it holds every rank's collector (every rank takes part). Taken
+    /// between rollouts.
     pub fn state(&self) -> Option<ResumeState> {
-        let collector = self.collector.state()?;
+        let collector = self.collector.state();
+        let other_ranks = ranks::gather_collectors(&self.cluster, collector.as_ref())?;
+        let collector = collector?;
         Some(self.ledger.resume_state(
-            collector.steps,
+            self.steps(),
             self.learner.model(),
             self.learner.optimizers(),
             collector.rng.clone(),
-            LearnerState::A2c { collector },
+            LearnerState::A2c {
+                collector,
+                other_ranks,
+            },
         ))
     }
 
-    /// Trains until a stopping rule holds (or a stop is requested).
+    /// Trains until a stopping rule holds (or a stop is requested on any rank).
     pub fn run(
         mut self,
         observer: &mut Observer<'_>,
@@ -154,29 +193,35 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
         // Every rollout has the same size, so the steps before one number it.
         let rollout_size = (config.n_envs * config.n_steps) as u64;
         let mut interrupted = false;
-        while !self.ledger.board.should_stop(self.collector.steps()) {
-            let before = self.collector.steps();
+        // Rank 0 alone records the episodes and evaluations, so its stopping rules decide.
+        while !self
+            .cluster
+            .root_decides(self.ledger.board.should_stop(self.steps()))
+        {
+            let before = self.steps();
             if config.max_steps > 0 {
-                let progress = self.collector.steps() as f64 / config.max_steps as f64;
+                let progress = before as f64 / config.max_steps as f64;
                 self.learner.optimizers_mut().set_progress(progress);
             }
             let (rollout, finished) = self
                 .collector
                 .collect(self.learner.model_mut())
                 .map_err(|e| self.ledger.checkpoints.error(e, before))?;
-            for episode in finished {
+            for episode in ranks::gather_episodes(&self.cluster, finished) {
                 let record = self
                     .ledger
                     .board
                     .episode(episode.score, episode.collector_steps);
                 observer(Event::Episode(record))?;
             }
-            let steps = self.collector.steps();
+            let steps = self.steps();
             let learning_rate = self.learner.optimizers().actor_learning_rate();
+            let update = self.collector.steps() / rollout_size;
             let losses = self
                 .learner
-                .update(&rollout, before / rollout_size, config.seed)
+                .update(&rollout, update - 1, config.seed)
                 .map_err(|e| self.ledger.checkpoints.error(e, steps))?;
+            ranks::check_parameters(&self.cluster, self.learner.model(), update)?;
             observer(Event::Update(UpdateReport {
                 steps,
                 losses,
@@ -189,9 +234,11 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
                 status: self.collector.status(),
                 metrics: self.collector.metrics(),
             }))?;
-            self.ledger
-                .evaluate_if_due(self.learner.model(), steps, observer, saver)?;
-            if stop_requested() {
+            if self.cluster.is_root() {
+                self.ledger
+                    .evaluate_if_due(self.learner.model(), steps, observer, saver)?;
+            }
+            if self.cluster.any(stop_requested()) {
                 interrupted = true;
                 break;
             }
@@ -200,13 +247,14 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
             }
         }
         self.save(saver)?;
-        let outcome = self.ledger.outcome(self.collector.steps(), interrupted);
+        let steps = self.steps();
+        let outcome = self.ledger.outcome(steps, interrupted);
         Ok((self.learner.into_model(), outcome))
     }
 
     fn save(&mut self, saver: &mut Saver<'_, M>) -> Result<()> {
         let resume = self.state();
-        let steps = self.collector.steps();
+        let steps = self.steps();
         self.ledger.save(saver, self.learner.model(), steps, resume)
     }
 }

@@ -30,10 +30,13 @@ pub enum LearnerState {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         episode: Option<EpisodeInProgress>,
     },
-    /// Synchronous A2C, saved between rollouts.
+    /// Synchronous A2C and PPO, saved between rollouts.
     A2c {
-        /// The rollout collector.
+        /// The rollout collector (rank 0's, in a data-parallel run).
         collector: CollectorState,
+        /// The collectors of ranks 1, 2, ... of a data-parallel run; empty on one process.
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        other_ranks: Vec<CollectorState>,
     },
 }
 
