@@ -10,6 +10,8 @@ mod evaluation;
 mod fuzz;
 mod gradients;
 mod market;
+#[cfg(feature = "mpi")]
+mod mpi;
 mod resume;
 mod robustness;
 mod tensorboard;

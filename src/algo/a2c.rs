@@ -67,8 +67,20 @@ pub fn compute_gradients(
     rollout: &Rollout,
     settings: &A2cSettings,
 ) -> Result<(Gradients, Losses)> {
-    let (grads, losses) = backward(model, rollout, settings, &Cluster::single())?;
-    Ok((Gradients::of(model, &grads), losses))
+    compute_gradients_across(model, rollout, settings, &Cluster::single())
+}
+
+/// The gradients an update of a data-parallel run applies: those of the A2C loss over every
+/// rank's rollout in `cluster` (this rank's is `rollout`), the same on every rank; and this
+/// rank's two losses.
+pub fn compute_gradients_across(
+    model: &impl ActorCritic,
+    rollout: &Rollout,
+    settings: &A2cSettings,
+    cluster: &Cluster,
+) -> Result<(Gradients, Losses)> {
+    let (grads, losses) = backward(model, rollout, settings, cluster)?;
+    Ok((Gradients::of(model, &grads).averaged(cluster)?, losses))
 }
 
 /// The backward pass of the A2C loss on `rollout`, and the two losses; the advantages are

@@ -10,7 +10,7 @@ pub mod ppo;
 pub mod rollout;
 pub mod shared;
 
-pub use a2c::{compute_gradients, A2cLearner, A2cSettings};
+pub use a2c::{compute_gradients, compute_gradients_across, A2cLearner, A2cSettings};
 pub use book::{BookLearner, BookSettings, ReplayBuffer, Transition};
 pub use ppo::{PpoLearner, PpoSettings};
 pub use rollout::{gae, Rollout};

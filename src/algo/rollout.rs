@@ -23,6 +23,33 @@ pub struct Rollout {
     pub n_envs: usize,
 }
 
+impl Rollout {
+    /// The part of the rollout that environments `envs` collected (as if they had been a
+    /// vector of their own; one rank's share of a data-parallel run's environments).
+    pub fn environments(&self, envs: std::ops::Range<usize>) -> Rollout {
+        let rows = self.rewards.len();
+        let (n, k) = (self.n_envs, envs.len());
+        let pick = |xs: &[f64]| -> Vec<f64> {
+            let width = xs.len() / rows;
+            (0..rows)
+                .filter(|row| envs.contains(&(row % n)))
+                .flat_map(|row| xs[row * width..(row + 1) * width].iter().copied())
+                .collect()
+        };
+        let ends = (0..rows).filter(|row| envs.contains(&(row % n)));
+        Rollout {
+            observations: pick(&self.observations),
+            raw_observations: pick(&self.raw_observations),
+            actions: pick(&self.actions),
+            rewards: pick(&self.rewards),
+            episode_ends: ends.map(|row| self.episode_ends[row]).collect(),
+            values: pick(&self.values),
+            last_values: self.last_values[envs.clone()].to_vec(),
+            n_envs: k,
+        }
+    }
+}
+
 /// Generalised advantage estimates and returns (advantage + value) for a rollout:
 /// `delta_t = r_t + gamma V(s_{t+1}) (1 - end_t) - V(s_t)`,
 /// `A_t = delta_t + gamma lambda (1 - end_t) A_{t+1}`.
@@ -104,6 +131,31 @@ mod tests {
         // With lambda 0.5 the first advantage still does not see past the episode end.
         let (adv, _) = gae(&r, 0.9, 0.5);
         assert_abs_diff_eq!(adv[0], 0.5, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn a_part_of_a_rollout_is_what_its_environments_collected() {
+        // Three environments, two steps; each row's reward names its step and environment.
+        let mut r = rollout(
+            vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0],
+            vec![false, true, false, false, false, true],
+            vec![0.5; 6],
+            vec![7.0, 8.0, 9.0],
+        );
+        r.actions = r.rewards.iter().flat_map(|x| [*x, -x]).collect();
+        let part = r.environments(1..3);
+        assert_eq!(part.n_envs, 2);
+        assert_eq!(part.rewards, vec![1.0, 2.0, 11.0, 12.0]);
+        assert_eq!(
+            part.actions,
+            vec![1.0, -1.0, 2.0, -2.0, 11.0, -11.0, 12.0, -12.0]
+        );
+        assert_eq!(part.episode_ends, vec![true, false, false, true]);
+        assert_eq!(part.last_values, vec![8.0, 9.0]);
+        // GAE of the part equals GAE of the whole at those environments.
+        let (whole, _) = gae(&r, 0.9, 0.95);
+        let (mine, _) = gae(&part, 0.9, 0.95);
+        assert_eq!(mine, vec![whole[1], whole[2], whole[4], whole[5]]);
     }
 
     #[test]

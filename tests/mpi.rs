@@ -1,0 +1,297 @@
+//! Data-parallel training over MPI (`--features mpi`; needs OpenMPI's `mpirun`): two ranks of
+//! 8 environments compute the update of one process of 16, train and resume to the very
+//! bits of an uninterrupted two-rank run, run from a hostfile as a second host would, refuse
+//! what they cannot do, and end the job naming a rank that dies.
+//!
+//! Each test launches `mpirun -np 2` itself, on this test binary (for the library-level
+//! check, whose ranks run the test `mpi::rank_*` marked `#[ignore]`, which only `mpirun`
+//! starts) or on the `a2c` binary.
+
+use crate::common::{scores_without_wall_time, text};
+use a2c::algo::compute_gradients_across;
+use a2c::cluster::Cluster;
+use a2c::config::Config;
+use a2c::env::VecEnv;
+use a2c::nn::RunningMeanStd;
+use a2c::run::drive::RolloutCollector;
+use a2c::run::{self, EnvSpec};
+use rand::SeedableRng;
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// `mpirun -np 2` (more ranks than cores allowed, as root too: CI runs as root) with `args`.
+fn mpirun(args: &[&str]) -> Command {
+    let mut command = Command::new("mpirun");
+    command
+        .args(["--oversubscribe", "-np", "2"])
+        .args(args)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
+    command
+}
+
+/// `mpirun -np 2 a2c ARGS`, waited for.
+fn a2c_on_two_ranks(args: &[&str]) -> Output {
+    let mut full = vec![env!("CARGO_BIN_EXE_a2c")];
+    full.extend(args);
+    mpirun(&full).output().expect("mpirun runs")
+}
+
+/// The largest relative difference between two gradient lists (each entry over the norm of
+/// the larger of the two tensors).
+fn max_relative_difference(
+    a: &[Option<candle_core::Tensor>],
+    b: &[Option<candle_core::Tensor>],
+) -> f64 {
+    let values = |t: &Option<candle_core::Tensor>| -> Vec<f64> {
+        let t = t.as_ref().expect("every weight has a gradient");
+        let t = t
+            .flatten_all()
+            .unwrap()
+            .to_dtype(candle_core::DType::F64)
+            .unwrap();
+        t.to_vec1().unwrap()
+    };
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| {
+            let (a, b) = (values(a), values(b));
+            let norm = |x: &[f64]| x.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let scale = norm(&a).max(norm(&b)).max(1e-30);
+            let diff: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x - y).collect();
+            norm(&diff) / scale
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Run by each rank of `first_update_on_two_ranks_of_8_envs_equals_one_process_of_16`: both
+/// ranks collect the same 16-environment rollout on one process, compute its gradient alone,
+/// then each takes its 8 environments and the two compute the update together.
+#[test]
+#[ignore = "a rank of the two-rank test below; only mpirun starts it"]
+fn rank_of_the_gradient_equivalence_check() {
+    let Some((cluster, _universe)) = a2c::cluster::mpi::init() else {
+        panic!("run by mpirun only");
+    };
+    assert_eq!(cluster.size(), 2);
+    let config = Config::preset("a2c")
+        .unwrap()
+        .apply_override("n_envs=16")
+        .unwrap();
+    let spec = EnvSpec::pendulum_from(&config);
+    let mut model = run::new_model(&spec.make(), &config).unwrap();
+    let settings = config.a2c_settings();
+    let envs = VecEnv::new((0..16).map(|_| spec.make()).collect());
+    let rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut collector = RolloutCollector::new(envs, 11, rng, settings);
+    let (rollout, _) = collector.collect(&mut model).unwrap();
+    let alone = Cluster::single();
+    let (whole, _) = compute_gradients_across(&model, &rollout, &settings, &alone).unwrap();
+
+    let mine = rollout.environments(8 * cluster.rank()..8 * cluster.rank() + 8);
+    let (averaged, _) = compute_gradients_across(&model, &mine, &settings, &cluster).unwrap();
+    let difference = max_relative_difference(&whole.actor, &averaged.actor)
+        .max(max_relative_difference(&whole.critic, &averaged.critic));
+    assert!(difference < 1e-6, "relative difference {difference}");
+    println!(
+        "rank {}: largest relative difference {difference:.2e}",
+        cluster.rank()
+    );
+
+    // The observation statistics: each rank's half of the rows, merged across the ranks,
+    // are the statistics of all rows.
+    let rows = &rollout.raw_observations;
+    let half = rows.len() / 2;
+    let mut whole_stats = RunningMeanStd::new(3);
+    whole_stats.update(rows);
+    let mut shared = RunningMeanStd::new(3);
+    let own = &rows[half * cluster.rank()..half * (cluster.rank() + 1)];
+    shared.update_across(own, &cluster);
+    for (a, b) in whole_stats
+        .mean
+        .iter()
+        .chain(&whole_stats.var)
+        .zip(shared.mean.iter().chain(&shared.var))
+    {
+        assert!((a - b).abs() <= 1e-12 * a.abs().max(1.0), "{a} vs {b}");
+    }
+}
+
+#[test]
+fn first_update_on_two_ranks_of_8_envs_equals_one_process_of_16() {
+    let out = mpirun(&[
+        std::env::current_exe().unwrap().to_str().unwrap(),
+        "--exact",
+        "mpi::rank_of_the_gradient_equivalence_check",
+        "--ignored",
+        "--nocapture",
+        "--test-threads=1",
+    ])
+    .output()
+    .unwrap();
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", text(&out.stderr));
+    assert_eq!(
+        stdout.matches("largest relative difference").count(),
+        2,
+        "{stdout}"
+    );
+}
+
+/// A two-rank A2C run of 8 environments per rank, `steps` steps in all (rounded up to whole
+/// rollouts of both ranks: 128 steps), a checkpoint every 4,000.
+fn two_rank_run(dir: &Path, steps: &str) -> Vec<String> {
+    let mut args: Vec<String> = ["train", "pendulum", "--preset", "a2c", "--set", "n_envs=8"]
+        .map(String::from)
+        .to_vec();
+    args.extend(["--max-steps", steps, "--set", "checkpoint_every_steps=4000"].map(String::from));
+    args.extend(["--out".into(), dir.to_str().unwrap().into()]);
+    args
+}
+
+/// Starts `mpirun -np 2 a2c ARGS` and returns it once `dir` holds a resume file.
+fn start_until_checkpoint(args: &[String], dir: &Path) -> std::process::Child {
+    let mut full = vec![env!("CARGO_BIN_EXE_a2c")];
+    full.extend(args.iter().map(String::as_str));
+    let mut child = mpirun(&full)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !dir.join(run::resume::RESUME_FILE).exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no checkpoint appeared"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before its checkpoint"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child
+}
+
+#[test]
+fn sigterm_to_mpirun_stops_both_ranks_and_resume_on_two_ranks_ends_exactly_as_an_uninterrupted_run()
+{
+    let tmp = tempfile::tempdir().unwrap();
+    let (full, cut) = (tmp.path().join("full"), tmp.path().join("cut"));
+    let args = two_rank_run(&full, "120000");
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let out = a2c_on_two_ranks(&args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    // Rank 0 alone prints and writes.
+    let stdout = text(&out.stdout);
+    assert_eq!(stdout.matches("120064 steps in").count(), 1, "{stdout}");
+
+    let child = start_until_checkpoint(&two_rank_run(&cut, "120000"), &cut);
+    std::thread::sleep(Duration::from_millis(200));
+    Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("interrupted after"),
+        "{stdout}{}",
+        text(&out.stderr)
+    );
+    // One process cannot continue a two-rank run; two can.
+    let resume = |dir: &Path| vec!["resume".to_string(), dir.to_str().unwrap().to_string()];
+    let out = crate::common::a2c(&["resume", cut.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("mpirun -np 2"),
+        "{}",
+        text(&out.stderr)
+    );
+    let args = resume(&cut);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let out = a2c_on_two_ranks(&args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(
+        scores_without_wall_time(&full),
+        scores_without_wall_time(&cut)
+    );
+    let weights = |d: &Path| std::fs::read(d.join("checkpoint.safetensors")).unwrap();
+    assert_eq!(weights(&full), weights(&cut));
+}
+
+#[test]
+fn a_hostfile_of_two_localhost_entries_runs_the_ranks_as_for_two_hosts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let hostfile = tmp.path().join("hosts");
+    // One line per slot, as for two hosts of one slot each.
+    std::fs::write(&hostfile, "localhost\nlocalhost\n").unwrap();
+    let dir = tmp.path().join("run");
+    // TCP between the ranks (not shared memory), as between two machines.
+    let mut args = vec![
+        "--hostfile",
+        hostfile.to_str().unwrap(),
+        "--mca",
+        "btl",
+        "tcp,self",
+        env!("CARGO_BIN_EXE_a2c"),
+    ];
+    let run = two_rank_run(&dir, "8192");
+    args.extend(run.iter().map(String::as_str));
+    let out = mpirun(&args).output().unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let checkpoint = run::pendulum::load(&dir).unwrap();
+    assert_eq!(checkpoint.metadata.progress.steps, 8192);
+}
+
+#[test]
+fn two_ranks_refuse_the_book_learner_and_a3c_and_end_the_job_if_a_rank_dies() {
+    let tmp = tempfile::tempdir().unwrap();
+    for preset in ["book", "a3c"] {
+        let dir = tmp.path().join(preset);
+        let out = a2c_on_two_ranks(&[
+            "train",
+            "pendulum",
+            "--preset",
+            preset,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(!out.status.success());
+        let stderr = text(&out.stderr);
+        assert!(
+            stderr.contains("data-parallel runs are for a2c and ppo"),
+            "{stderr}"
+        );
+    }
+
+    // Rank 1 killed mid-run: mpirun ends the job, names the rank, and the last checkpoint
+    // stays whole.
+    let dir = tmp.path().join("killed");
+    let child = start_until_checkpoint(&two_rank_run(&dir, "100000000"), &dir);
+    let ranks = Command::new("pgrep")
+        .args(["-P", &child.id().to_string(), "-f", "a2c"])
+        .output()
+        .unwrap();
+    let pids: Vec<String> = text(&ranks.stdout).lines().map(String::from).collect();
+    assert_eq!(pids.len(), 2, "the two ranks: {pids:?}");
+    // mpirun tells each process its rank in its environment.
+    let is_rank_1 = |pid: &&String| {
+        let environ = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
+        environ
+            .split(|b| *b == 0)
+            .any(|var| var == b"OMPI_COMM_WORLD_RANK=1")
+    };
+    let rank_1 = pids.iter().find(is_rank_1).expect("one process is rank 1");
+    Command::new("kill")
+        .args(["-KILL", rank_1])
+        .status()
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(!out.status.success());
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("rank 1"), "{stderr}");
+    run::pendulum::load(&dir).unwrap();
+    run::resume::load(&dir.join(run::resume::RESUME_FILE)).unwrap();
+}
