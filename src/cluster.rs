@@ -192,6 +192,17 @@ pub fn alone<T>(f: impl FnOnce() -> T) -> T {
     result
 }
 
+/// How many ranks of the job run on this machine (the MPI launcher says: OpenMPI's
+/// `OMPI_COMM_WORLD_LOCAL_SIZE`, MPICH's `MPI_LOCALNRANKS`), 1 outside a job: a multi-seed
+/// command shares the machine's cores among them.
+pub fn ranks_on_this_machine() -> usize {
+    ["OMPI_COMM_WORLD_LOCAL_SIZE", "MPI_LOCALNRANKS"]
+        .iter()
+        .find_map(|name| std::env::var(name).ok()?.parse().ok())
+        .unwrap_or(1)
+        .max(1)
+}
+
 /// Standardises `values` in place, `(x - mean) / (std + 1e-8)`, with the mean and the
 /// (population) standard deviation of every rank's values together; nothing changes where
 /// there is at most one value in all. Two passes, as on one process: the sums, then the

@@ -295,3 +295,83 @@ fn two_ranks_refuse_the_book_learner_and_a3c_and_end_the_job_if_a_rank_dies() {
     run::pendulum::load(&dir).unwrap();
     run::resume::load(&dir.join(run::resume::RESUME_FILE)).unwrap();
 }
+
+/// `seeds.csv` without its `wall_seconds` column (the third).
+fn seeds_without_wall_time(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("seeds.csv"))
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let mut fields: Vec<&str> = line.split(',').collect();
+            fields.remove(2);
+            fields.join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn seeds_spread_over_two_ranks_give_the_summary_of_one_process() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (alone, spread) = (tmp.path().join("alone"), tmp.path().join("spread"));
+    let args = |dir: &Path| -> Vec<String> {
+        [
+            "train",
+            "pendulum",
+            "--preset",
+            "a2c",
+            "--seeds",
+            "0-2",
+            "--max-steps",
+            "4096",
+        ]
+        .map(String::from)
+        .into_iter()
+        .chain(["--out".to_string(), dir.to_str().unwrap().to_string()])
+        .collect()
+    };
+    let one: Vec<String> = args(&alone);
+    let one: Vec<&str> = one.iter().map(String::as_str).collect();
+    let out = crate::common::a2c(&one);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let two = args(&spread);
+    let two: Vec<&str> = two.iter().map(String::as_str).collect();
+    let out = a2c_on_two_ranks(&two);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("on each of 2 MPI processes"));
+    assert_eq!(
+        seeds_without_wall_time(&alone),
+        seeds_without_wall_time(&spread)
+    );
+    for seed in 0..3 {
+        assert!(spread.join(format!("seed{seed}/checkpoint.json")).exists());
+    }
+}
+
+#[test]
+fn two_ranks_train_the_trading_agent_and_rank_0_writes_a_run_that_backtests() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("trade");
+    let out = a2c_on_two_ranks(&[
+        "train",
+        "trade",
+        "--preset",
+        "a2c",
+        "--universe",
+        "4",
+        "--to",
+        "2006-06-30",
+        "--set",
+        "lstm_units=[6, 5]",
+        "--set",
+        "n_envs=4",
+        "--max-steps",
+        "1024",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let checkpoint = run::trading::load(&dir).unwrap();
+    assert_eq!(checkpoint.metadata.progress.steps, 1024);
+    let out = crate::common::a2c(&["backtest", dir.to_str().unwrap(), "--from", "2007-01-01"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+}

@@ -25,7 +25,7 @@ use serde::Serialize;
 pub const TRADING_DAYS_PER_YEAR: f64 = 252.0;
 
 /// The metrics of one backtest; see the [module documentation](self) for the definitions.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct Metrics {
     /// Days scored.
     pub days: usize,

@@ -20,7 +20,7 @@ use std::time::Instant;
 const CURVE_POINTS: u64 = 40;
 
 /// One trading seed's run and its in-sample backtest.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct TradeSeedResult {
     /// The seed.
     pub seed: u64,

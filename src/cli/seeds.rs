@@ -2,6 +2,7 @@
 //! concurrently, and their summary.
 
 use crate::backtest::seeds::{trade_seeds_csv, trade_seeds_markdown, train_trade_seed};
+use crate::cluster;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::write_atomic;
@@ -134,9 +135,10 @@ pub fn train_trade(
     )
 }
 
-/// Runs `run_seed` for every seed, as many at a time as the machine has cores, under a
-/// progress bar that shows `message` of each finished seed.
-fn run_seeds<R: Send>(
+/// Runs `run_seed` for every seed, as many at a time as the machine has cores (under
+/// `mpirun`, the seeds are shared out over the ranks, and the cores over the ranks on one
+/// machine), under a progress bar that shows `message` of each finished seed.
+fn run_seeds<R: Send + serde::Serialize + serde::de::DeserializeOwned>(
     preset: &str,
     seeds: &[u64],
     root: &Path,
@@ -144,17 +146,24 @@ fn run_seeds<R: Send>(
     message: impl Fn(&R) -> String + Sync,
 ) -> SeedsOutcome<R> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = cores.min(seeds.len()).max(1);
+    let threads = (cores / cluster::ranks_on_this_machine()).clamp(1, seeds.len().max(1));
     let bar = ProgressBar::new(seeds.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:30} {pos}/{len} seeds, {elapsed}  {msg}")
             .expect("a valid template"),
     );
+    let world = cluster::world();
+    let ranks = match world.size() {
+        1 => String::new(),
+        k => format!(" on each of {k} MPI processes"),
+    };
     println!(
-        "{} seeds of preset {preset}, {threads} at a time, into {}",
+        "{} seeds of preset {preset}, {threads} at a time{ranks}, into {}",
         seeds.len(),
         root.display()
     );
+    // Rank 0 makes (or empties) the folder; the others make their seed folders in it after.
+    world.broadcast(&mut Vec::new());
     let outcome = train_seeds(seeds, threads, run_seed, |r| {
         bar.inc(1);
         bar.set_message(message(r));
@@ -213,7 +222,7 @@ fn finish(
     if !not_started.is_empty() {
         eprintln!("not started (stopped): seeds {not_started:?}");
     }
-    if summarised < seeds {
+    if summarised < seeds && cluster::world().is_root() {
         eprintln!("the summary covers {summarised} of the {seeds} seeds");
     }
     if interrupted {

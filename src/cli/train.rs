@@ -22,11 +22,13 @@ use std::path::{Path, PathBuf};
     a2c train trade --preset a2c --to 2016-12-31 --seeds 0-3\n  \
     a2c train pendulum --set gamma=0.95 --set log_density=exact\n  \
     a2c train trade --preset book --from 2005-01-01 --to 2016-12-31\n  \
-    a2c train trade --preset a2c --universe 10 --cost-bps 10 --data prices/")]
+    a2c train trade --preset a2c --universe 10 --cost-bps 10 --data prices/\n  \
+    a2c train trade --preset a3c --to 2016-12-31\n  \
+    mpirun -np 4 a2c train trade --preset a2c --set n_envs=4   (built with --features mpi)")]
 pub struct TrainArgs {
     /// The environment to train on.
     pub env: EnvName,
-    /// The preset to start from: book, a2c, a3c or ppo (trade: book or a2c). Default: the preset
+    /// The preset to start from: book, a2c, a3c or ppo (trade: book, a2c or a3c). Default: the preset
     /// named by the config file's `algorithm` key, else book.
     #[arg(long)]
     pub preset: Option<String>,

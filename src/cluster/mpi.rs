@@ -80,7 +80,10 @@ impl Collective for MpiWorld {
         let mut len = bytes.len() as u64;
         root.broadcast_into(&mut len);
         bytes.resize(len as usize, 0);
-        root.broadcast_into(&mut bytes[..]);
+        // Every rank knows the length now; MPI refuses an empty buffer.
+        if len > 0 {
+            root.broadcast_into(&mut bytes[..]);
+        }
     }
 
     fn gather(&self, bytes: &[u8]) -> Vec<Vec<u8>> {

@@ -10,7 +10,7 @@ use serde::Serialize;
 
 /// Returns of an evaluation, in the environment's raw (unscaled) reward, and how precisely
 /// their mean estimates the policy's expected return.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct EvalSummary {
     /// Episodes run.
     pub episodes: usize,

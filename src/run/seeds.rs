@@ -10,10 +10,12 @@ use super::drive::{stop_requested, Event};
 use super::eval::{EvalEnvs, EvalSummary};
 use super::folder::{create_run_folder, RunFolder};
 use super::pendulum::{self, train_pendulum};
+use crate::cluster;
 use crate::config::Config;
 use crate::env::EnvSpec;
 use crate::error::{Error, Result};
 use crate::stats::Sample;
+use serde::{de::DeserializeOwned, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -30,7 +32,7 @@ pub struct FinalEvaluation {
 }
 
 /// One Pendulum seed's run and its final evaluations.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct SeedResult {
     /// The seed.
     pub seed: u64,
@@ -64,12 +66,50 @@ pub struct SeedsOutcome<R> {
 /// seed's result as it finishes (from the thread that ran it). A seed that fails does not
 /// stop the others; a requested stop (Ctrl-C) stops the running seeds after their checkpoint
 /// and starts no more.
-pub fn train_seeds<R: Send>(
+///
+/// Under `mpirun` the seeds are shared out over the ranks (rank `r` of `K` trains the seeds
+/// `r`, `r + K`, ... of the list, each seed on this process alone), and rank 0's outcome
+/// holds every rank's results, in the order of `seeds`; the other ranks' hold their own
+/// failures only.
+pub fn train_seeds<R: Send + Serialize + DeserializeOwned>(
     seeds: &[u64],
     threads: usize,
     run_seed: impl Fn(u64) -> Result<R> + Sync,
     on_done: impl Fn(&R) + Sync,
 ) -> SeedsOutcome<R> {
+    let world = cluster::world();
+    let (rank, ranks) = (world.rank(), world.size());
+    let mine: Vec<u64> = seeds.iter().copied().skip(rank).step_by(ranks).collect();
+    let run_alone = |seed| cluster::alone(|| run_seed(seed));
+    let (mut done, failed, not_started) = train_seeds_here(&mine, threads, run_alone, on_done);
+    if world.is_distributed() {
+        let json = serde_json::to_vec(&done).expect("seed results serialise");
+        let gathered = world.gather(&json);
+        done = Vec::new();
+        for bytes in &gathered {
+            let theirs: Vec<(u64, R)> = serde_json::from_slice(bytes).expect("seed results parse");
+            done.extend(theirs);
+        }
+        done.sort_by_key(|(seed, _)| seeds.iter().position(|s| s == seed));
+    }
+    SeedsOutcome {
+        done: done.into_iter().map(|(_, r)| r).collect(),
+        failed,
+        not_started,
+    }
+}
+
+/// The results of [`train_seeds`] on this process: each finished seed with its result, the
+/// failed seeds with their errors, and the seeds never started.
+type LocalOutcome<R> = (Vec<(u64, R)>, Vec<(u64, Error)>, Vec<u64>);
+
+/// [`train_seeds`] on this process.
+fn train_seeds_here<R: Send>(
+    seeds: &[u64],
+    threads: usize,
+    run_seed: impl Fn(u64) -> Result<R> + Sync,
+    on_done: impl Fn(&R) + Sync,
+) -> LocalOutcome<R> {
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<Result<R>>>> =
         Mutex::new((0..seeds.len()).map(|_| None).collect());
@@ -92,19 +132,15 @@ pub fn train_seeds<R: Send>(
         }
     });
     let results = results.into_inner().unwrap_or_else(|e| e.into_inner());
-    let mut outcome = SeedsOutcome {
-        done: Vec::new(),
-        failed: Vec::new(),
-        not_started: Vec::new(),
-    };
+    let (mut done, mut failed, mut not_started) = (Vec::new(), Vec::new(), Vec::new());
     for (result, &seed) in results.into_iter().zip(seeds) {
         match result {
-            Some(Ok(r)) => outcome.done.push(r),
-            Some(Err(e)) => outcome.failed.push((seed, e)),
-            None => outcome.not_started.push(seed),
+            Some(Ok(r)) => done.push((seed, r)),
+            Some(Err(e)) => failed.push((seed, e)),
+            None => not_started.push(seed),
         }
     }
-    outcome
+    (done, failed, not_started)
 }
 
 /// The run folder of `seed` under `root`, created and locked (so that no `a2c resume` writes
