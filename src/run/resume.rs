@@ -1,9 +1,10 @@
 //! The resume file: everything a run needs to continue exactly where it stopped.
 //!
-//! `resume.safetensors` holds the weights (under their checkpoint names) and one more tensor,
-//! `resume_state`, the UTF-8 bytes of a JSON [`ResumeState`]: config, counters, records so
-//! far, generator states, optimiser moments, normaliser statistics, environment states and the
-//! replay deque. One file, written atomically, so a run killed at any moment leaves either the
+//! `resume.safetensors` holds the weights (under their checkpoint names), the optimisers'
+//! moment estimates (`optimizer.K.first_moment.I` and `optimizer.K.second_moment.I`, f64),
+//! and one more tensor, `resume_state`, the UTF-8 bytes of a JSON [`ResumeState`]: config,
+//! counters, records so far, generator states, optimiser step counts and rates, normaliser
+//! statistics, environment states and the replay deque. One file, written atomically, so a run killed at any moment leaves either the
 //! previous resume point or the new one, never a mixture.
 
 use crate::config::Config;
@@ -21,14 +22,36 @@ pub const RESUME_FILE: &str = "resume.safetensors";
 /// Name of the tensor holding the JSON state.
 const STATE_TENSOR: &str = "resume_state";
 
-/// Writes `model`'s weights and `state` to `path` atomically.
+/// The name of the tensor of optimiser `k`'s `which` moments (`first` or `second`) of its
+/// variable `i`.
+fn moment_tensor(k: usize, which: &str, i: usize) -> String {
+    format!("optimizer.{k}.{which}_moment.{i}")
+}
+
+/// Writes `model`'s weights and `state` to `path` atomically. The optimisers' moment
+/// estimates (two numbers per weight and optimiser: most of the state of a large network)
+/// are stored as f64 tensors beside the weights, not in the JSON.
 pub fn save(path: &Path, model: &impl ActorCritic, state: &ResumeState) -> Result<()> {
-    let json = serde_json::to_vec(state).expect("a resume state serialises");
     let mut tensors: HashMap<String, Tensor> = model
         .named_vars()
         .into_iter()
         .map(|(name, var)| (name, var.as_tensor().clone()))
         .collect();
+    let mut state = state.clone();
+    for (k, optimizer) in state.optimizers.iter_mut().enumerate() {
+        let moments = [
+            ("first", std::mem::take(&mut optimizer.first_moments)),
+            ("second", std::mem::take(&mut optimizer.second_moments)),
+        ];
+        for (which, vectors) in moments {
+            for (i, m) in vectors.into_iter().enumerate() {
+                let len = m.len();
+                let tensor = Tensor::from_vec(m, len, &Device::Cpu)?;
+                tensors.insert(moment_tensor(k, which, i), tensor);
+            }
+        }
+    }
+    let json = serde_json::to_vec(&state).expect("a resume state serialises");
     let len = json.len();
     tensors.insert(
         STATE_TENSOR.into(),
@@ -158,8 +181,31 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<(HashMap<String, Tensor>, Resu
         ));
     }
     let json: Vec<u8> = json.flatten_all()?.to_vec1()?;
-    let state: ResumeState = serde_json::from_slice(&json)
+    let mut state: ResumeState = serde_json::from_slice(&json)
         .map_err(|e| Error::bad_file(path, format!("the resume state does not parse: {e}")))?;
+    // The moments stored as tensors (files of earlier builds hold them in the JSON).
+    for (k, optimizer) in state.optimizers.iter_mut().enumerate() {
+        for (which, moments) in [
+            ("first", &mut optimizer.first_moments),
+            ("second", &mut optimizer.second_moments),
+        ] {
+            for i in 0.. {
+                let Some(tensor) = tensors.remove(&moment_tensor(k, which, i)) else {
+                    break;
+                };
+                if tensor.dtype() != DType::F64 || tensor.rank() != 1 {
+                    return Err(Error::bad_file(
+                        path,
+                        format!(
+                            "tensor `{}` is not a vector of f64",
+                            moment_tensor(k, which, i)
+                        ),
+                    ));
+                }
+                moments.push(tensor.to_vec1()?);
+            }
+        }
+    }
     if state.format_version != RESUME_FORMAT_VERSION {
         return Err(Error::bad_file(
             path,
@@ -214,4 +260,76 @@ pub fn restore_weights(
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::policy::MlpActorCritic;
+    use crate::run::drive::A2cRun;
+
+    /// A resume state of a short a2c run, with its model.
+    fn saved_run() -> (MlpActorCritic, ResumeState) {
+        let config = Config::preset("a2c")
+            .unwrap()
+            .apply_override("max_steps=256")
+            .unwrap();
+        let spec = crate::env::EnvSpec::pendulum_from(&config);
+        let model = crate::run::pendulum::new_model(&spec.make(), &config).unwrap();
+        let mut last = None;
+        let mut saver = |snapshot: &crate::run::drive::Snapshot<'_, MlpActorCritic>| {
+            if let Some(state) = &snapshot.resume {
+                last = Some((snapshot.model.deep_copy()?, state.clone()));
+            }
+            Ok(())
+        };
+        let run = A2cRun::new(|| spec.make(), model, &config);
+        run.run(&mut |_| Ok(()), &mut saver).unwrap();
+        last.unwrap()
+    }
+
+    #[test]
+    fn optimizer_moments_are_tensors_beside_the_weights_and_come_back_exactly() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(RESUME_FILE);
+        let (model, state) = saved_run();
+        assert!(state.optimizers[0]
+            .first_moments
+            .iter()
+            .any(|m| m.iter().any(|x| *x != 0.0)));
+        save(&path, &model, &state).unwrap();
+        let (tensors, loaded) = load(&path).unwrap();
+        assert_eq!(loaded, state);
+        // The JSON holds no moment; the weights are all that is left of the tensors.
+        let raw = candle_core::safetensors::load(&path, &Device::Cpu).unwrap();
+        let json: Vec<u8> = raw[STATE_TENSOR].to_vec1().unwrap();
+        let json: serde_json::Value = serde_json::from_slice(&json).unwrap();
+        assert_eq!(
+            json["optimizers"][0]["first_moments"],
+            serde_json::json!([])
+        );
+        assert!(raw.contains_key("optimizer.1.second_moment.0"));
+        assert_eq!(tensors.len(), model.named_vars().len());
+    }
+
+    #[test]
+    fn a_resume_file_with_the_moments_in_its_json_still_loads() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(RESUME_FILE);
+        let (model, state) = saved_run();
+        let json = serde_json::to_vec(&state).unwrap();
+        let mut tensors: HashMap<String, Tensor> = model
+            .named_vars()
+            .into_iter()
+            .map(|(name, var)| (name, var.as_tensor().clone()))
+            .collect();
+        let len = json.len();
+        tensors.insert(
+            STATE_TENSOR.into(),
+            Tensor::from_vec(json, len, &Device::Cpu).unwrap(),
+        );
+        candle_core::safetensors::save(&tensors, &path).unwrap();
+        assert_eq!(load(&path).unwrap().1, state);
+    }
 }
