@@ -83,6 +83,15 @@ pub enum Error {
         /// which learn only that some rank differs).
         ranks: Vec<usize>,
     },
+    /// The environment failed: an exception of a Python environment, or a non-finite
+    /// observation or reward it returned.
+    #[error("the environment failed at step {step}: {message}")]
+    Environment {
+        /// Environment steps when it happened.
+        step: u64,
+        /// What went wrong.
+        message: String,
+    },
     /// Drawing a plot or an animation failed.
     #[error("drawing {}: {message}", path.display())]
     Drawing {
@@ -134,6 +143,32 @@ impl Error {
             },
             other => other,
         }
+    }
+}
+
+/// A failure of the environments inside a tensor computation's error (see
+/// [`EnvironmentFailure::error`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct EnvironmentFailure(pub String);
+
+impl EnvironmentFailure {
+    /// The error for `message`, carried like [`crate::nn::NonFinite`] so that the training
+    /// loops can tell it apart and name the step.
+    pub fn error(message: impl Into<String>) -> candle_core::Error {
+        candle_core::Error::WrappedContext {
+            wrapped: Box::new(EnvironmentFailure(message.into())),
+            context: String::new(),
+        }
+    }
+}
+
+/// The error of type `T` that `error` carries (see [`EnvironmentFailure::error`]), if any.
+pub fn find_wrapped<T: std::error::Error + 'static>(error: &candle_core::Error) -> Option<&T> {
+    match error {
+        candle_core::Error::WrappedContext { wrapped, .. } => wrapped.downcast_ref(),
+        candle_core::Error::WithBacktrace { inner, .. } => find_wrapped(inner),
+        _ => None,
     }
 }
 

@@ -14,6 +14,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("a2c", include_str!("../../presets/a2c.toml")),
     ("a3c", include_str!("../../presets/a3c.toml")),
     ("ppo", include_str!("../../presets/ppo.toml")),
+    ("ppo-mujoco", include_str!("../../presets/ppo-mujoco.toml")),
     ("trade-book", include_str!("../../presets/trade-book.toml")),
     ("trade-a2c", include_str!("../../presets/trade-a2c.toml")),
     ("trade-a3c", include_str!("../../presets/trade-a3c.toml")),

@@ -1,4 +1,5 @@
-//! Several copies of an environment stepped together.
+//! Several environments stepped together: the [`VectorEnv`] interface the rollout collector
+//! steps, and [`VecEnv`], its implementation over environments of this process.
 
 use super::{Env, Step};
 use rand::{RngCore, SeedableRng};
@@ -20,6 +21,56 @@ pub struct VecStep {
     /// The true final observation of each episode that ended in this step (so a learner can
     /// bootstrap from it on truncation), `None` elsewhere.
     pub final_observations: Vec<Option<Vec<f64>>>,
+}
+
+/// Environments stepped together, one action each per step, each reset automatically when its
+/// episode ends (the next observation is then the first of a new episode, and the final one is
+/// in [`VecStep::final_observations`]). [`VecEnv`] implements it over environments of this
+/// process; the Python package implements it over a `gymnasium.vector` environment.
+pub trait VectorEnv {
+    /// Number of environments.
+    fn len(&self) -> usize;
+
+    /// Always false: there is at least one environment.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Length of one observation.
+    fn observation_size(&self) -> usize;
+
+    /// Resets the environments as environments `first`, `first + 1`, ... of a vector of more
+    /// reset with `seed`: environment `i` gets the `i`-th number drawn from a generator seeded
+    /// by `seed` (one rank's share of a data-parallel run's environments where `first > 0`).
+    /// Returns their first observations, row after row.
+    fn reset_as_part(&mut self, seed: u64, first: usize) -> Vec<f64>;
+
+    /// Steps environment `i` with the `i`-th action (actions concatenated row after row), or
+    /// says why the environments failed (an exception of a Python environment, a non-finite
+    /// observation); a failure that happened in [`VectorEnv::reset_as_part`] is reported here.
+    fn step(&mut self, actions: &[f64]) -> Result<VecStep, String>;
+
+    /// The snapshots of every environment, or `None` (the default) if one of them cannot be
+    /// saved, which makes runs on them non-resumable.
+    fn snapshot(&self) -> Option<Vec<serde_json::Value>> {
+        None
+    }
+
+    /// Restores every environment from `snapshots` (one per environment, in order).
+    fn restore(&mut self, snapshots: &[serde_json::Value]) -> Result<(), String> {
+        let _ = snapshots;
+        Err("these environments cannot restore a saved state".into())
+    }
+
+    /// The first environment's [`Env::status`], or `None`.
+    fn status(&self) -> Option<String> {
+        None
+    }
+
+    /// The first environment's [`Env::metrics`], or none.
+    fn metrics(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
 }
 
 /// `N` environments, each with its own seeded generator, reset automatically when their
@@ -44,21 +95,6 @@ impl<E: Env> VecEnv<E> {
         }
     }
 
-    /// Number of environments.
-    pub fn len(&self) -> usize {
-        self.envs.len()
-    }
-
-    /// Always false: there is at least one environment.
-    pub fn is_empty(&self) -> bool {
-        false
-    }
-
-    /// Length of one observation.
-    pub fn observation_size(&self) -> usize {
-        self.observation_size
-    }
-
     /// The first environment (for its spaces and id).
     pub fn first(&self) -> &E {
         &self.envs[0]
@@ -69,50 +105,6 @@ impl<E: Env> VecEnv<E> {
     /// nearby seeds do not share episodes.
     pub fn reset(&mut self, seed: u64) -> Vec<f64> {
         self.reset_as_part(seed, 0)
-    }
-
-    /// Resets the environments as environments `first`, `first + 1`, ... of a vector of
-    /// more reset with `seed` (one rank's share of a data-parallel run's environments).
-    pub fn reset_as_part(&mut self, seed: u64, first: usize) -> Vec<f64> {
-        let mut seeds = ChaCha8Rng::seed_from_u64(seed);
-        for _ in 0..first {
-            seeds.next_u64();
-        }
-        let mut observations = Vec::with_capacity(self.len() * self.observation_size);
-        for env in &mut self.envs {
-            observations.extend(env.reset(Some(seeds.next_u64())));
-        }
-        observations
-    }
-
-    /// The first environment's [`Env::status`].
-    pub fn status(&self) -> Option<String> {
-        self.envs[0].status()
-    }
-
-    /// The first environment's [`Env::metrics`].
-    pub fn metrics(&self) -> Vec<(&'static str, f64)> {
-        self.envs[0].metrics()
-    }
-
-    /// The snapshots of every environment, or `None` if one of them cannot be saved.
-    pub fn snapshot(&self) -> Option<Vec<serde_json::Value>> {
-        self.envs.iter().map(Env::snapshot).collect()
-    }
-
-    /// Restores every environment from `snapshots` (one per environment, in order).
-    pub fn restore(&mut self, snapshots: &[serde_json::Value]) -> Result<(), String> {
-        if snapshots.len() != self.envs.len() {
-            return Err(format!(
-                "{} environment states for {} environments",
-                snapshots.len(),
-                self.envs.len()
-            ));
-        }
-        for (env, s) in self.envs.iter_mut().zip(snapshots) {
-            env.restore(s)?;
-        }
-        Ok(())
     }
 
     /// Steps environment `i` with the `i`-th action (actions concatenated row after row);
@@ -146,6 +138,58 @@ impl<E: Env> VecEnv<E> {
             }
         }
         out
+    }
+}
+
+impl<E: Env> VectorEnv for VecEnv<E> {
+    fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    fn observation_size(&self) -> usize {
+        self.observation_size
+    }
+
+    fn reset_as_part(&mut self, seed: u64, first: usize) -> Vec<f64> {
+        let mut seeds = ChaCha8Rng::seed_from_u64(seed);
+        for _ in 0..first {
+            seeds.next_u64();
+        }
+        let mut observations = Vec::with_capacity(self.len() * self.observation_size);
+        for env in &mut self.envs {
+            observations.extend(env.reset(Some(seeds.next_u64())));
+        }
+        observations
+    }
+
+    fn status(&self) -> Option<String> {
+        self.envs[0].status()
+    }
+
+    fn metrics(&self) -> Vec<(&'static str, f64)> {
+        self.envs[0].metrics()
+    }
+
+    fn snapshot(&self) -> Option<Vec<serde_json::Value>> {
+        self.envs.iter().map(Env::snapshot).collect()
+    }
+
+    fn restore(&mut self, snapshots: &[serde_json::Value]) -> Result<(), String> {
+        if snapshots.len() != self.envs.len() {
+            return Err(format!(
+                "{} environment states for {} environments",
+                snapshots.len(),
+                self.envs.len()
+            ));
+        }
+        for (env, s) in self.envs.iter_mut().zip(snapshots) {
+            env.restore(s)?;
+        }
+        Ok(())
+    }
+
+    fn step(&mut self, actions: &[f64]) -> Result<VecStep, String> {
+        Ok(VecEnv::step(self, actions))
     }
 }
 

@@ -83,11 +83,7 @@ impl NonFinite {
 
     /// The [`NonFinite`] inside `error`, if that is what it is.
     pub fn find(error: &candle_core::Error) -> Option<&NonFinite> {
-        match error {
-            candle_core::Error::WrappedContext { wrapped, .. } => wrapped.downcast_ref(),
-            candle_core::Error::WithBacktrace { inner, .. } => NonFinite::find(inner),
-            _ => None,
-        }
+        crate::error::find_wrapped(error)
     }
 }
 

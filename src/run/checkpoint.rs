@@ -51,6 +51,9 @@ pub const BEST: CheckpointFiles = CheckpointFiles {
 pub const PENDULUM_FORMAT: &str = "a2c-checkpoint";
 /// The `format` field of a trading checkpoint's metadata.
 pub const TRADING_FORMAT: &str = "a2c-trade-checkpoint";
+/// The `format` field of the metadata of an agent the Python package trained on a Gymnasium
+/// environment (`python/`).
+pub const GYMNASIUM_FORMAT: &str = "a2c-gymnasium-checkpoint";
 
 /// Every game's format, and what to tell someone who gives such a file to a command of
 /// another game.
@@ -63,6 +66,11 @@ const FORMATS: &[(&str, &str)] = &[
         TRADING_FORMAT,
         "this is a trading agent's checkpoint; `a2c backtest` plays it",
     ),
+    (
+        GYMNASIUM_FORMAT,
+        "this agent was trained in Python on a Gymnasium environment; play it there \
+         (`a2c.load(DIR)`, then `a2c.evaluate(model, env)`)",
+    ),
 ];
 
 /// The game-specific part of a checkpoint's metadata, and what it takes to rebuild the
@@ -70,7 +78,8 @@ const FORMATS: &[(&str, &str)] = &[
 pub trait GameDetails: Serialize + DeserializeOwned + Clone + std::fmt::Debug {
     /// The actor-critic the game's checkpoints hold.
     type Model: ActorCritic;
-    /// The `format` field of the game's metadata files (`PENDULUM_FORMAT` or `TRADING_FORMAT`).
+    /// The `format` field of the game's metadata files (`PENDULUM_FORMAT`, `TRADING_FORMAT`,
+    /// `GYMNASIUM_FORMAT`).
     const FORMAT: &'static str;
 
     /// Checks the details against each other and against `config`; the message names the

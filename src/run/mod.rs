@@ -27,6 +27,6 @@ pub use drive::{
     StepReport, Training, TrainingOutcome,
 };
 pub use eval::{evaluate, EvalSummary};
-pub use pendulum::{new_model, resume_pendulum, train_pendulum};
+pub use pendulum::{new_mlp_model, new_model, resume_pendulum, train_pendulum};
 pub use pipeline::{Game, RunFiles};
 pub use scoreboard::{BoardState, Scoreboard};

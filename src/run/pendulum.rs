@@ -62,7 +62,18 @@ impl Game for PendulumGame {
 pub fn new_model(env: &impl Env, config: &Config) -> Result<MlpActorCritic> {
     let action_space = env.action_space();
     let obs_size = env.observation_space().dim();
-    let shape = config.mlp_shape(obs_size, action_space.dim(), action_space.high[0]);
+    new_mlp_model(obs_size, action_space.dim(), action_space.high[0], config)
+}
+
+/// A freshly initialised actor-critic for observations of `obs_size` numbers and actions of
+/// `action_size` coordinates in `[-action_bound, action_bound]`, as [`new_model`] makes.
+pub fn new_mlp_model(
+    obs_size: usize,
+    action_size: usize,
+    action_bound: f64,
+    config: &Config,
+) -> Result<MlpActorCritic> {
+    let shape = config.mlp_shape(obs_size, action_size, action_bound);
     let mut rng = run_rng(config.seed, RngPurpose::Weights);
     let mut model = MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu)?;
     if config.normalize_observations {

@@ -4,7 +4,8 @@
 
 use crate::algo::{A2cSettings, Rollout};
 use crate::cluster::Cluster;
-use crate::env::{Env, VecEnv, VecStep};
+use crate::env::{VecStep, VectorEnv};
+use crate::error::EnvironmentFailure;
 use crate::nn::{NonFinite, RewardScaler};
 use crate::policy::{sample_gaussian, state_dependent_sample, values_of, ActorCritic};
 use crate::rng::RngState;
@@ -46,8 +47,8 @@ pub struct CollectorState {
 
 /// Runs the policy in a vectorised environment and records rollouts.
 #[derive(Debug)]
-pub struct RolloutCollector<E> {
-    envs: VecEnv<E>,
+pub struct RolloutCollector<V> {
+    envs: V,
     observations: Vec<f64>,
     scores: Vec<f64>,
     /// The first environment's last scaled reward (for progress displays).
@@ -63,9 +64,9 @@ pub struct RolloutCollector<E> {
     cluster: Cluster,
 }
 
-impl<E: Env> RolloutCollector<E> {
+impl<V: VectorEnv> RolloutCollector<V> {
     /// A collector over `envs`, reset with `seed`; action noise is drawn from `rng`.
-    pub fn new(envs: VecEnv<E>, seed: u64, rng: ChaCha8Rng, settings: A2cSettings) -> Self {
+    pub fn new(envs: V, seed: u64, rng: ChaCha8Rng, settings: A2cSettings) -> Self {
         Self::for_rank(envs, seed, rng, settings, Cluster::single())
     }
 
@@ -74,7 +75,7 @@ impl<E: Env> RolloutCollector<E> {
     /// `r n + n - 1` of the `K n` that `seed` resets), and the observation and reward
     /// statistics are every rank's together.
     pub fn for_rank(
-        mut envs: VecEnv<E>,
+        mut envs: V,
         seed: u64,
         rng: ChaCha8Rng,
         settings: A2cSettings,
@@ -146,12 +147,12 @@ impl<E: Env> RolloutCollector<E> {
         self.scores[0]
     }
 
-    /// The first environment's [`Env::status`].
+    /// The first environment's [`crate::env::Env::status`].
     pub fn status(&self) -> Option<String> {
         self.envs.status()
     }
 
-    /// The first environment's [`Env::metrics`].
+    /// The first environment's [`crate::env::Env::metrics`].
     pub fn metrics(&self) -> Vec<(&'static str, f64)> {
         self.envs.metrics()
     }
@@ -199,7 +200,10 @@ impl<E: Env> RolloutCollector<E> {
                 return Err(NonFinite::error(format!("action ({bad})")));
             }
             let clipped: Vec<f64> = raw.iter().map(|a| a.clamp(-bound, bound)).collect();
-            let step = self.envs.step(&clipped);
+            let step = self
+                .envs
+                .step(&clipped)
+                .map_err(EnvironmentFailure::error)?;
 
             let mut rewards: Vec<f64> = step.rewards.iter().map(|r| r * s.reward_scale).collect();
             let ends: Vec<bool> = (0..n)
@@ -283,6 +287,7 @@ impl<E: Env> RolloutCollector<E> {
 mod tests {
     use super::*;
     use crate::config::Config;
+    use crate::env::{Env, VecEnv};
     use approx::assert_abs_diff_eq;
 
     /// Collects two steps of one Pendulum whose time limit is 2 and recomputes them by hand.

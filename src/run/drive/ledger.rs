@@ -9,7 +9,7 @@ use super::{
 use crate::algo::NetworkOptimizers;
 use crate::config::Config;
 use crate::env::Env;
-use crate::error::{Error, Result};
+use crate::error::{find_wrapped, EnvironmentFailure, Error, Result};
 use crate::nn::NonFinite;
 use crate::policy::ActorCritic;
 use crate::rng::{derived_seed, RngPurpose, RngState};
@@ -19,7 +19,8 @@ use crate::run::scoreboard::{BoardState, Scoreboard};
 /// Evaluations every `eval_every_steps` steps, on an environment of their own with a fixed
 /// seed, so that successive evaluations are comparable.
 pub(crate) struct Evaluator<E> {
-    envs: EvalEnvs<E>,
+    /// The environments of the evaluations; none (and none made) when there are none.
+    envs: Option<EvalEnvs<E>>,
     seed: u64,
     every: u64,
     episodes: usize,
@@ -31,9 +32,8 @@ impl<E: Env> Evaluator<E> {
     /// due after `steps` steps.
     pub(crate) fn new(make_env: impl Fn() -> E, config: &Config, steps: u64) -> Self {
         let every = config.eval_every_steps;
-        let episodes = if every > 0 { config.eval_episodes } else { 0 };
         Self {
-            envs: EvalEnvs::new(make_env, episodes),
+            envs: (every > 0).then(|| EvalEnvs::new(make_env, config.eval_episodes)),
             seed: derived_seed(config.seed, RngPurpose::Evaluation),
             every,
             episodes: config.eval_episodes,
@@ -59,7 +59,11 @@ impl<E: Env> Evaluator<E> {
         while self.next <= steps {
             self.next += self.every;
         }
-        let summary = self.envs.evaluate(model, self.episodes, self.seed)?;
+        let envs = self
+            .envs
+            .as_mut()
+            .expect("evaluations are due only where there are some");
+        let summary = envs.evaluate(model, self.episodes, self.seed)?;
         let best = board.is_best_evaluation(&summary);
         observer(Event::Evaluation(board.evaluation(steps, &summary)))?;
         if best {
@@ -105,8 +109,15 @@ impl Checkpoints {
         }
     }
 
-    /// Turns a [`NonFinite`] tensor error met at `steps` into [`Error::NonFinite`].
+    /// Turns a [`NonFinite`] tensor error met at `steps` into [`Error::NonFinite`], and an
+    /// [`EnvironmentFailure`] into [`Error::Environment`].
     pub(crate) fn error(&self, e: candle_core::Error, steps: u64) -> Error {
+        if let Some(EnvironmentFailure(message)) = find_wrapped(&e) {
+            return Error::Environment {
+                step: steps,
+                message: message.clone(),
+            };
+        }
         match NonFinite::find(&e) {
             Some(bad) => Error::NonFinite {
                 step: steps,

@@ -10,7 +10,7 @@ use super::{
 use crate::algo::{A2cLearner, Losses, NetworkOptimizers, PpoLearner, PpoSettings, Rollout};
 use crate::cluster::{self, Cluster};
 use crate::config::Config;
-use crate::env::{Env, VecEnv};
+use crate::env::{Env, VecEnv, VectorEnv};
 use crate::error::Result;
 use crate::policy::{ActorCritic, MlpActorCritic};
 use crate::rng::{derived_seed, minibatch_rng, worker_rng, RngPurpose};
@@ -94,9 +94,11 @@ pub type PpoRun<E, M = MlpActorCritic> = OnPolicyRun<E, M, PpoLearner<M>>;
 
 /// An on-policy run: `n_envs` environments, one update of the learner `L` per rollout. In a
 /// data-parallel run ([`crate::cluster`]) each rank steps `n_envs` environments of its own and
-/// the steps counted are every rank's together.
-pub struct OnPolicyRun<E, M, L> {
-    collector: RolloutCollector<E>,
+/// the steps counted are every rank's together. The environments stepped are a [`VecEnv`] of
+/// environments of this process, or any other [`VectorEnv`] (`V`: the Python package's
+/// `gymnasium.vector` environments).
+pub struct OnPolicyRun<E, M, L, V = VecEnv<E>> {
+    collector: RolloutCollector<V>,
     learner: L,
     ledger: Ledger<E>,
     cluster: Cluster,
@@ -104,25 +106,11 @@ pub struct OnPolicyRun<E, M, L> {
 }
 
 impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
-    /// A fresh run of `model` on environments from `make_env`, on the ranks of
+    /// A fresh run of `model` on `config.n_envs` environments from `make_env`, on the ranks of
     /// [`cluster::for_training`] (this process alone outside `mpirun`).
     pub fn new(make_env: impl Fn() -> E, model: M, config: &Config) -> Self {
-        let cluster = cluster::for_training();
         let envs = VecEnv::new((0..config.n_envs).map(|_| make_env()).collect());
-        Self {
-            collector: RolloutCollector::for_rank(
-                envs,
-                derived_seed(config.seed, RngPurpose::Environments),
-                // Rank 0's is the one-process run's generator.
-                worker_rng(config.seed, cluster.rank()),
-                config.a2c_settings(),
-                cluster.clone(),
-            ),
-            learner: L::for_config(model, config, cluster.clone()),
-            ledger: Ledger::new(&make_env, config),
-            cluster,
-            _model: std::marker::PhantomData,
-        }
+        Self::with_envs(envs, make_env, model, config)
     }
 
     /// A run that continues from `state`, with `model` holding the saved weights; a
@@ -157,6 +145,28 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
         run.learner.optimizers_mut().restore(state.optimizers)?;
         run.ledger = Ledger::resumed(&make_env, config, state.board, steps);
         Ok(run)
+    }
+}
+
+impl<E: Env, M: ActorCritic, L: RolloutLearner<M>, V: VectorEnv> OnPolicyRun<E, M, L, V> {
+    /// A fresh run of `model` on `envs` (`config.n_envs` of them), evaluated during training
+    /// on environments from `make_env`, on the ranks of [`cluster::for_training`].
+    pub fn with_envs(envs: V, make_env: impl Fn() -> E, model: M, config: &Config) -> Self {
+        let cluster = cluster::for_training();
+        Self {
+            collector: RolloutCollector::for_rank(
+                envs,
+                derived_seed(config.seed, RngPurpose::Environments),
+                // Rank 0's is the one-process run's generator.
+                worker_rng(config.seed, cluster.rank()),
+                config.a2c_settings(),
+                cluster.clone(),
+            ),
+            learner: L::for_config(model, config, cluster.clone()),
+            ledger: Ledger::new(&make_env, config),
+            cluster,
+            _model: std::marker::PhantomData,
+        }
     }
 
     /// Steps so far over every rank's environments.

@@ -1,0 +1,516 @@
+//! The agent the Python classes `a2c.A2C` and `a2c.PPO` hold: a config, the Gaussian MLP
+//! actor-critic, and what its last `learn` recorded; trained by the library's on-policy driver
+//! on the built-in Pendulum or on a bridged Gymnasium environment, saved as the command line's
+//! run folders.
+
+use crate::bridge::{Failure, GymEnv, GymVectorEnv};
+use a2c::algo::{A2cLearner, PpoLearner};
+use a2c::config::{Algorithm, Config};
+use a2c::env::{Env, EnvSpec, VecEnv, VectorEnv};
+use a2c::files::write_atomic;
+use a2c::policy::{ActorCritic, MlpActorCritic};
+use a2c::records::{evals_csv, scores_csv};
+use a2c::run::checkpoint::{self, GameDetails, Metadata, TrainingProgress, GYMNASIUM_FORMAT};
+use a2c::run::drive::{Event, OnPolicyRun, Snapshot, SnapshotKind, TrainingOutcome};
+use a2c::run::folder::{write_run_config, FolderLock};
+use a2c::run::pendulum::{PendulumCheckpoint, PendulumDetails};
+use a2c::run::{evaluate, new_mlp_model, Scoreboard};
+use a2c::Error;
+use indicatif::{ProgressBar, ProgressStyle};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The part of a checkpoint's metadata that describes a Gymnasium environment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GymnasiumDetails {
+    /// The environment's id (`env.spec.id`), or its class name.
+    pub env_id: String,
+    /// Length of an observation.
+    pub observation_size: usize,
+    /// Lower bound of each action coordinate (the policy acts in `[-1, 1]`, mapped to these).
+    pub action_low: Vec<f64>,
+    /// Upper bound of each action coordinate.
+    pub action_high: Vec<f64>,
+}
+
+impl GameDetails for GymnasiumDetails {
+    type Model = MlpActorCritic;
+    const FORMAT: &'static str = GYMNASIUM_FORMAT;
+
+    fn check(&self, _config: &Config) -> Result<(), String> {
+        if self.action_low.len() != self.action_high.len() || self.action_low.is_empty() {
+            return Err("action_low and action_high must have the same, non-zero length".into());
+        }
+        if self.observation_size == 0 {
+            return Err("observation_size must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    fn empty_model(&self, config: &Config) -> a2c::Result<MlpActorCritic> {
+        new_mlp_model(self.observation_size, self.action_low.len(), 1.0, config)
+    }
+}
+
+/// The best-evaluated weights of a run, and its progress when they were evaluated.
+type Best = (MlpActorCritic, TrainingProgress);
+
+/// Which environment an agent learns on.
+#[derive(Debug, Clone)]
+enum Environment {
+    /// The built-in Pendulum (`"pendulum"`), stepped in Rust without Python.
+    Pendulum,
+    /// A Gymnasium environment, stepped through the bridge.
+    Gymnasium(GymnasiumDetails),
+}
+
+/// A trained or untrained agent (`a2c._native.Agent`).
+#[pyclass(module = "a2c._native")]
+pub struct Agent {
+    config: Config,
+    environment: Environment,
+    model: MlpActorCritic,
+    /// The best-evaluated weights of the last `learn` and its progress then, if it evaluated.
+    best: Option<Best>,
+    /// The episodes and evaluations of the last `learn`, and its steps.
+    board: Scoreboard,
+    steps: u64,
+    /// The generator of stochastic `predict` calls, seeded by the config's seed.
+    rng: ChaCha8Rng,
+}
+
+/// The Python exception for `error`: the environment's own exception where it raised one.
+fn to_python(error: Error, failure: &Failure) -> PyErr {
+    if let Some(raised) = failure.take() {
+        return raised;
+    }
+    match error {
+        Error::Config { message, .. } => PyValueError::new_err(message),
+        Error::Environment { .. } | Error::Argument(_) | Error::BadFile { .. } => {
+            PyValueError::new_err(error.to_string())
+        }
+        other => PyRuntimeError::new_err(other.to_string()),
+    }
+}
+
+/// A config error for `assignment` as the Python keyword argument it came from.
+fn setting_error(assignment: &str, error: Error) -> PyErr {
+    match error {
+        Error::Config { message, .. } => {
+            PyValueError::new_err(format!("setting {assignment}: {message}"))
+        }
+        other => PyValueError::new_err(other.to_string()),
+    }
+}
+
+/// `preset` with the `key=value` `settings` applied in order, each checked as `--set` is.
+fn config_of(preset: &str, settings: &[String]) -> PyResult<Config> {
+    let mut config =
+        Config::preset(preset).map_err(|e| PyValueError::new_err(format!("preset: {e}")))?;
+    for assignment in settings {
+        config = config
+            .apply_override(assignment)
+            .map_err(|e| setting_error(assignment, e))?;
+    }
+    match config.algorithm {
+        Algorithm::A2c | Algorithm::Ppo => Ok(config),
+        other => Err(PyValueError::new_err(format!(
+            "algorithm \"{}\": the Python package trains with \"a2c\" or \"ppo\" (the book \
+             learner and A3C run from the command line, `a2c train pendulum --preset {}`)",
+            other.name(),
+            other.name()
+        ))),
+    }
+}
+
+/// A progress bar over `total` steps (hidden unless `show`).
+fn new_progress_bar(total: u64, show: bool) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    let style = ProgressStyle::with_template(
+        "{bar:30} {human_pos}/{human_len} steps, {per_sec}, eta {eta} {msg}",
+    )
+    .expect("the template is valid");
+    bar.set_style(style);
+    bar
+}
+
+/// Trains `model` with `config`'s on-policy learner on `envs`, evaluating (where the config
+/// asks) on environments from `make_eval_env`; returns the model, the outcome and the
+/// best-evaluated weights.
+fn train_on<E: Env, V: VectorEnv>(
+    envs: V,
+    make_eval_env: impl Fn() -> E,
+    model: MlpActorCritic,
+    config: &Config,
+    observer: &mut dyn FnMut(Event<'_>) -> a2c::Result<()>,
+) -> a2c::Result<(MlpActorCritic, TrainingOutcome, Option<Best>)> {
+    let mut best = None;
+    let mut saver = |snapshot: &Snapshot<'_, MlpActorCritic>| -> a2c::Result<()> {
+        if snapshot.kind == SnapshotKind::BestEvaluation {
+            let progress = TrainingProgress::of(snapshot.board, snapshot.steps);
+            best = Some((snapshot.model.deep_copy()?, progress));
+        }
+        Ok(())
+    };
+    let (model, outcome) = match config.algorithm {
+        Algorithm::Ppo => {
+            OnPolicyRun::<E, _, PpoLearner<_>, V>::with_envs(envs, make_eval_env, model, config)
+                .run(observer, &mut saver)?
+        }
+        _ => OnPolicyRun::<E, _, A2cLearner<_>, V>::with_envs(envs, make_eval_env, model, config)
+            .run(observer, &mut saver)?,
+    };
+    Ok((model, outcome, best))
+}
+
+#[pymethods]
+impl Agent {
+    /// A fresh agent of `preset` with `settings` (`key=value`, TOML values) for the built-in
+    /// Pendulum (`env_id == "pendulum"`, no spaces) or a Gymnasium environment with
+    /// observations of `observation_size` numbers and actions in `[action_low, action_high]`.
+    #[new]
+    #[pyo3(signature = (preset, settings, env_id, observation_size=None, action_low=None, action_high=None))]
+    fn new(
+        preset: &str,
+        settings: Vec<String>,
+        env_id: &str,
+        observation_size: Option<usize>,
+        action_low: Option<Vec<f64>>,
+        action_high: Option<Vec<f64>>,
+    ) -> PyResult<Self> {
+        let config = config_of(preset, &settings)?;
+        let environment = match (observation_size, action_low, action_high) {
+            (Some(observation_size), Some(action_low), Some(action_high)) => {
+                let details = GymnasiumDetails {
+                    env_id: env_id.to_string(),
+                    observation_size,
+                    action_low,
+                    action_high,
+                };
+                details.check(&config).map_err(PyValueError::new_err)?;
+                Environment::Gymnasium(details)
+            }
+            _ => Environment::Pendulum,
+        };
+        let model = match &environment {
+            Environment::Pendulum => {
+                a2c::run::new_model(&EnvSpec::pendulum_from(&config).make(), &config)
+            }
+            Environment::Gymnasium(details) => details.empty_model(&config),
+        }
+        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(Self::with_model(config, environment, model))
+    }
+
+    /// Trains for `total_timesteps` more steps: on the built-in Pendulum when `envs` is
+    /// `None`, otherwise on the `gymnasium.vector` environment `envs` (SAME_STEP autoreset),
+    /// evaluating on environments from `make_eval_env` where the config asks for evaluations.
+    /// The GIL is released while the learner computes.
+    #[pyo3(signature = (total_timesteps, envs=None, make_eval_env=None, progress_bar=true))]
+    fn learn(
+        &mut self,
+        py: Python<'_>,
+        total_timesteps: u64,
+        envs: Option<Bound<'_, PyAny>>,
+        make_eval_env: Option<Py<PyAny>>,
+        progress_bar: bool,
+    ) -> PyResult<()> {
+        let failure = Failure::default();
+        let mut settings = vec![format!("max_steps={total_timesteps}")];
+        if let Some(envs) = &envs {
+            let n: usize = envs.getattr("num_envs")?.extract()?;
+            settings.push(format!("n_envs={n}"));
+        }
+        let mut config = self.config.clone();
+        for assignment in &settings {
+            config = config
+                .apply_override(assignment)
+                .map_err(|e| setting_error(assignment, e))?;
+        }
+        let model = self
+            .model
+            .deep_copy()
+            .map_err(|e| to_python(e.into(), &failure))?;
+        let bar = new_progress_bar(total_timesteps, progress_bar);
+        let watch = failure.clone();
+        let mut observer = |event: Event<'_>| -> a2c::Result<()> {
+            match event {
+                Event::Step(report) => bar.set_position(report.steps.min(total_timesteps)),
+                Event::Episode(record) => {
+                    bar.set_message(format!("mean score {:.1}", record.rolling_mean))
+                }
+                _ => {}
+            }
+            match watch.happened() {
+                true => Err(Error::Environment {
+                    step: bar.position(),
+                    message: "an evaluation environment failed".into(),
+                }),
+                false => Ok(()),
+            }
+        };
+        let trained = match (&self.environment, envs) {
+            (Environment::Pendulum, _) => {
+                let spec = EnvSpec::pendulum_from(&config);
+                let envs = VecEnv::new((0..config.n_envs).map(|_| spec.make()).collect());
+                py.detach(|| train_on(envs, || spec.make(), model, &config, &mut observer))
+            }
+            (Environment::Gymnasium(details), Some(envs)) => {
+                let envs = GymVectorEnv::new(&envs, failure.clone())?;
+                // The ledger makes its one evaluation environment only where the config
+                // evaluates; it is made here, holding the GIL.
+                let eval_env = match (config.eval_every_steps > 0, &make_eval_env) {
+                    (false, _) => None,
+                    (true, Some(factory)) => {
+                        let env = factory.bind(py).call0()?;
+                        Some(GymEnv::new(&env, &details.env_id, failure.clone())?)
+                    }
+                    (true, None) => {
+                        return Err(PyValueError::new_err(
+                            "evaluations during training (eval_every_steps > 0) need an \
+                             eval_env",
+                        ))
+                    }
+                };
+                let eval_env = std::sync::Mutex::new(eval_env);
+                let make = || {
+                    let mut env = eval_env.lock().unwrap_or_else(|e| e.into_inner());
+                    env.take()
+                        .expect("the ledger makes one evaluation environment")
+                };
+                py.detach(|| train_on(envs, make, model, &config, &mut observer))
+            }
+            (Environment::Gymnasium(_), None) => {
+                return Err(PyValueError::new_err(
+                    "a Gymnasium agent learns on a vector environment",
+                ))
+            }
+        };
+        bar.finish_and_clear();
+        let (model, outcome, best) = trained.map_err(|e| to_python(e, &failure))?;
+        if let Some(raised) = failure.take() {
+            return Err(raised);
+        }
+        if outcome.interrupted {
+            return Err(PyKeyboardInterrupt::new_err("training was interrupted"));
+        }
+        self.model = model;
+        self.best = best;
+        self.steps = outcome.steps;
+        self.board = outcome.scoreboard;
+        Ok(())
+    }
+
+    /// The actions for `observations` (one row each), in `[-1, 1]`: the mean action with
+    /// `deterministic`, otherwise a draw from the policy.
+    fn predict<'py>(
+        &mut self,
+        py: Python<'py>,
+        observations: PyReadonlyArray2<'py, f64>,
+        deterministic: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let size = self.model.observation_size();
+        let rows = observations.as_array();
+        if rows.ncols() != size {
+            return Err(PyValueError::new_err(format!(
+                "observations of {} numbers given; the agent observes {size}",
+                rows.ncols()
+            )));
+        }
+        let mut actions = Vec::with_capacity(rows.nrows() * self.model.action_size());
+        for row in rows.rows() {
+            let row: Vec<f64> = row.iter().copied().collect();
+            if let Some(bad) = row.iter().find(|v| !v.is_finite()) {
+                return Err(PyValueError::new_err(format!(
+                    "non-finite observation ({bad})"
+                )));
+            }
+            let action = self
+                .model
+                .act(&row, deterministic, &mut self.rng)
+                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            actions.extend(action);
+        }
+        let bound = self.model.action_bound();
+        let unit: Vec<f64> = actions.iter().map(|a| a / bound).collect();
+        let array =
+            PyArray1::from_vec(py, unit).reshape([rows.nrows(), self.model.action_size()])?;
+        Ok(array.into_any())
+    }
+
+    /// Returns of `episodes` deterministic episodes on the built-in Pendulum, the first
+    /// reset with `seed` (as `a2c eval` plays them).
+    fn evaluate_builtin(&self, py: Python<'_>, episodes: usize, seed: u64) -> PyResult<Vec<f64>> {
+        let spec = EnvSpec::pendulum_from(&self.config);
+        let summary = py
+            .detach(|| evaluate(&self.model, &mut spec.make(), episodes, true, seed))
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(summary.returns)
+    }
+
+    /// Writes the run folder `dir` as `a2c train` does: `config.toml`, `checkpoint.*` (and
+    /// `best.*` when the last `learn` evaluated), `scores.csv`, `evals.csv` and
+    /// `learning_curve.png`, each file atomically, holding the folder's lock.
+    fn save(&self, dir: PathBuf) -> PyResult<()> {
+        self.write_folder(&dir).map_err(|e| match e {
+            Error::Io { .. } | Error::BadFile { .. } => PyValueError::new_err(e.to_string()),
+            other => PyRuntimeError::new_err(other.to_string()),
+        })
+    }
+
+    /// The agent saved in the run folder `dir` (written by `save` or by `a2c train pendulum`).
+    #[staticmethod]
+    fn load(dir: PathBuf) -> PyResult<Self> {
+        let bad = |e: Error| PyValueError::new_err(e.to_string());
+        let text = std::fs::read_to_string(dir.join("checkpoint.json")).unwrap_or_default();
+        if text.contains(GYMNASIUM_FORMAT) {
+            let saved: checkpoint::Checkpoint<GymnasiumDetails> =
+                checkpoint::load(&dir).map_err(bad)?;
+            let config = saved.metadata.config.clone();
+            let environment = Environment::Gymnasium(saved.metadata.details.clone());
+            return Ok(Self::with_model(config, environment, saved.model));
+        }
+        let saved: PendulumCheckpoint = a2c::run::pendulum::load(&dir).map_err(bad)?;
+        let config = saved.metadata.config.clone();
+        Ok(Self::with_model(config, Environment::Pendulum, saved.model))
+    }
+
+    /// The config as TOML (every setting).
+    #[getter]
+    fn config_toml(&self) -> String {
+        self.config.to_toml()
+    }
+
+    /// The environment id: `"pendulum"` for the built-in one.
+    #[getter]
+    fn env_id(&self) -> String {
+        match &self.environment {
+            Environment::Pendulum => "pendulum".into(),
+            Environment::Gymnasium(details) => details.env_id.clone(),
+        }
+    }
+
+    /// The lower and upper bounds of every action coordinate.
+    #[getter]
+    fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        match &self.environment {
+            Environment::Pendulum => {
+                let bound = self.model.action_bound();
+                let n = self.model.action_size();
+                (vec![-bound; n], vec![bound; n])
+            }
+            Environment::Gymnasium(details) => {
+                (details.action_low.clone(), details.action_high.clone())
+            }
+        }
+    }
+
+    /// Steps the last `learn` took.
+    #[getter]
+    fn num_timesteps(&self) -> u64 {
+        self.steps
+    }
+
+    /// `(steps, score)` of every episode of the last `learn`.
+    #[getter]
+    fn episodes(&self) -> Vec<(u64, f64)> {
+        self.board
+            .records
+            .iter()
+            .map(|r| (r.steps, r.score))
+            .collect()
+    }
+
+    /// `(steps, mean, standard error)` of every evaluation during the last `learn`.
+    #[getter]
+    fn evaluations(&self) -> Vec<(u64, f64, Option<f64>)> {
+        self.board
+            .evals
+            .iter()
+            .map(|e| (e.steps, e.mean_return, e.standard_error))
+            .collect()
+    }
+}
+
+impl Agent {
+    fn with_model(config: Config, environment: Environment, model: MlpActorCritic) -> Self {
+        Self {
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            board: Scoreboard::new(&config),
+            steps: 0,
+            best: None,
+            config,
+            environment,
+            model,
+        }
+    }
+
+    fn write_folder(&self, dir: &Path) -> a2c::Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        let _lock = FolderLock::take(dir)?;
+        let progress = TrainingProgress::of(&self.board, self.steps);
+        match &self.environment {
+            Environment::Pendulum => {
+                write_run_config(dir, &self.config, "pendulum")?;
+                let details = PendulumDetails::of(&EnvSpec::pendulum_from(&self.config));
+                self.write_checkpoints(dir, details, progress)?;
+            }
+            Environment::Gymnasium(details) => {
+                let header = format!(
+                    "# The full config of an agent trained in Python on {}; `a2c.load` reads \
+                     the folder back.\n",
+                    details.env_id
+                );
+                let text = format!("{header}{}", self.config.to_toml());
+                write_atomic(&dir.join("config.toml"), text.as_bytes())?;
+                self.write_checkpoints(dir, details.clone(), progress)?;
+            }
+        }
+        write_atomic(
+            &dir.join("scores.csv"),
+            scores_csv(&self.board.records).as_bytes(),
+        )?;
+        write_atomic(
+            &dir.join("evals.csv"),
+            evals_csv(&self.board.evals).as_bytes(),
+        )?;
+        let title = format!(
+            "{}, {}, seed {}",
+            self.env_id(),
+            self.config.algorithm.name(),
+            self.config.seed
+        );
+        a2c::report::plot::learning_curve(
+            &self.board.records,
+            &self.board.evals,
+            None,
+            None,
+            self.config.reward_scale,
+            &title,
+            &dir.join("learning_curve.png"),
+        )
+    }
+
+    fn write_checkpoints<D: GameDetails<Model = MlpActorCritic>>(
+        &self,
+        dir: &Path,
+        details: D,
+        progress: TrainingProgress,
+    ) -> a2c::Result<()> {
+        let metadata = Metadata::new(details.clone(), &self.config, progress);
+        checkpoint::save(dir, checkpoint::LATEST, &self.model, &metadata)?;
+        if let Some((model, progress)) = &self.best {
+            let metadata = Metadata::new(details, &self.config, progress.clone());
+            checkpoint::save(dir, checkpoint::BEST, model, &metadata)?;
+        }
+        Ok(())
+    }
+}

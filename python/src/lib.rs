@@ -1,0 +1,18 @@
+//! The native part of the Python package `a2c`: the [`agent::Agent`] that `a2c.A2C` and
+//! `a2c.PPO` hold, and the [`bridge`] through which the library's learners step Gymnasium
+//! environments. The Python part (`python/a2c/`) checks the spaces, builds the vector
+//! environments and gives the Stable-Baselines3-style interface.
+
+mod agent;
+mod bridge;
+
+use pyo3::prelude::*;
+
+/// The module `a2c._native`.
+#[pymodule]
+fn _native(module: &Bound<'_, PyModule>) -> PyResult<()> {
+    module.add_class::<agent::Agent>()?;
+    module.add_class::<bridge::Bridge>()?;
+    module.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,172 @@
+"""The Python package: its interface, determinism, the Gymnasium bridge, bad input, and run
+folders shared with the command line. Run with `pytest python/tests` after
+`pip install ./python`."""
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+import a2c
+
+REPO = Path(__file__).resolve().parents[2]
+# Small runs: a rollout of 2 x 64 steps, one minibatch of 64.
+SMALL = dict(n_envs=2, n_steps=64, minibatch_size=64, ppo_epochs=2, progress_bar=False)
+
+
+class Recorder(gym.Env):
+    """Rewards 1 per step, truncates after `limit` steps, records the actions it is given;
+    its observation is (step count, episode count); `bad_at` makes step `bad_at` return NaN
+    and `raise_at` makes it raise."""
+
+    def __init__(self, limit=5, bad_at=None, raise_at=None):
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (2,), np.float64)
+        self.action_space = gym.spaces.Box(np.array([0.0, -10.0]), np.array([1.0, 10.0]), dtype=np.float64)
+        self.limit, self.bad_at, self.raise_at = limit, bad_at, raise_at
+        self.actions, self.t, self.episodes, self.total = [], 0, 0, 0
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t, self.episodes = 0, self.episodes + 1
+        return np.array([0.0, float(self.np_random.integers(1000))]), {}
+
+    def step(self, action):
+        self.actions.append(np.array(action))
+        self.t += 1
+        self.total += 1
+        if self.total == self.raise_at:
+            raise RuntimeError("the environment broke")
+        observation = np.array([float(self.t), 0.0])
+        if self.total == self.bad_at:
+            observation[0] = np.nan
+        return observation, 1.0, False, self.t >= self.limit, {}
+
+
+def test_learn_predict_and_evaluate_on_a_gymnasium_id():
+    model = a2c.PPO("Pendulum-v1", seed=0, **SMALL)
+    assert model.learn(256) is model
+    assert model.num_timesteps == 256
+    action, state = model.predict(np.zeros(3))
+    assert state is None and action.shape == (1,) and -2.0 <= action[0] <= 2.0
+    batch, _ = model.predict(np.zeros((4, 3)), deterministic=False)
+    assert batch.shape == (4, 1) and np.all(np.abs(batch) <= 2.0)
+    result = a2c.evaluate(model, "Pendulum-v1", n_episodes=3)
+    assert len(result.returns) == 3 and result.stderr > 0
+    assert result.mean == pytest.approx(np.mean(result.returns))
+
+
+def test_the_same_seed_gives_the_same_learning_curve_and_sync_equals_async():
+    def curve(seed, vectorization="sync"):
+        model = a2c.A2C("Pendulum-v1", seed=seed, vectorization=vectorization, **SMALL)
+        model.learn(1024)
+        return model.episode_returns, model.predict(np.ones(3))[0]
+
+    first, again, other = curve(3), curve(3), curve(4)
+    assert len(first[0]) == 4  # 2 environments x 512 steps / 200 per episode
+    assert first[0] == again[0] and np.array_equal(first[1], again[1])
+    assert first[0] != other[0]
+    subprocesses = curve(3, "async")
+    assert subprocesses[0] == first[0] and np.array_equal(subprocesses[1], first[1])
+
+
+def test_the_bridge_maps_actions_to_the_bounds_and_keeps_truncation_and_final_observations():
+    envs = [Recorder(limit=2), Recorder(limit=3)]
+    vector = SyncVectorEnv([lambda e=e: e for e in envs], autoreset_mode=AutoresetMode.SAME_STEP)
+    bridge = a2c._native.Bridge(vector)
+    first = bridge.reset(seed=5)
+    assert first == a2c._native.Bridge(vector).reset(seed=5)  # the same seeds again
+    episodes = [e.episodes for e in envs]
+    observations, rewards, terminated, truncated, finals = bridge.step([-1.0, 1.0, 1.0, 0.0])
+    assert [list(a) for a in (envs[0].actions[0], envs[1].actions[0])] == [[0.0, 10.0], [1.0, 0.0]]
+    assert rewards == [1.0, 1.0] and truncated == [False, False] and finals == [None, None]
+    observations, _, terminated, truncated, finals = bridge.step([0.0, -1.0, 5.0, -5.0])
+    assert list(envs[0].actions[1]) == [0.5, -10.0]
+    assert list(envs[1].actions[1]) == [1.0, -10.0]  # clipped into [-1, 1] first
+    assert truncated == [True, False] and terminated == [False, False]
+    assert finals[0] == [2.0, 0.0] and finals[1] is None  # the true final observation
+    assert observations[0] == 0.0  # environment 0 is in its next episode
+    assert [e.episodes for e in envs] == [episodes[0] + 1, episodes[1]]
+
+
+def test_unsupported_spaces_are_refused_naming_the_space():
+    with pytest.raises(TypeError, match=r"unsupported action space Discrete\(2\)"):
+        a2c.PPO("CartPole-v1")
+    dict_env = gym.make("Pendulum-v1")
+    dict_env.observation_space = gym.spaces.Dict({"x": gym.spaces.Box(-1, 1, (1,))})
+    with pytest.raises(TypeError, match="unsupported observation space Dict"):
+        a2c.A2C(dict_env)
+
+
+def test_bad_settings_are_refused_with_the_config_s_messages():
+    with pytest.raises(ValueError, match="gamma"):
+        a2c.PPO("Pendulum-v1", gamma=2.0)
+    with pytest.raises(ValueError, match="unknown"):
+        a2c.PPO("Pendulum-v1", gama=0.9)
+    with pytest.raises(ValueError, match="n_envs=1"):
+        a2c.PPO(Recorder(), n_envs=4)
+
+
+@pytest.mark.parametrize(
+    "env, error, message",
+    [
+        (lambda: Recorder(limit=10, bad_at=150), ValueError, "non-finite (final )?observation"),
+        (lambda: Recorder(limit=10, raise_at=150), RuntimeError, "the environment broke"),
+    ],
+)
+def test_a_failing_environment_raises_and_leaves_the_agent_and_its_folder_as_they_were(tmp_path, env, error, message):
+    model = a2c.A2C(env, seed=1, **SMALL)
+    model.learn(128)
+    model.save(tmp_path / "run")
+    before = {p.name: p.read_bytes() for p in (tmp_path / "run").iterdir()}
+    action = model.predict(np.ones(2))[0]
+    with pytest.raises(error, match=message):
+        model.learn(1024)
+    assert model.num_timesteps == 128
+    assert np.array_equal(model.predict(np.ones(2))[0], action)
+    assert {p.name: p.read_bytes() for p in (tmp_path / "run").iterdir()} == before
+
+
+def cli():
+    """The command line built by `cargo build` or `cargo test`."""
+    for profile in ("release", "debug"):
+        binary = REPO / "target" / profile / "a2c"
+        if binary.exists():
+            return str(binary)
+    pytest.fail("build the command line first (cargo build)")
+
+
+def test_save_and_load_round_trip_through_the_command_line_s_run_folder(tmp_path):
+    model = a2c.PPO("pendulum", seed=2, eval_every_steps=0, **SMALL)
+    model.learn(512)
+    folder = tmp_path / "run"
+    model.save(folder)
+    assert {"config.toml", "checkpoint.json", "checkpoint.safetensors", "scores.csv", "learning_curve.png"} <= {
+        p.name for p in folder.iterdir()
+    }
+    loaded = a2c.load(folder)
+    assert isinstance(loaded, a2c.PPO) and loaded.env_id == "pendulum"
+    observations = np.random.default_rng(0).normal(size=(5, 3))
+    assert np.array_equal(loaded.predict(observations)[0], model.predict(observations)[0])
+    ours = a2c.evaluate(loaded, n_episodes=4, seed=11)
+    shell = subprocess.run([cli(), "eval", str(folder), "--episodes", "4", "--seed", "11"], capture_output=True, text=True)
+    assert shell.returncode == 0, shell.stderr
+    assert f"{ours.mean:.1f}" in shell.stdout
+    # A Gymnasium agent's folder loads in Python; the command line says where to play it.
+    gym_model = a2c.A2C("Pendulum-v1", seed=0, **SMALL)
+    gym_model.save(tmp_path / "gym")
+    again = a2c.load(tmp_path / "gym", env="Pendulum-v1")
+    assert np.array_equal(again.predict(np.ones(3))[0], gym_model.predict(np.ones(3))[0])
+    again.learn(128)
+    refused = subprocess.run([cli(), "eval", str(tmp_path / "gym")], capture_output=True, text=True)
+    assert refused.returncode != 0 and "Python" in refused.stderr
+
+
+def test_the_built_in_pendulum_trains_without_python_in_the_loop():
+    model = a2c.A2C("pendulum", seed=0, progress_bar=False, n_envs=4, eval_every_steps=0)
+    model.learn(2000)
+    assert model.num_timesteps >= 2000 and len(model.episode_returns) >= 8
