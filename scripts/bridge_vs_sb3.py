@@ -2,8 +2,9 @@
 package's Gymnasium bridge) against Stable-Baselines3, measured in one run, alternating:
 `python scripts/bridge_vs_sb3.py --steps 20000 --rounds 3`.
 
-Both use rl-zoo's Pendulum-v1 PPO settings (4 environments of 1024 steps, 10 epochs, gSDE):
-our `ppo` preset, and SB3 with the same values. Both step Gymnasium's own Pendulum-v1 in this
+Both use rl-zoo's Pendulum-v1 PPO settings (4 environments of 1024 steps, 10 epochs of
+minibatches of 64, gSDE resampled every 4 steps, normalised observations and rewards): our
+`ppo` preset with its minibatches and gSDE period set to those, and SB3 with the same values. Both step Gymnasium's own Pendulum-v1 in this
 process (our SyncVectorEnv, SB3's DummyVecEnv) on one thread. Needs
 `pip install ./python stable-baselines3` (CPU torch).
 """
@@ -18,7 +19,7 @@ import gymnasium as gym
 def ours(steps: int, seed: int) -> float:
     import a2c
 
-    model = a2c.PPO("Pendulum-v1", seed=seed, progress_bar=False)
+    model = a2c.PPO("Pendulum-v1", seed=seed, progress_bar=False, minibatch_size=64, sde_sample_freq=4)
     start = time.perf_counter()
     model.learn(steps)
     return model.num_timesteps / (time.perf_counter() - start)
@@ -34,7 +35,8 @@ def sb3(steps: int, seed: int) -> float:
     envs = VecNormalize(make_vec_env("Pendulum-v1", n_envs=4, seed=seed), gamma=0.9)
     model = PPO(
         "MlpPolicy", envs, n_steps=1024, gae_lambda=0.95, gamma=0.9, n_epochs=10, ent_coef=0.0,
-        learning_rate=1e-3, clip_range=0.2, use_sde=True, sde_sample_freq=4, seed=seed, device="cpu",
+        learning_rate=1e-3, clip_range=0.2, use_sde=True, sde_sample_freq=4, batch_size=64, seed=seed,
+        device="cpu",
     )
     start = time.perf_counter()
     model.learn(steps)

@@ -224,6 +224,13 @@ impl Agent {
         progress_bar: bool,
     ) -> PyResult<()> {
         let failure = Failure::default();
+        if !matches!(self.config.algorithm, Algorithm::A2c | Algorithm::Ppo) {
+            return Err(PyValueError::new_err(format!(
+                "this agent's config trains with \"{}\"; the Python package trains with \"a2c\" \
+                 or \"ppo\" (continue it from the command line, `a2c resume`)",
+                self.config.algorithm.name()
+            )));
+        }
         let mut settings = vec![format!("max_steps={total_timesteps}")];
         if let Some(envs) = &envs {
             let n: usize = envs.getattr("num_envs")?.extract()?;
