@@ -294,10 +294,7 @@ class _Agent:
     @property
     def n_envs(self) -> int:
         """Environments stepped together."""
-        for line in self.config.splitlines():
-            if line.startswith("n_envs ="):
-                return int(line.split("=")[1])
-        raise RuntimeError("the config has no n_envs")
+        return self._native.n_envs
 
     @property
     def num_timesteps(self) -> int:
@@ -334,7 +331,7 @@ def load(path: str, env: Optional[EnvLike] = None) -> _Agent:
     """The agent saved in the run folder ``path`` (by ``save`` or ``a2c train pendulum``), as an
     A2C or PPO per its config; ``env`` (optional) is what a further ``learn`` steps."""
     native = _native.Agent.load(str(path))
-    kind = PPO if 'algorithm = "ppo"' in native.config_toml else A2C
+    kind = PPO if native.algorithm == "ppo" else A2C
     agent = kind._from_native(native)
     if env is not None:
         agent.set_env(env)

@@ -122,10 +122,15 @@ fn config_of(preset: &str, settings: &[String]) -> PyResult<Config> {
         other => Err(PyValueError::new_err(format!(
             "algorithm \"{}\": the Python package trains with \"a2c\" or \"ppo\" (the book \
              learner and A3C run from the command line, `a2c train pendulum --preset {}`)",
-            other.name(),
-            other.name()
+            key_value(other),
+            key_value(other)
         ))),
     }
+}
+
+/// `algorithm` as the config's `algorithm` key and the preset names spell it (`"a3c"`).
+fn key_value(algorithm: Algorithm) -> String {
+    algorithm.name().to_lowercase()
 }
 
 /// A progress bar over `total` steps (hidden unless `show`).
@@ -228,7 +233,7 @@ impl Agent {
             return Err(PyValueError::new_err(format!(
                 "this agent's config trains with \"{}\"; the Python package trains with \"a2c\" \
                  or \"ppo\" (continue it from the command line, `a2c resume`)",
-                self.config.algorithm.name()
+                key_value(self.config.algorithm)
             )));
         }
         let mut settings = vec![format!("max_steps={total_timesteps}")];
@@ -377,8 +382,7 @@ impl Agent {
     #[staticmethod]
     fn load(dir: PathBuf) -> PyResult<Self> {
         let bad = |e: Error| PyValueError::new_err(e.to_string());
-        let text = std::fs::read_to_string(dir.join("checkpoint.json")).unwrap_or_default();
-        if text.contains(GYMNASIUM_FORMAT) {
+        if checkpoint::format(&dir).as_deref() == Some(GYMNASIUM_FORMAT) {
             let saved: checkpoint::Checkpoint<GymnasiumDetails> =
                 checkpoint::load(&dir).map_err(bad)?;
             let config = saved.metadata.config.clone();
@@ -394,6 +398,18 @@ impl Agent {
     #[getter]
     fn config_toml(&self) -> String {
         self.config.to_toml()
+    }
+
+    /// The learner, as the config's `algorithm` key says: `"a2c"` or `"ppo"`.
+    #[getter]
+    fn algorithm(&self) -> String {
+        key_value(self.config.algorithm)
+    }
+
+    /// Environments stepped together.
+    #[getter]
+    fn n_envs(&self) -> usize {
+        self.config.n_envs
     }
 
     /// The environment id: `"pendulum"` for the built-in one.

@@ -10,12 +10,10 @@
 //! of the wrong shape stops training: the first such failure is kept in a [`Failure`], which
 //! the caller raises in Python once training has returned.
 
-use a2c::env::{BoxSpace, Env, Step, VecStep, VectorEnv};
+use a2c::env::{environment_seeds, BoxSpace, Env, Step, VecStep, VectorEnv};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use rand::{RngCore, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use std::sync::{Arc, Mutex};
 
 /// The first exception a bridged environment met, shared by every environment of a run.
@@ -109,14 +107,14 @@ pub fn box_bounds(space: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, Vec<f64>)> {
     let numpy = space.py().import("numpy")?;
     let flat = |name: &str| -> PyResult<Vec<f64>> {
         let array = numpy.call_method1("ravel", (space.getattr(name)?,))?;
-        floats(&array, name)
+        floats(&numpy, &array, name)
     };
     Ok((flat("low")?, flat("high")?))
 }
 
-/// The numbers of `array` (any shape) as 64-bit floats, in C order.
-fn floats(array: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
-    let numpy = array.py().import("numpy")?;
+/// The numbers of `array` (any shape) as 64-bit floats, in C order (`numpy`: the module,
+/// imported once per step by the caller).
+fn floats(numpy: &Bound<'_, PyModule>, array: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
     let contiguous = numpy.call_method1("ascontiguousarray", (array, "float64"))?;
     let view: PyReadonlyArrayDyn<'_, f64> = contiguous.extract().map_err(|_| {
         PyValueError::new_err(format!(
@@ -130,8 +128,12 @@ fn floats(array: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
 }
 
 /// `array` as `len` booleans.
-fn flags(array: &Bound<'_, PyAny>, len: usize, what: &str) -> PyResult<Vec<bool>> {
-    let numpy = array.py().import("numpy")?;
+fn flags(
+    numpy: &Bound<'_, PyModule>,
+    array: &Bound<'_, PyAny>,
+    len: usize,
+    what: &str,
+) -> PyResult<Vec<bool>> {
     let as_bool = numpy.call_method1("asarray", (array, "bool"))?;
     let view: PyReadonlyArrayDyn<'_, bool> = as_bool.extract()?;
     if view.len() != len {
@@ -161,16 +163,6 @@ fn check(values: &[f64], len: usize, per_env: usize, what: &str) -> PyResult<()>
             k / per_env
         ))),
     }
-}
-
-/// The seeds of environments `first`, `first + 1`, ... of a vector reset with `seed`: the
-/// numbers [`a2c::env::VecEnv`] gives its environments.
-fn seeds(seed: u64, first: usize, n: usize) -> Vec<u64> {
-    let mut generator = ChaCha8Rng::seed_from_u64(seed);
-    for _ in 0..first {
-        generator.next_u64();
-    }
-    (0..n).map(|_| generator.next_u64()).collect()
 }
 
 /// A `gymnasium.vector` environment whose autoreset mode is `SAME_STEP`.
@@ -203,25 +195,26 @@ impl GymVectorEnv {
 
     fn step_in_python(&self, py: Python<'_>, actions: &[f64]) -> PyResult<VecStep> {
         py.check_signals()?;
+        let numpy = py.import("numpy")?;
         let (n, size) = (self.n, self.observation_size);
         let actions = self.actions.array(py, actions, n)?;
         let result = self.env.bind(py).call_method1("step", (actions,))?;
         let item = |i: usize| result.get_item(i);
         let (observations, rewards, terminated, truncated, info) =
             (item(0)?, item(1)?, item(2)?, item(3)?, item(4)?);
-        let observations = floats(&observations, "observation")?;
+        let observations = floats(&numpy, &observations, "observation")?;
         check(&observations, n * size, size, "observation")?;
-        let rewards = floats(&rewards, "reward")?;
+        let rewards = floats(&numpy, &rewards, "reward")?;
         check(&rewards, n, 1, "reward")?;
-        let terminated = flags(&terminated, n, "terminated")?;
-        let truncated = flags(&truncated, n, "truncated")?;
+        let terminated = flags(&numpy, &terminated, n, "terminated")?;
+        let truncated = flags(&numpy, &truncated, n, "truncated")?;
         let mut final_observations = vec![None; n];
         let mask = info.call_method1("get", ("_final_obs",))?;
         if !mask.is_none() {
-            let mask = flags(&mask, n, "_final_obs")?;
+            let mask = flags(&numpy, &mask, n, "_final_obs")?;
             let finals = info.get_item("final_obs")?;
             for i in (0..n).filter(|&i| mask[i]) {
-                let row = floats(&finals.get_item(i)?, "final observation")?;
+                let row = floats(&numpy, &finals.get_item(i)?, "final observation")?;
                 check(&row, size, size, "final observation")?;
                 final_observations[i] = Some(row);
             }
@@ -257,9 +250,10 @@ impl VectorEnv for GymVectorEnv {
         let (n, size) = (self.n, self.observation_size);
         let reset = Python::attach(|py| -> PyResult<Vec<f64>> {
             let kwargs = pyo3::types::PyDict::new(py);
-            kwargs.set_item("seed", seeds(seed, first, n))?;
+            kwargs.set_item("seed", environment_seeds(seed, first, n))?;
             let result = self.env.bind(py).call_method("reset", (), Some(&kwargs))?;
-            let observations = floats(&result.get_item(0)?, "observation")?;
+            let numpy = py.import("numpy")?;
+            let observations = floats(&numpy, &result.get_item(0)?, "observation")?;
             check(&observations, n * size, size, "observation")?;
             Ok(observations)
         });
@@ -318,7 +312,7 @@ impl GymEnv {
             Bound<'_, PyAny>,
         ) = result.extract()?;
         let size = self.observations.dim();
-        let observation = floats(&observation, "observation")?;
+        let observation = floats(&py.import("numpy")?, &observation, "observation")?;
         check(&observation, size, size, "observation")?;
         check(&[reward], 1, 1, "reward")?;
         Ok(Step {
@@ -349,7 +343,8 @@ impl Env for GymEnv {
             let kwargs = pyo3::types::PyDict::new(py);
             kwargs.set_item("seed", seed)?;
             let result = self.env.bind(py).call_method("reset", (), Some(&kwargs))?;
-            let observation = floats(&result.get_item(0)?, "observation")?;
+            let numpy = py.import("numpy")?;
+            let observation = floats(&numpy, &result.get_item(0)?, "observation")?;
             check(&observation, size, size, "observation")?;
             Ok(observation)
         });

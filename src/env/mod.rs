@@ -15,7 +15,7 @@ pub mod vector;
 
 pub use pendulum::{Pendulum, PendulumSettings, PendulumVersion};
 pub use spec::EnvSpec;
-pub use vector::{VecEnv, VecStep, VectorEnv};
+pub use vector::{environment_seeds, VecEnv, VecStep, VectorEnv};
 
 /// A box-shaped space: every coordinate `i` lies in `[low[i], high[i]]`.
 #[derive(Debug, Clone, PartialEq)]

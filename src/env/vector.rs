@@ -73,6 +73,16 @@ pub trait VectorEnv {
     }
 }
 
+/// The seeds of environments `first` to `first + n - 1` of a vector reset with `seed` (see
+/// [`VectorEnv::reset_as_part`]): the numbers a generator seeded by `seed` draws after `first`.
+pub fn environment_seeds(seed: u64, first: usize, n: usize) -> Vec<u64> {
+    let mut generator = ChaCha8Rng::seed_from_u64(seed);
+    for _ in 0..first {
+        generator.next_u64();
+    }
+    (0..n).map(|_| generator.next_u64()).collect()
+}
+
 /// `N` environments, each with its own seeded generator, reset automatically when their
 /// episodes end. Stepping is sequential and so deterministic, whatever the thread count.
 #[derive(Debug, Clone)]
@@ -151,13 +161,10 @@ impl<E: Env> VectorEnv for VecEnv<E> {
     }
 
     fn reset_as_part(&mut self, seed: u64, first: usize) -> Vec<f64> {
-        let mut seeds = ChaCha8Rng::seed_from_u64(seed);
-        for _ in 0..first {
-            seeds.next_u64();
-        }
+        let seeds = environment_seeds(seed, first, self.len());
         let mut observations = Vec::with_capacity(self.len() * self.observation_size);
-        for env in &mut self.envs {
-            observations.extend(env.reset(Some(seeds.next_u64())));
+        for (env, seed) in self.envs.iter_mut().zip(seeds) {
+            observations.extend(env.reset(Some(seed)));
         }
         observations
     }

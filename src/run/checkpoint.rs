@@ -263,6 +263,14 @@ fn format_of(value: &serde_json::Value) -> Option<&str> {
     value.get("format")?.as_str()
 }
 
+/// The `format` field of the checkpoint metadata that `path` designates (see
+/// [`metadata_path`]), or `None` where it cannot be read; [`load`] says why.
+pub fn format(path: &Path) -> Option<String> {
+    let text = std::fs::read(metadata_path(path)).ok()?;
+    let value: serde_json::Value = serde_json::from_slice(&text).ok()?;
+    format_of(&value).map(str::to_string)
+}
+
 /// Loads the checkpoint that `path` designates (see [`metadata_path`]), checking it whole.
 pub fn load<D: GameDetails>(path: &Path) -> Result<Checkpoint<D>> {
     let meta_path = metadata_path(path);
