@@ -1,11 +1,18 @@
 //! Backtests on the bundled data: they agree with the game they claim to replay, a weights file
 //! reproduces the baseline it spells out, and the daily record adds up to the metrics.
 
-use a2c::backtest::{backtest, BacktestSettings, BuyAndHold, EqualWeight, Metrics, WeightsFile};
-use a2c::env::portfolio::{Portfolio, PortfolioSettings, LOOKBACK};
+use a2c::backtest::{
+    backtest, AgentPolicy, AllocationPolicy, BacktestSettings, BuyAndHold, Decision,
+    EnsemblePolicy, EqualWeight, Metrics, WeightsFile,
+};
+use a2c::config::Config;
+use a2c::env::portfolio::{Portfolio, PortfolioSettings, Reward, LOOKBACK};
 use a2c::env::Env;
-use a2c::market::trading::TradingRules;
+use a2c::market::trading::{Allocation, TradingRules};
 use a2c::market::{load_folder, DateRange, LoadOptions, Market};
+use a2c::policy::ActorCritic;
+use a2c::run::trading::{self, TradingDetails};
+use a2c::run::{Checkpoint, Metadata, TrainingProgress};
 use chrono::NaiveDate;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -212,4 +219,177 @@ fn a_bankrupt_portfolio_stops_at_its_ruin_without_ratios() {
         |_, _| {},
     );
     assert_eq!(baseline.unwrap().ruined_on, None);
+}
+
+/// A residual game (or agent) and the equal-weight baseline, traded by the same rules.
+fn relative_rules() -> TradingRules {
+    TradingRules {
+        cost_bps: 10.0,
+        max_gross_exposure: Some(1.0),
+        ..TradingRules::default()
+    }
+}
+
+#[test]
+fn the_residual_game_at_zero_tilt_is_the_equal_weight_baseline_day_for_day() {
+    let market = bundled("2015-01-01", Some("2017-12-31"));
+    let trading = relative_rules();
+    let settings = BacktestSettings {
+        trading,
+        reward: Reward::ExcessLogReturn,
+    };
+    let baseline = backtest(&market, &mut EqualWeight, &settings, |_, _| {}).unwrap();
+    let game_settings = PortfolioSettings {
+        trading,
+        allocation: Allocation::Residual { max_tilt: 1.0 },
+        reward: Reward::ExcessLogReturn,
+        ..PortfolioSettings::default()
+    };
+    let mut game = Portfolio::new(market.clone(), game_settings).unwrap();
+    game.reset(Some(0));
+    let mut steps = 0;
+    loop {
+        let step = game.step(&[0.0; 20]);
+        let day = &baseline.days[steps];
+        let trade = game.last_trade().unwrap();
+        assert_eq!(trade.net_return, day.portfolio_return, "day {}", day.date);
+        assert_eq!(trade.turnover, day.turnover, "day {}", day.date);
+        // Equal weight against itself: no excess, in the game and in the backtest.
+        assert_eq!(step.reward, 0.0);
+        assert_eq!(day.reward, 0.0);
+        steps += 1;
+        if step.done() {
+            break;
+        }
+    }
+    assert_eq!(steps + 1, baseline.days.len());
+    // A tilt changes the days, and the excess reward sees it.
+    game.reset(Some(0));
+    let mut tilt = vec![0.0; 20];
+    tilt[0] = 1.0;
+    tilt[1] = -1.0;
+    let step = game.step(&tilt);
+    assert_ne!(
+        game.last_trade().unwrap().net_return,
+        baseline.days[0].portfolio_return
+    );
+    assert_ne!(step.reward, 0.0);
+}
+
+/// A fresh trading agent for the 20 bundled stocks with a small trunk, its weights drawn from
+/// `seed`, allocating by `allocation`; with `zero_mean` its mean head is all zeros (a mean
+/// action of exactly 0).
+fn agent(seed: u64, allocation: &str, zero_mean: bool) -> AgentPolicy {
+    let (_, config) = Config::load_trade(Some("a2c"), None).unwrap();
+    let config = config
+        .apply_override(&format!("seed={seed}"))
+        .unwrap()
+        .apply_override("lstm_units=[8]")
+        .unwrap()
+        .apply_override(&format!("allocation={allocation}"))
+        .unwrap();
+    let model = trading::new_model(&config, 20).unwrap();
+    if zero_mean {
+        for (name, var) in model.named_vars() {
+            if name.contains("mean") {
+                var.set(&var.as_tensor().zeros_like().unwrap()).unwrap();
+            }
+        }
+    }
+    let tickers = bundled("2015-01-01", Some("2015-12-31")).tickers().to_vec();
+    let details = TradingDetails {
+        data_dir: "bundled:sp500".into(),
+        tickers,
+        market_stocks: 20,
+        lookback: LOOKBACK,
+    };
+    let progress = TrainingProgress {
+        episodes: 0,
+        steps: 0,
+        solved_at_episode: None,
+        last_rolling_mean: None,
+    };
+    let checkpoint = Checkpoint {
+        model,
+        metadata: Metadata::new(details, &config, progress),
+        path: "agent.json".into(),
+    };
+    AgentPolicy::new(checkpoint, &format!("agent {seed}"))
+}
+
+#[test]
+fn a_residual_agent_with_a_zero_tilt_is_the_equal_weight_baseline_exactly() {
+    let market = bundled("2016-01-01", Some("2016-12-31"));
+    let settings = BacktestSettings {
+        trading: relative_rules(),
+        reward: Reward::ExcessLogReturn,
+    };
+    let residual = "{ residual = { max_tilt = 1.0 } }";
+    let mut zero = agent(0, residual, true);
+    let played = backtest(&market, &mut zero, &settings, |_, _| {}).unwrap();
+    let baseline = backtest(&market, &mut EqualWeight, &settings, |_, _| {}).unwrap();
+    assert_eq!(played.days, baseline.days);
+    assert_eq!(played.metrics, baseline.metrics);
+    // An untrained agent's small mean is a small tilt: near equal weight, not equal to it.
+    let mut fresh = agent(0, residual, false);
+    let near = backtest(&market, &mut fresh, &settings, |_, _| {}).unwrap();
+    assert_ne!(near.days, baseline.days);
+    let gap = (near.metrics.total_return - baseline.metrics.total_return).abs();
+    assert!(gap < 0.05, "{gap}");
+}
+
+#[test]
+fn an_ensemble_of_one_agent_is_that_agent_and_of_several_their_average() {
+    let market = bundled("2016-01-01", Some("2016-12-31"));
+    let settings = BacktestSettings {
+        trading: relative_rules(),
+        ..BacktestSettings::default()
+    };
+    let alone = backtest(
+        &market,
+        &mut agent(3, "\"direct\"", false),
+        &settings,
+        |_, _| {},
+    )
+    .unwrap();
+    let labels = vec!["run3".to_string()];
+    let mut one =
+        EnsemblePolicy::new("ensemble", vec![agent(3, "\"direct\"", false)], &labels).unwrap();
+    let ensemble = backtest(&market, &mut one, &settings, |_, _| {}).unwrap();
+    assert_eq!(ensemble.days, alone.days);
+    // Two agents: each day's target is the exposure-limited average of their mean actions.
+    let (a, b) = (agent(1, "\"direct\"", false), agent(2, "\"direct\"", false));
+    let labels = vec!["run1".to_string(), "run2".to_string()];
+    let mut two = EnsemblePolicy::new("ensemble", vec![a, b], &labels).unwrap();
+    let (a, b) = (agent(1, "\"direct\"", false), agent(2, "\"direct\"", false));
+    let tickers = market.tickers().to_vec();
+    let decision = Decision {
+        date: market.dates()[LOOKBACK],
+        tickers: &tickers,
+        observation: market.rows(0..LOOKBACK),
+        holdings: &[0.0; 20],
+        available: &[true; 20],
+    };
+    let (ma, mb) = (
+        a.mean_action(&decision).unwrap(),
+        b.mean_action(&decision).unwrap(),
+    );
+    let average: Vec<f64> = ma.iter().zip(&mb).map(|(x, y)| (x + y) / 2.0).collect();
+    assert_eq!(
+        two.weights(&decision).unwrap(),
+        a.allocate(&average, &[true; 20])
+    );
+    // Members that allocate differently are refused, naming the member.
+    let labels = vec!["run1".to_string(), "runs/residual".to_string()];
+    let mixed = vec![
+        agent(1, "\"direct\"", false),
+        agent(2, "{ residual = { max_tilt = 1.0 } }", false),
+    ];
+    let e = EnsemblePolicy::new("ensemble", mixed, &labels)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("runs/residual") && e.contains("allocates by"),
+        "{e}"
+    );
 }

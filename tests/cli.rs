@@ -587,7 +587,7 @@ fn argument_errors_suggest_what_was_meant_and_say_what_is_accepted() {
             "is the trading game's (`a2c train trade --preset a2c`)",
         ),
         (
-            vec!["train", "trade", "--preset", "ppo"],
+            vec!["train", "trade", "--preset", "ppo-mujoco"],
             "is Pendulum's only",
         ),
         (

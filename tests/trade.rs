@@ -385,3 +385,137 @@ fn the_bundled_data_needs_no_source_folder() {
     );
     run(&["backtest", "run", "--from", "2017-01-01"]);
 }
+
+#[test]
+fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out_dir = tmp.path().join("wf");
+    let out_arg = out_dir.to_str().unwrap();
+    let args = [
+        "walk-forward",
+        "--preset",
+        "a2c",
+        "--preset",
+        "a2c+residual",
+        "--seeds",
+        "0-1",
+        "--first-test",
+        "2022",
+        "--last-test",
+        "2022",
+        "--train-years",
+        "1",
+        "--candidates",
+        "2",
+        "--set",
+        "lstm_units=[6, 5]",
+        "--set",
+        "actor_hidden_units=7",
+        "--set",
+        "critic_hidden_units=4",
+        "--set",
+        "universe_size=5",
+        "--set",
+        "max_steps=128",
+        "--out",
+        out_arg,
+    ];
+    let out = a2c(&args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("1 folds (test 2022 to 2022) x 2 seeds = 4 runs"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("| 1 | 2020 | 2021 | 2022 |"), "{stdout}");
+    for row in [
+        "| selected on validation |",
+        "| a2c ensemble |",
+        "| a2c+residual ensemble |",
+        "| equal-weight |",
+        "| buy-and-hold |",
+    ] {
+        assert!(stdout.contains(row), "{row} missing: {stdout}");
+    }
+    for file in [
+        "walk_forward.md",
+        "walk_forward.csv",
+        "folds.csv",
+        "walk_forward.png",
+    ] {
+        assert!(out_dir.join(file).is_file(), "{file} missing");
+    }
+    // Every run kept its checkpoints and chose one of them on 2021 alone.
+    let folds = std::fs::read_to_string(out_dir.join("folds.csv")).unwrap();
+    assert_eq!(folds.lines().count(), 5, "{folds}");
+    for line in folds.lines().skip(1) {
+        let fields: Vec<&str> = line.split(',').collect();
+        assert_eq!(&fields[1..4], ["2020", "2021", "2022"]);
+        let run = Path::new(fields[14]);
+        let kept = run
+            .join("checkpoints")
+            .join(format!("step-{:08}", fields[7].parse::<u64>().unwrap()));
+        assert!(kept.join("checkpoint.json").is_file(), "{line}");
+        let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+        assert!(config.contains("data_to = \"2020-12-31\""), "{config}");
+    }
+    let residual_config =
+        std::fs::read_to_string(out_dir.join("fold-2022/a2c+residual/seed0/config.toml")).unwrap();
+    assert!(
+        residual_config.contains("max_tilt = 1.0"),
+        "{residual_config}"
+    );
+    assert!(
+        residual_config.contains("excess_log_return"),
+        "{residual_config}"
+    );
+
+    // The same command again reuses every run, and reports the same table.
+    let again = a2c(&args);
+    assert!(again.status.success(), "{}", text(&again.stderr));
+    let second = text(&again.stdout);
+    assert_eq!(second.matches(", reused)").count(), 4, "{second}");
+    let table = |s: &str| s[s.find("Stitched").unwrap()..s.find("wrote").unwrap()].to_string();
+    assert_eq!(table(&second), table(&stdout));
+
+    // The seeds of one variant as an ensemble backtest; several folders need --ensemble.
+    let seeds = out_dir.join("fold-2022/a2c");
+    let seeds_arg = seeds.to_str().unwrap();
+    let out = a2c(&["backtest", seeds_arg, "--ensemble", "--from", "2021-06-01"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stdout).contains("ensemble of 2 agents"),
+        "{}",
+        text(&out.stdout)
+    );
+    let (one, two) = (seeds.join("seed0"), seeds.join("seed1"));
+    let out = a2c(&["backtest", one.to_str().unwrap(), two.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(
+        text(&out.stderr).contains("give --ensemble"),
+        "{}",
+        text(&out.stderr)
+    );
+
+    // Folds whose periods overlap are refused, naming the file.
+    let file = tmp.path().join("folds.csv");
+    std::fs::write(
+        &file,
+        "train_from,train_to,validation_from,validation_to,test_from,test_to\n\
+         2019-01-01,2021-03-31,2021-01-01,2021-12-31,2022-01-01,2022-12-31\n",
+    )
+    .unwrap();
+    let out = a2c(&[
+        "walk-forward",
+        "--folds",
+        file.to_str().unwrap(),
+        "--out",
+        out_arg,
+    ]);
+    assert!(!out.status.success());
+    let stderr = text(&out.stderr);
+    assert!(
+        stderr.contains("folds.csv") && stderr.contains("must end before"),
+        "{stderr}"
+    );
+}

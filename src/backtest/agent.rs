@@ -2,18 +2,21 @@
 
 use super::{AllocationPolicy, Decision};
 use crate::error::{Error, Result};
-use crate::market::trading::TradingRules;
+use crate::market::trading::{Allocation, TradingRules};
 use crate::policy::{ActorCritic, LstmActorCritic};
 use crate::run::trading::TradingCheckpoint;
 
 /// The deterministic policy of a trained agent: on each day, the mean of its Gaussian for the
-/// last [`LOOKBACK`](crate::env::portfolio::LOOKBACK) days of returns, clipped to `[-1, 1]`
-/// and scaled down to the gross-exposure limit it was trained under, if any.
+/// last [`LOOKBACK`](crate::env::portfolio::LOOKBACK) days of returns, turned into an
+/// allocation as the agent was trained to (directly, or as a tilt away from equal weight),
+/// clipped to `[-1, 1]` and scaled down to the gross-exposure limit it was trained under, if
+/// any.
 #[derive(Debug)]
 pub struct AgentPolicy {
     name: String,
     tickers: Vec<String>,
     model: LstmActorCritic,
+    allocation: Allocation,
     rules: TradingRules,
 }
 
@@ -28,21 +31,15 @@ impl AgentPolicy {
             name: name.to_string(),
             tickers: checkpoint.metadata.details.tickers,
             model: checkpoint.model,
+            allocation: checkpoint.metadata.config.allocation,
             rules,
         }
     }
 }
 
-impl AllocationPolicy for AgentPolicy {
-    fn name(&self) -> &str {
-        &self.name
-    }
-
-    fn universe(&self) -> Option<&[String]> {
-        Some(&self.tickers)
-    }
-
-    fn weights(&mut self, decision: &Decision<'_>) -> Result<Vec<f64>> {
+impl AgentPolicy {
+    /// The agent's mean action for `decision`, before it becomes an allocation.
+    pub fn mean_action(&self, decision: &Decision<'_>) -> Result<Vec<f64>> {
         if decision.tickers != self.tickers.as_slice() {
             return Err(Error::Argument(format!(
                 "the agent allocates over {:?}, the backtest offers {:?}",
@@ -56,7 +53,37 @@ impl AllocationPolicy for AgentPolicy {
                 decision.observation.len()
             )));
         }
-        let (mean, _) = self.model.distribution(decision.observation)?;
-        Ok(self.rules.target(&mean))
+        Ok(self.model.distribution(decision.observation)?.0)
+    }
+
+    /// The target weights of an action: the agent's allocation rule, then its exposure limit.
+    pub fn allocate(&self, action: &[f64], available: &[bool]) -> Vec<f64> {
+        self.rules
+            .target(&self.allocation.weights(action, available))
+    }
+
+    /// How the agent's actions become allocations.
+    pub fn allocation(&self) -> Allocation {
+        self.allocation
+    }
+
+    /// The exposure limit it was trained under.
+    pub fn rules(&self) -> TradingRules {
+        self.rules
+    }
+}
+
+impl AllocationPolicy for AgentPolicy {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn universe(&self) -> Option<&[String]> {
+        Some(&self.tickers)
+    }
+
+    fn weights(&mut self, decision: &Decision<'_>) -> Result<Vec<f64>> {
+        let mean = self.mean_action(decision)?;
+        Ok(self.allocate(&mean, decision.available))
     }
 }

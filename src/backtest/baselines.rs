@@ -6,6 +6,7 @@
 
 use super::{AllocationPolicy, Decision};
 use crate::error::Result;
+use crate::market::trading::equal_weights;
 
 /// The built-in baselines, by name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -94,15 +95,6 @@ impl AllocationPolicy for Cash {
     fn weights(&mut self, decision: &Decision<'_>) -> Result<Vec<f64>> {
         Ok(vec![0.0; decision.tickers.len()])
     }
-}
-
-/// `1/k` for each of the `k` available stocks, 0 for the others.
-fn equal_weights(available: &[bool]) -> Vec<f64> {
-    let k = available.iter().filter(|a| **a).count();
-    available
-        .iter()
-        .map(|a| if *a { 1.0 / k as f64 } else { 0.0 })
-        .collect()
 }
 
 #[cfg(test)]

@@ -11,25 +11,28 @@
 //!
 //! The built-in [`baselines`] are equal weight rebalanced daily, buy and hold, and cash;
 //! [`weights_file::WeightsFile`] plays dated weights from a CSV file; [`AgentPolicy`] plays a
-//! trained trading agent's mean action; [`seeds`] trains several seeds of the trading agent
+//! trained trading agent's mean action, [`EnsemblePolicy`] the average of several agents'; [`seeds`] trains several seeds of the trading agent
 //! and backtests each in sample.
 
 pub mod agent;
 pub mod baselines;
+pub mod ensemble;
 pub mod metrics;
 pub mod plot;
 pub mod seeds;
+pub mod walk_forward;
 pub mod weights_file;
 
 pub use agent::AgentPolicy;
 pub use baselines::{Baseline, BuyAndHold, Cash, EqualWeight};
+pub use ensemble::EnsemblePolicy;
 pub use metrics::Metrics;
 pub use weights_file::WeightsFile;
 
 use crate::env::portfolio::{Reward, RewardTracker, LOOKBACK};
 use crate::error::{Error, Result};
 use crate::files::write_atomic;
-use crate::market::trading::{Account, TradingRules};
+use crate::market::trading::{Account, EqualWeightBenchmark, TradingRules};
 use crate::market::Market;
 use chrono::NaiveDate;
 use std::fmt::Write as _;
@@ -77,7 +80,7 @@ pub struct BacktestSettings {
 }
 
 /// One scored day.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DailyRecord {
     /// The day.
     pub date: NaiveDate,
@@ -92,7 +95,7 @@ pub struct DailyRecord {
 }
 
 /// The outcome of a backtest.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BacktestResult {
     /// The policy's name.
     pub name: String,
@@ -169,6 +172,7 @@ pub fn backtest(
     let dates = market.dates();
     let mut account = Account::new(n);
     let mut tracker = RewardTracker::new(settings.reward);
+    let mut benchmark = EqualWeightBenchmark::new(n);
     let mut available = vec![false; n];
     let mut equity = 1.0;
     let mut ruined_on = None;
@@ -188,6 +192,10 @@ pub fn backtest(
         check_weights(policy.name(), &decision, &weights)?;
         let target = settings.trading.target(&weights);
         let trade = account.trade(&target, market.row(t), &settings.trading);
+        let benchmark_return = match settings.reward.needs_benchmark() {
+            true => benchmark.trade(&available, market.row(t), &settings.trading),
+            false => 0.0,
+        };
         // A loss of everything or more (leverage, costs) ends the account.
         let net_return = trade.net_return.max(-1.0);
         equity *= 1.0 + net_return;
@@ -196,7 +204,7 @@ pub fn backtest(
             portfolio_return: net_return,
             equity,
             turnover: trade.turnover,
-            reward: tracker.push(net_return),
+            reward: tracker.push(net_return, benchmark_return),
         });
         progress(t + 1 - LOOKBACK, days - LOOKBACK);
         if equity <= 0.0 {

@@ -9,15 +9,30 @@ use chrono::{Datelike, NaiveDate};
 use plotters::prelude::*;
 use std::path::Path;
 
-/// The line colour of a policy, the same in every plot (matplotlib's first colours): each
-/// baseline its own, any other policy (an agent, a weights file) blue.
-fn colour_of(policy: &str) -> RGBColor {
-    match Baseline::from_name(policy) {
-        Some(Baseline::EqualWeight) => RGBColor(255, 127, 14),
-        Some(Baseline::BuyAndHold) => RGBColor(44, 160, 44),
-        Some(Baseline::Cash) => RGBColor(100, 100, 100),
-        None => RGBColor(31, 119, 180),
-    }
+/// The colours of the policies that are not baselines, in order (matplotlib's, less the
+/// baselines' orange, green and grey): the first, blue, is an agent's in every plot.
+const OTHER_COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+/// The line colour of each result: each baseline its own, the same in every plot; the other
+/// policies (agents, weights files) the colours of [`OTHER_COLOURS`] in turn.
+fn colours(results: &[BacktestResult]) -> Vec<RGBColor> {
+    let mut others = OTHER_COLOURS.iter().cycle();
+    results
+        .iter()
+        .map(|r| match Baseline::from_name(&r.name) {
+            Some(Baseline::EqualWeight) => RGBColor(255, 127, 14),
+            Some(Baseline::BuyAndHold) => RGBColor(44, 160, 44),
+            Some(Baseline::Cash) => RGBColor(100, 100, 100),
+            None => *others.next().expect("the colours cycle"),
+        })
+        .collect()
 }
 
 /// Draws the equity curve and the drawdown of each result as a PNG at `path`, one colour per
@@ -58,8 +73,8 @@ pub fn equity_and_drawdowns(results: &[BacktestResult], title: &str, path: &Path
             .y_desc("equity (start = 1)")
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
-        for (r, s) in results.iter().zip(&series) {
-            let colour = colour_of(&r.name);
+        let colours = colours(results);
+        for ((r, s), &colour) in results.iter().zip(&series).zip(&colours) {
             equity
                 .draw_series(LineSeries::new(
                     s.iter().map(|p| (p.0, p.1)),
@@ -86,8 +101,7 @@ pub fn equity_and_drawdowns(results: &[BacktestResult], title: &str, path: &Path
             .y_desc("drawdown (%)")
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
-        for (r, s) in results.iter().zip(&series) {
-            let colour = colour_of(&r.name);
+        for (s, &colour) in series.iter().zip(&colours) {
             dd.draw_series(LineSeries::new(
                 s.iter().map(|p| (p.0, p.2)),
                 colour.stroke_width(1),

@@ -2,8 +2,8 @@
 
 use crate::backtest::plot::equity_and_drawdowns;
 use crate::backtest::{
-    backtest, AgentPolicy, AllocationPolicy, BacktestResult, BacktestSettings, Baseline, Metrics,
-    WeightsFile,
+    backtest, AgentPolicy, AllocationPolicy, BacktestResult, BacktestSettings, Baseline,
+    EnsemblePolicy, Metrics, WeightsFile,
 };
 use crate::env::portfolio::LOOKBACK;
 use crate::error::{Error, Result};
@@ -23,15 +23,22 @@ use std::path::{Path, PathBuf};
     a2c backtest runs/trade-book-seed0 --from 2017-01-01 --cost-bps 10\n  \
     a2c backtest equal-weight\n  \
     a2c backtest buy-and-hold --from 2017-01-01 --to 2022-12-28 --cost-bps 10\n  \
-    a2c backtest weights.csv --data prices/ --daily daily.csv --plot equity.png --json\n\n\
+    a2c backtest weights.csv --data prices/ --daily daily.csv --plot equity.png --json\n  \
+    a2c backtest runs/trade-a2c-seeds --ensemble --from 2017-01-01 --cost-bps 10\n\n\
     A weights CSV has the header `date,TICKER1,TICKER2,...`; the line dated D holds the weights\n\
     (each in [-1, 1]) that earn day D's return, decided at the close of the day before. The\n\
     first 100 trading days from --from are the first observation's lookback, so the first\n\
     scored day is the 101st.")]
 pub struct BacktestArgs {
     /// `equal-weight`, `buy-and-hold`, `cash`, a run folder of `a2c train trade` (or its
-    /// checkpoint.json), or a CSV file of dated weights.
-    pub policy: String,
+    /// checkpoint.json), or a CSV file of dated weights. With --ensemble: several run folders
+    /// (a folder of `--seeds` runs stands for all its seeds).
+    #[arg(value_name = "POLICY", required = true, num_args = 1..)]
+    pub policies: Vec<String>,
+    /// Play the run folders as one policy: the average of the agents' mean actions (they must
+    /// share their stocks, allocation rule and exposure limit).
+    #[arg(long)]
+    pub ensemble: bool,
     /// The folder of daily price files (`*.csv` or `*.txt`, with Date and Close columns).
     /// Default: the bundled 20 S&P 500 stocks, compiled into the program.
     #[arg(long, value_name = "DIR")]
@@ -103,10 +110,31 @@ fn parse_date(text: &str) -> std::result::Result<NaiveDate, String> {
 enum Chosen {
     Baseline(Baseline),
     Agent(Box<trading::TradingCheckpoint>),
+    Ensemble(Vec<trading::TradingCheckpoint>),
     File(PathBuf),
 }
 
 impl Chosen {
+    /// The policy of the POLICY arguments: one policy, or with `ensemble` the agents of every
+    /// run folder given.
+    fn of(policies: &[String], ensemble: bool) -> Result<Chosen> {
+        match (policies, ensemble) {
+            ([one], false) => Chosen::parse(one),
+            (_, false) => Err(Error::Argument(format!(
+                "{} policies given; a backtest plays one (give --ensemble to play several run \
+                 folders as one ensemble)",
+                policies.len()
+            ))),
+            (_, true) => {
+                let mut members = Vec::new();
+                for policy in policies {
+                    members.extend(ensemble_members(Path::new(policy))?);
+                }
+                Ok(Chosen::Ensemble(members))
+            }
+        }
+    }
+
     fn parse(policy: &str) -> Result<Chosen> {
         if let Some(b) = Baseline::from_name(policy) {
             return Ok(Chosen::Baseline(b));
@@ -138,6 +166,37 @@ impl Chosen {
     }
 }
 
+/// The trading agents an ensemble's argument `path` stands for: its checkpoint, or, for a
+/// folder of `--seeds` runs (no checkpoint of its own, `seedN` folders inside), every seed's.
+fn ensemble_members(path: &Path) -> Result<Vec<trading::TradingCheckpoint>> {
+    if trading::is_trading_checkpoint(path) {
+        return Ok(vec![trading::load(path)?]);
+    }
+    let seeds: Vec<PathBuf> = match std::fs::read_dir(path) {
+        Ok(entries) => {
+            let mut dirs: Vec<(u64, PathBuf)> = entries
+                .filter_map(|e| e.ok())
+                .filter_map(|e| {
+                    let name = e.file_name().to_string_lossy().into_owned();
+                    let seed = name.strip_prefix("seed")?.parse().ok()?;
+                    trading::is_trading_checkpoint(&e.path()).then(|| (seed, e.path()))
+                })
+                .collect();
+            dirs.sort();
+            dirs.into_iter().map(|(_, dir)| dir).collect()
+        }
+        Err(_) => Vec::new(),
+    };
+    if seeds.is_empty() {
+        return Err(Error::Argument(format!(
+            "--ensemble {}: neither a trading run folder nor a folder of `--seeds` runs \
+             (seedN folders with a trading checkpoint)",
+            path.display()
+        )));
+    }
+    seeds.iter().map(|dir| trading::load(dir)).collect()
+}
+
 /// Everything the command prints.
 struct Report {
     args: BacktestArgs,
@@ -150,16 +209,17 @@ struct Report {
 
 impl Report {
     fn compute(args: &BacktestArgs) -> Result<Report> {
-        let chosen = Chosen::parse(&args.policy)?;
+        let chosen = Chosen::of(&args.policies, args.ensemble)?;
         if let Some(to) = args.to.filter(|to| *to < args.from) {
             return Err(Error::Argument(format!(
                 "--to {to} is before --from {}",
                 args.from
             )));
         }
-        let agent = match &chosen {
-            Chosen::Agent(checkpoint) => Some(checkpoint),
-            _ => None,
+        let agents: Vec<&trading::TradingCheckpoint> = match &chosen {
+            Chosen::Agent(checkpoint) => vec![checkpoint],
+            Chosen::Ensemble(members) => members.iter().collect(),
+            _ => Vec::new(),
         };
         let mut notes = Vec::new();
         let settings = BacktestSettings {
@@ -169,7 +229,13 @@ impl Report {
             },
             ..BacktestSettings::default()
         };
-        if let Some(checkpoint) = &agent {
+        if agents.len() > 1 {
+            notes.push(format!(
+                "ensemble of {} agents: each day the average of their mean actions",
+                agents.len()
+            ));
+        }
+        for checkpoint in &agents {
             let config = &checkpoint.metadata.config;
             let trained_to = config.data_to.as_deref().unwrap_or("the end of its data");
             notes.push(format!(
@@ -224,6 +290,17 @@ impl Report {
                 let name =
                     format!("agent-{:?}", checkpoint.metadata.config.algorithm).to_lowercase();
                 vec![Box::new(AgentPolicy::new(*checkpoint, &name))]
+            }
+            Chosen::Ensemble(members) => {
+                let labels: Vec<String> = members
+                    .iter()
+                    .map(|m| m.path.display().to_string())
+                    .collect();
+                let agents = members
+                    .into_iter()
+                    .map(|m| AgentPolicy::new(m, "member"))
+                    .collect();
+                vec![Box::new(EnsemblePolicy::new("ensemble", agents, &labels)?)]
             }
             Chosen::Baseline(b) => vec![b.policy()],
             Chosen::File(path) => vec![Box::new(WeightsFile::read(&path, data)?)],

@@ -3,7 +3,7 @@
 //!
 //! This file holds the parser ([`Cli`], [`Command`]) and [`run`], which hands each command to
 //! its own module: `train` (with `train_trade` for the trading game), `eval`, `render`,
-//! `replay`, `resume`, `backtest` and `bench`. `progress` is the bar a training run shows and
+//! `replay`, `resume`, `backtest`, `walk_forward` and `bench`. `progress` is the bar a training run shows and
 //! `outcome` what it prints when it ends.
 
 mod backtest;
@@ -17,6 +17,7 @@ mod resume;
 mod seeds;
 mod train;
 mod train_trade;
+mod walk_forward;
 
 use crate::error::{Error, Result};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -60,6 +61,10 @@ pub enum Command {
     Resume(resume::ResumeArgs),
     /// Backtest an allocation policy against the baselines (equal weight, buy and hold, cash).
     Backtest(backtest::BacktestArgs),
+    /// Judge the trading agent like a strategy: train fold by fold, choose checkpoints (and
+    /// variants) on validation years, score them on the next untouched year, stitch the test
+    /// years, and compare with equal weight and buy and hold.
+    WalkForward(walk_forward::WalkForwardArgs),
     /// Measure the hot operations and the training throughput of each learner (release build
     /// recommended); prints a table, or with --json a list of {"name", "median_us", ...}.
     Bench(bench::BenchArgs),
@@ -112,6 +117,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Replay(args) => replay::run(args),
         Command::Resume(args) => resume::run(args),
         Command::Backtest(args) => backtest::run(args),
+        Command::WalkForward(args) => walk_forward::run(args),
         Command::Bench(args) => bench::run(args),
     }
 }

@@ -60,6 +60,7 @@ impl TrainingBar {
         let reward_label = match reward {
             Reward::RollingSharpe => None,
             Reward::LogReturn => Some("log return"),
+            Reward::ExcessLogReturn => Some("excess log return"),
             Reward::DifferentialSharpe { .. } => Some("differential Sharpe"),
         };
         let status = Status::Trading {

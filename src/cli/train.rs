@@ -28,7 +28,7 @@ use std::path::{Path, PathBuf};
 pub struct TrainArgs {
     /// The environment to train on.
     pub env: EnvName,
-    /// The preset to start from: book, a2c, a3c or ppo (trade: book, a2c or a3c). Default: the preset
+    /// The preset to start from: book, a2c, a3c or ppo (trade: book, a2c, a3c or ppo). Default: the preset
     /// named by the config file's `algorithm` key, else book.
     #[arg(long)]
     pub preset: Option<String>,
@@ -155,7 +155,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
 pub struct SeedList(pub Vec<u64>);
 
 /// Reads `--seeds`.
-fn parse_seed_list(text: &str) -> std::result::Result<SeedList, String> {
+pub(super) fn parse_seed_list(text: &str) -> std::result::Result<SeedList, String> {
     run::seeds::parse_seeds(text).map(SeedList)
 }
 

@@ -4,6 +4,7 @@
 use crate::algo::LrSchedule;
 use crate::env::portfolio::Reward;
 use crate::env::PendulumVersion;
+use crate::market::trading::Allocation;
 use crate::nn::OptimizerKind;
 use crate::policy::{LogDensity, Spread};
 use serde::{Deserialize, Serialize};
@@ -18,6 +19,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("trade-book", include_str!("../../presets/trade-book.toml")),
     ("trade-a2c", include_str!("../../presets/trade-a2c.toml")),
     ("trade-a3c", include_str!("../../presets/trade-a3c.toml")),
+    ("trade-ppo", include_str!("../../presets/trade-ppo.toml")),
 ];
 
 /// The keys that mean something for the trading game only; `a2c train pendulum --set` refuses
@@ -29,6 +31,7 @@ pub const TRADING_ONLY_KEYS: &[&str] = &[
     "cost_bps",
     "max_gross_exposure",
     "reward",
+    "allocation",
     "random_start",
     "lstm_units",
     "actor_hidden_units",
@@ -329,6 +332,12 @@ pub struct Config {
     /// writes only the final one. Default: 50000.
     #[serde(default = "defaults::checkpoint_every_steps")]
     pub checkpoint_every_steps: u64,
+    /// Keep every regular checkpoint, not only the latest: each is also written to the run
+    /// folder's `checkpoints/step-NNNNNNNN/` (`checkpoint.json` and `.safetensors`, readable
+    /// wherever a run folder is, for example by `a2c backtest`), so that a checkpoint can be
+    /// chosen afterwards on validation data (`a2c walk-forward` does). Default: false.
+    #[serde(default)]
+    pub keep_checkpoints: bool,
     /// Write TensorBoard event files into the run folder's `tb/` (`tensorboard --logdir
     /// runs/`): every episode's score and rolling mean, every evaluation's mean and standard
     /// error, and at most every 1000 steps the losses, the policy's entropy (A2C, PPO), the
@@ -379,10 +388,18 @@ pub struct Config {
     pub max_gross_exposure: Option<f64>,
     /// Trading game: how a day's portfolio return (net of costs) becomes a reward:
     /// `"rolling_sharpe"` (the book's mean / (std + 1e-4) of the last 20 daily returns),
-    /// `"log_return"` (`ln(1 + return)`) or `{ differential_sharpe = { eta = 0.01 } }` (Moody
-    /// and Saffell's, `eta` in (0, 1]). Default: `"rolling_sharpe"`.
+    /// `"log_return"` (`ln(1 + return)`), `"excess_log_return"` (`ln(1 + return)` minus the
+    /// same for equal weight rebalanced daily over the same stocks, net of the same costs) or
+    /// `{ differential_sharpe = { eta = 0.01 } }` (Moody and Saffell's, `eta` in (0, 1]).
+    /// Default: `"rolling_sharpe"`.
     #[serde(default)]
     pub reward: Reward,
+    /// Trading game: how the agent's action becomes an allocation: `"direct"` (the action is
+    /// the weights, the book's) or `{ residual = { max_tilt = 1.0 } }` (a tilt away from equal
+    /// weight, `w_i = (1 + max_tilt * a_i) / N` over the N stocks, `max_tilt` in (0, 100]: an
+    /// action of zero is equal weight). Default: `"direct"`.
+    #[serde(default)]
+    pub allocation: Allocation,
     /// Trading game: start each episode at a random window (such that a full
     /// `max_episode_steps` episode fits); false: at the first window, as the book does.
     /// Default: false.

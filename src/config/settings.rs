@@ -142,6 +142,7 @@ impl Config {
         PortfolioSettings {
             universe_size: self.universe_size,
             trading: self.trading_rules(),
+            allocation: self.allocation,
             reward: self.reward,
             random_start: self.random_start,
             max_episode_steps: Some(self.max_episode_steps),

@@ -6,6 +6,7 @@ use super::schema::{Algorithm, Config};
 use crate::env::portfolio::Reward;
 use crate::error::{Error, Result};
 use crate::market::file::parse_iso_date;
+use crate::market::trading::Allocation;
 use crate::policy::Spread;
 use crate::text::quote;
 
@@ -224,6 +225,15 @@ impl Config {
                 g.to_string(),
                 "a number in (0, 10000]",
             );
+        }
+        if let Allocation::Residual { max_tilt } = self.allocation {
+            if !(max_tilt > 0.0 && max_tilt <= 100.0) {
+                return fail(
+                    "allocation.residual.max_tilt",
+                    max_tilt.to_string(),
+                    "a number in (0, 100]",
+                );
+            }
         }
         if let Reward::DifferentialSharpe { eta } = self.reward {
             if !(eta > 0.0 && eta <= 1.0) {

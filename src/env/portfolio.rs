@@ -18,7 +18,7 @@
 
 use super::{BoxSpace, Env, Step};
 use crate::error::{Error, Result};
-use crate::market::trading::{Account, Trade, TradingRules};
+use crate::market::trading::{Account, Allocation, EqualWeightBenchmark, Trade, TradingRules};
 use crate::market::Market;
 use rand::Rng;
 use rand::SeedableRng;
@@ -43,6 +43,10 @@ pub struct PortfolioSettings {
     pub universe_size: Option<usize>,
     /// Costs, slippage and exposure limit.
     pub trading: TradingRules,
+    /// How an action becomes an allocation: directly (the book's), or as a tilt away from
+    /// equal weight.
+    #[serde(default)]
+    pub allocation: Allocation,
     /// The reward.
     pub reward: Reward,
     /// Start each episode at a window drawn uniformly at random (such that a full
@@ -74,6 +78,8 @@ pub struct Portfolio {
     /// The window at which the episode stops.
     end: usize,
     account: Account,
+    /// The equal-weight portfolio traded alongside, where the reward compares with it.
+    benchmark: Option<EqualWeightBenchmark>,
     tracker: RewardTracker,
     /// The portfolio's Sharpe ratio and value this episode, for [`Env::status`].
     status: PortfolioStatus,
@@ -104,7 +110,7 @@ impl PortfolioStatus {
 
     /// Records a day's net return.
     fn push(&mut self, net_return: f64) {
-        self.last_sharpe = self.sharpe.push(net_return);
+        self.last_sharpe = self.sharpe.push(net_return, 0.0);
         self.days += 1;
         self.value *= 1.0 + net_return;
     }
@@ -142,6 +148,14 @@ impl Portfolio {
             )));
         }
         settings.trading.validate()?;
+        if let Allocation::Residual { max_tilt } = settings.allocation {
+            if !(max_tilt > 0.0 && max_tilt <= 100.0) {
+                return Err(Error::Argument(format!(
+                    "residual allocation with a largest tilt of {max_tilt}: expected a number \
+                     in (0, 100]"
+                )));
+            }
+        }
         if let Reward::DifferentialSharpe { eta } = settings.reward {
             if !(eta > 0.0 && eta <= 1.0) {
                 return Err(Error::Argument(format!(
@@ -172,6 +186,7 @@ impl Portfolio {
             window: 0,
             end: 0,
             account: Account::new(universe_size),
+            benchmark: None,
             tracker: RewardTracker::new(settings.reward),
             status: PortfolioStatus::new(),
             last_trade: None,
@@ -239,6 +254,11 @@ impl Portfolio {
         self.window = start;
         self.end = start + length;
         self.account = Account::new(columns.len());
+        self.benchmark = self
+            .settings
+            .reward
+            .needs_benchmark()
+            .then(|| EqualWeightBenchmark::new(columns.len()));
         self.tracker = RewardTracker::new(self.settings.reward);
         self.status = PortfolioStatus::new();
         self.last_trade = None;
@@ -296,12 +316,22 @@ impl Env for Portfolio {
             self.universe_size,
             "the action needs one weight per stock of the universe"
         );
-        let target = self.settings.trading.target(action);
         // Borrow the fields one by one, so that the account can change while the row is read.
         let universe = self.universe.as_ref().unwrap_or(&self.market);
-        let scored = universe.row(self.window + LOOKBACK);
-        let trade = self.account.trade(&target, scored, &self.settings.trading);
-        let reward = self.tracker.push(trade.net_return);
+        let day = self.window + LOOKBACK;
+        // Which stocks have had a price by the close at which the agent decides.
+        let available: Vec<bool> = (0..self.universe_size)
+            .map(|col| universe.has_price(day - 1, col))
+            .collect();
+        let rules = &self.settings.trading;
+        let target = rules.target(&self.settings.allocation.weights(action, &available));
+        let scored = universe.row(day);
+        let trade = self.account.trade(&target, scored, rules);
+        let benchmark = match &mut self.benchmark {
+            Some(b) => b.trade(&available, scored, rules),
+            None => 0.0,
+        };
+        let reward = self.tracker.push(trade.net_return, benchmark);
         self.status.push(trade.net_return);
         self.last_trade = Some(trade);
         self.window += 1;

@@ -195,6 +195,26 @@ impl Market {
         }
     }
 
+    /// The market of the days `rows` only, with their returns as they are (the first row's
+    /// return is the one from the day before it, unlike a market loaded from that day on).
+    ///
+    /// # Panics
+    /// If the rows are out of range.
+    pub fn slice(&self, rows: std::ops::Range<usize>) -> Market {
+        let n = self.n_stocks();
+        Market {
+            tickers: self.tickers.clone(),
+            dates: self.dates[rows.clone()].to_vec(),
+            returns: self.rows(rows.clone()).to_vec(),
+            traded: self.traded[rows.start * n..rows.end * n].to_vec(),
+            first_row: self
+                .first_row
+                .iter()
+                .map(|r| r.saturating_sub(rows.start))
+                .collect(),
+        }
+    }
+
     /// The column of each of `tickers` (any order), or the first ticker that is not in the
     /// market.
     pub fn columns_of<'a>(

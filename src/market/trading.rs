@@ -38,6 +38,14 @@ pub struct TradingRules {
     pub max_gross_exposure: Option<f64>,
 }
 
+/// How far (relative) a gross exposure may exceed the limit and still count as at it. Without
+/// it, weights that sum to the limit up to rounding (twenty weights of 1/20 sum to
+/// 1.0000000000000002) would be scaled by a factor one rounding step below 1, and weights that
+/// went through the limit once would be scaled again by a second rule that applies it (an
+/// agent's own limit, then a backtest's): the limit would not be idempotent, and equal weight
+/// played by a residual agent would differ from the equal-weight baseline in the last bits.
+pub const EXPOSURE_TOLERANCE: f64 = 1e-12;
+
 /// The largest cost or slippage accepted, in basis points: all of the value traded.
 pub const MAX_BPS: f64 = 10_000.0;
 
@@ -70,17 +78,101 @@ impl TradingRules {
     }
 
     /// The weights a raw allocation asks for: each clipped into `[-1, 1]`, then, if their gross
-    /// exposure exceeds the limit, all scaled by the same factor down to it.
+    /// exposure exceeds the limit (by more than a relative [`EXPOSURE_TOLERANCE`]), all
+    /// scaled by the same factor down to it.
     pub fn target(&self, allocation: &[f64]) -> Vec<f64> {
         let mut weights: Vec<f64> = allocation.iter().map(|a| a.clamp(-1.0, 1.0)).collect();
         if let Some(limit) = self.max_gross_exposure {
             let gross: f64 = weights.iter().map(|w| w.abs()).sum();
-            if gross > limit {
+            if gross > limit * (1.0 + EXPOSURE_TOLERANCE) {
                 let scale = limit / gross;
                 weights.iter_mut().for_each(|w| *w *= scale);
             }
         }
         weights
+    }
+}
+
+/// How an agent's action (one number per stock, in `[-1, 1]` after clipping) becomes the
+/// allocation that [`TradingRules::target`] then clips and scales. The default is the book's.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Allocation {
+    /// The action is the allocation: weight `a_i` on stock `i` (the book's).
+    #[default]
+    Direct,
+    /// The action is a tilt away from equal weight: `w_i = (1 + max_tilt * a_i) / k` on each
+    /// of the `k` stocks that have a price, 0 on the others. An action of zero is exactly the
+    /// equal-weight portfolio, so an agent whose mean starts near zero starts at the baseline
+    /// and training moves it only where the reward says. With `max_tilt = 1` each weight lies in
+    /// `[0, 2/k]`: long only, from none to twice the equal share.
+    Residual {
+        /// The largest tilt, as a multiple of the equal share `1/k`, in (0, 100].
+        max_tilt: f64,
+    },
+}
+
+impl Allocation {
+    /// The allocation `action` asks for, given which stocks have a price (`available`, one
+    /// entry per stock, as in a backtest's decision).
+    ///
+    /// # Panics
+    /// If `action` and `available` differ in length.
+    pub fn weights(&self, action: &[f64], available: &[bool]) -> Vec<f64> {
+        assert_eq!(
+            action.len(),
+            available.len(),
+            "an allocation needs one availability flag per action entry"
+        );
+        match *self {
+            Allocation::Direct => action.to_vec(),
+            Allocation::Residual { max_tilt } => {
+                let share = equal_weights(available);
+                share
+                    .iter()
+                    .zip(action)
+                    .map(|(w, a)| w * (1.0 + max_tilt * a.clamp(-1.0, 1.0)))
+                    .collect()
+            }
+        }
+    }
+}
+
+/// `1/k` for each of the `k` available stocks, 0 for the others (all 0 if none is).
+pub fn equal_weights(available: &[bool]) -> Vec<f64> {
+    let k = available.iter().filter(|a| **a).count();
+    available
+        .iter()
+        .map(|a| if *a { 1.0 / k as f64 } else { 0.0 })
+        .collect()
+}
+
+/// Equal weight over the stocks that have a price, rebalanced at every close, traded by the
+/// same rules on the same days as a portfolio: what a benchmark-relative reward compares the
+/// portfolio's day with. Its day is exactly the equal-weight baseline's day in a backtest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EqualWeightBenchmark {
+    account: Account,
+}
+
+impl EqualWeightBenchmark {
+    /// The benchmark over `n` stocks, starting in cash as every portfolio does.
+    pub fn new(n: usize) -> Self {
+        Self {
+            account: Account::new(n),
+        }
+    }
+
+    /// Trades to equal weight at a close and lives through the next day (`returns`), as
+    /// [`Account::trade`] does; returns the day's net return.
+    pub fn trade(&mut self, available: &[bool], returns: &[f64], rules: &TradingRules) -> f64 {
+        let target = rules.target(&equal_weights(available));
+        self.account.trade(&target, returns, rules).net_return
+    }
+
+    /// The number of stocks it trades.
+    pub fn stocks(&self) -> usize {
+        self.account.holdings().len()
     }
 }
 
@@ -176,6 +268,12 @@ mod tests {
         assert_abs_diff_eq!(w[2], 0.25 / 2.25, epsilon = 1e-15);
         // Under the limit nothing changes.
         assert_eq!(limited.target(&[0.5, -0.25]), vec![0.5, -0.25]);
+        // At it up to rounding, nothing changes either, and the limit is idempotent.
+        let twentieths = vec![1.0 / 20.0; 20];
+        assert!(twentieths.iter().sum::<f64>() > 1.0);
+        assert_eq!(limited.target(&twentieths), twentieths);
+        let once = limited.target(&[0.7, -0.6, 0.3]);
+        assert_eq!(limited.target(&once), once);
     }
 
     #[test]
@@ -218,6 +316,43 @@ mod tests {
         let day2 = account.trade(&held, &[0.0, 0.1], &rules);
         assert_eq!(day2.turnover, 0.0);
         assert_eq!(day2.cost, 0.0);
+    }
+
+    #[test]
+    fn a_zero_tilt_is_equal_weight_and_tilts_move_the_shares() {
+        let available = [true, false, true, true];
+        let residual = Allocation::Residual { max_tilt: 1.0 };
+        let equal = equal_weights(&available);
+        assert_eq!(equal, vec![1.0 / 3.0, 0.0, 1.0 / 3.0, 1.0 / 3.0]);
+        // Bit for bit: the baseline's weights.
+        assert_eq!(residual.weights(&[0.0; 4], &available), equal);
+        // A tilt of 0.5 on the first, -1 on the third (and the clip of 3 to 1 on the last):
+        // shares (1 + 0.5)/3, 0, 0, 2/3; the unavailable stock stays at 0 whatever its action.
+        let w = residual.weights(&[0.5, 0.9, -1.0, 3.0], &available);
+        assert_abs_diff_eq!(w[0], 0.5, epsilon = 1e-15);
+        assert_eq!(w[1], 0.0);
+        assert_eq!(w[2], 0.0);
+        assert_abs_diff_eq!(w[3], 2.0 / 3.0, epsilon = 1e-15);
+        let half = Allocation::Residual { max_tilt: 0.5 };
+        assert_abs_diff_eq!(half.weights(&[-1.0], &[true])[0], 0.5, epsilon = 1e-15);
+        assert_eq!(
+            Allocation::Direct.weights(&[0.3, -2.0], &[true, false]),
+            vec![0.3, -2.0]
+        );
+    }
+
+    #[test]
+    fn the_benchmark_trades_equal_weight_against_its_drifted_holdings() {
+        let rules = TradingRules {
+            cost_bps: 10.0,
+            ..TradingRules::default()
+        };
+        let mut benchmark = EqualWeightBenchmark::new(2);
+        let mut account = Account::new(2);
+        for returns in [[0.1, -0.1], [0.02, 0.0], [-0.05, 0.03]] {
+            let expected = account.trade(&[0.5, 0.5], &returns, &rules).net_return;
+            assert_eq!(benchmark.trade(&[true, true], &returns, &rules), expected);
+        }
     }
 
     #[test]

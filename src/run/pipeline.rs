@@ -250,6 +250,11 @@ fn run<G: Game>(
             resume::save(&dir.join(resume::RESUME_FILE), snapshot.model, &state)?;
         }
         checkpoint::save(dir, checkpoint::LATEST, snapshot.model, &metadata)?;
+        if config.keep_checkpoints {
+            let kept = kept_checkpoint_dir(dir, snapshot.steps);
+            std::fs::create_dir_all(&kept).map_err(|e| Error::io(&kept, e))?;
+            checkpoint::save(&kept, checkpoint::LATEST, snapshot.model, &metadata)?;
+        }
         if let Some(log) = log.borrow_mut().as_mut() {
             log.flush()?;
         }
@@ -297,6 +302,15 @@ fn run<G: Game>(
     }
     finish_run(dir, config, G::TITLE, game.goals(config), outcome)
 }
+
+/// The folder in which a run that keeps its checkpoints (`keep_checkpoints`) keeps the one of
+/// step `steps`: `dir/checkpoints/step-NNNNNNNN` (eight digits, so that names sort by step).
+pub fn kept_checkpoint_dir(dir: &Path, steps: u64) -> PathBuf {
+    dir.join(KEPT_CHECKPOINTS).join(format!("step-{steps:08}"))
+}
+
+/// The sub-folder of a run folder holding its kept checkpoints.
+pub const KEPT_CHECKPOINTS: &str = "checkpoints";
 
 /// Writes the checkpoint of a driver that does not write its own (A3C).
 fn save_final<M>(

@@ -26,6 +26,11 @@ pub enum Reward {
     /// `ln(1 + return)`, the growth of the portfolio's log value (with `1 + return` floored at
     /// [`LOG_RETURN_FLOOR`]).
     LogReturn,
+    /// `ln(1 + return) - ln(1 + benchmark)`: the day's log growth in excess of equal weight's
+    /// ([`EqualWeightBenchmark`](crate::market::trading::EqualWeightBenchmark), rebalanced
+    /// daily over the same stocks, net of the same costs), both floored as for `LogReturn`.
+    /// Holding equal weight earns exactly 0 every day.
+    ExcessLogReturn,
     /// The differential Sharpe ratio of Moody and Saffell ("Learning to trade via direct
     /// reinforcement", 2001): with exponential moving averages `A` of returns and `B` of
     /// squared returns, both starting at 0 and updated as `A += eta (R - A)` and
@@ -49,6 +54,14 @@ pub struct RewardTracker {
     mean_square: f64,
 }
 
+impl Reward {
+    /// Whether the reward compares the portfolio with the equal-weight benchmark (whose
+    /// return [`RewardTracker::push`] then needs).
+    pub fn needs_benchmark(self) -> bool {
+        self == Reward::ExcessLogReturn
+    }
+}
+
 impl RewardTracker {
     /// A tracker at the start of an episode.
     pub fn new(reward: Reward) -> Self {
@@ -60,8 +73,10 @@ impl RewardTracker {
         }
     }
 
-    /// Records the step's portfolio return and returns its reward.
-    pub fn push(&mut self, ret: f64) -> f64 {
+    /// Records the step's portfolio return and returns its reward. `benchmark` is the
+    /// equal-weight benchmark's return that day, which only [`Reward::ExcessLogReturn`] reads
+    /// (see [`Reward::needs_benchmark`]).
+    pub fn push(&mut self, ret: f64, benchmark: f64) -> f64 {
         match self.reward {
             Reward::RollingSharpe => {
                 if self.recent.len() == SHARPE_WINDOW {
@@ -76,7 +91,8 @@ impl RewardTracker {
                 let variance = self.recent.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
                 mean / (variance.sqrt() + SHARPE_EPSILON)
             }
-            Reward::LogReturn => (1.0 + ret).max(LOG_RETURN_FLOOR).ln(),
+            Reward::LogReturn => log_growth(ret),
+            Reward::ExcessLogReturn => log_growth(ret) - log_growth(benchmark),
             Reward::DifferentialSharpe { eta } => {
                 let (a, b) = (self.mean, self.mean_square);
                 let (delta_a, delta_b) = (ret - a, ret * ret - b);
@@ -93,6 +109,11 @@ impl RewardTracker {
     }
 }
 
+/// `ln(1 + ret)`, with `1 + ret` floored at [`LOG_RETURN_FLOOR`].
+fn log_growth(ret: f64) -> f64 {
+    (1.0 + ret).max(LOG_RETURN_FLOOR).ln()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -103,46 +124,60 @@ mod tests {
         let mut tracker = RewardTracker::new(Reward::RollingSharpe);
         // Returns 1..=19 (times 0.01) give 0; the 20th gives the Sharpe ratio of 1..=20.
         for k in 1..20 {
-            assert_eq!(tracker.push(0.01 * k as f64), 0.0);
+            assert_eq!(tracker.push(0.01 * k as f64, 0.0), 0.0);
         }
         // mean = 0.105; population variance of 0.01*(1..=20) = 1e-4 * (20^2 - 1)/12 = 0.003325.
         let expected = 0.105 / (0.003325f64.sqrt() + 1e-4);
-        assert_abs_diff_eq!(tracker.push(0.2), expected, epsilon = 1e-12);
+        assert_abs_diff_eq!(tracker.push(0.2, 0.0), expected, epsilon = 1e-12);
         // The 21st return drops the first: window 0.02..=0.21, mean 0.115, same variance.
         let expected = 0.115 / (0.003325f64.sqrt() + 1e-4);
-        assert_abs_diff_eq!(tracker.push(0.21), expected, epsilon = 1e-12);
+        assert_abs_diff_eq!(tracker.push(0.21, 0.0), expected, epsilon = 1e-12);
     }
 
     #[test]
     fn a_constant_return_has_a_sharpe_of_mean_over_epsilon() {
         let mut tracker = RewardTracker::new(Reward::RollingSharpe);
-        let last = (0..20).map(|_| tracker.push(0.002)).last().unwrap();
+        let last = (0..20).map(|_| tracker.push(0.002, 0.0)).last().unwrap();
         assert_abs_diff_eq!(last, 0.002 / 1e-4, epsilon = 1e-9);
     }
 
     #[test]
     fn log_return_reward() {
         let mut tracker = RewardTracker::new(Reward::LogReturn);
-        assert_abs_diff_eq!(tracker.push(0.1), 1.1f64.ln(), epsilon = 1e-15);
-        assert_abs_diff_eq!(tracker.push(-0.5), 0.5f64.ln(), epsilon = 1e-15);
-        assert_abs_diff_eq!(tracker.push(-3.0), 1e-8f64.ln(), epsilon = 1e-12);
+        assert_abs_diff_eq!(tracker.push(0.1, 0.0), 1.1f64.ln(), epsilon = 1e-15);
+        assert_abs_diff_eq!(tracker.push(-0.5, 0.0), 0.5f64.ln(), epsilon = 1e-15);
+        assert_abs_diff_eq!(tracker.push(-3.0, 0.0), 1e-8f64.ln(), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn excess_log_return_is_zero_for_the_benchmark_and_floored() {
+        let mut tracker = RewardTracker::new(Reward::ExcessLogReturn);
+        assert_eq!(tracker.push(0.013, 0.013), 0.0);
+        assert_abs_diff_eq!(
+            tracker.push(0.02, -0.01),
+            1.02f64.ln() - 0.99f64.ln(),
+            epsilon = 1e-15
+        );
+        assert_abs_diff_eq!(tracker.push(-2.0, 0.0), 1e-8f64.ln(), epsilon = 1e-12);
+        assert!(Reward::ExcessLogReturn.needs_benchmark());
+        assert!(!Reward::LogReturn.needs_benchmark());
     }
 
     #[test]
     fn differential_sharpe_by_hand() {
         let mut tracker = RewardTracker::new(Reward::DifferentialSharpe { eta: 0.5 });
         // Step 1: A = B = 0, variance 0 -> reward 0; then A = 0.5*0.1 = 0.05, B = 0.5*0.01 = 0.005.
-        assert_eq!(tracker.push(0.1), 0.0);
+        assert_eq!(tracker.push(0.1, 0.0), 0.0);
         // Step 2, R = -0.1: dA = -0.15, dB = 0.01 - 0.005 = 0.005, variance 0.005 - 0.0025 =
         // 0.0025, reward = (0.005*(-0.15) - 0.5*0.05*0.005) / 0.0025^1.5
         //        = (-0.00075 - 0.000125) / 0.000125 = -7.
-        assert_abs_diff_eq!(tracker.push(-0.1), -7.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(tracker.push(-0.1, 0.0), -7.0, epsilon = 1e-12);
         // Then A = 0.05 - 0.075 = -0.025, B = 0.005 + 0.0025 = 0.0075.
         // Step 3, R = 0: dA = 0.025, dB = -0.0075, variance 0.0075 - 0.000625 = 0.006875,
         // reward = (0.0075*0.025 - 0.5*(-0.025)*(-0.0075)) / 0.006875^1.5
         //        = (0.0001875 - 0.00009375) / 0.00057004... = 0.1644607...
         let expected = 0.00009375 / 0.006875f64.powf(1.5);
-        assert_abs_diff_eq!(tracker.push(0.0), expected, epsilon = 1e-12);
+        assert_abs_diff_eq!(tracker.push(0.0, 0.0), expected, epsilon = 1e-12);
         assert_abs_diff_eq!(expected, 0.1644607, epsilon = 1e-7);
     }
 }

@@ -5,7 +5,7 @@
 //! ([`Env::observation_key`](crate::env::Env::observation_key)).
 
 use super::{Portfolio, PortfolioStatus, RewardTracker, LOOKBACK};
-use crate::market::trading::{Account, Trade};
+use crate::market::trading::{Account, EqualWeightBenchmark, Trade};
 use crate::market::Market;
 use crate::rng::RngState;
 use serde::{Deserialize, Serialize};
@@ -23,6 +23,9 @@ struct PortfolioState {
     window: usize,
     end: usize,
     account: Account,
+    /// The equal-weight benchmark, where the reward compares with it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    benchmark: Option<EqualWeightBenchmark>,
     tracker: RewardTracker,
     status: PortfolioStatus,
     last_trade: Option<Trade>,
@@ -49,6 +52,7 @@ impl Portfolio {
             window: self.window,
             end: self.end,
             account: self.account.clone(),
+            benchmark: self.benchmark.clone(),
             tracker: self.tracker.clone(),
             status: self.status.clone(),
             last_trade: self.last_trade,
@@ -87,10 +91,27 @@ impl Portfolio {
                 state.stocks.len()
             ));
         }
+        let wanted = self.settings.reward.needs_benchmark();
+        match &state.benchmark {
+            Some(b) if !wanted || b.stocks() != state.stocks.len() => {
+                return Err(format!(
+                    "an equal-weight benchmark of {} stocks, which this game's reward ({:?}) \
+                     over {} stocks does not keep",
+                    b.stocks(),
+                    self.settings.reward,
+                    state.stocks.len()
+                ))
+            }
+            None if wanted => {
+                return Err("no equal-weight benchmark, which this game's reward needs".into())
+            }
+            _ => {}
+        }
         self.rng = rng;
         self.window = state.window;
         self.end = state.end;
         self.account = state.account;
+        self.benchmark = state.benchmark;
         self.tracker = state.tracker;
         self.status = state.status;
         self.last_trade = state.last_trade;
@@ -161,18 +182,24 @@ mod tests {
     use super::super::{PortfolioSettings, Reward};
     use super::*;
     use crate::env::Env;
-    use crate::market::trading::TradingRules;
+    use crate::market::trading::{Allocation, TradingRules};
 
     /// A game of 3 stocks drawn from 6, with costs, a random start and the differential
     /// Sharpe reward, so that every part of the state matters.
     fn game() -> Portfolio {
+        game_with(Reward::DifferentialSharpe { eta: 0.1 }, Allocation::Direct)
+    }
+
+    /// [`game`] with another reward and allocation.
+    fn game_with(reward: Reward, allocation: Allocation) -> Portfolio {
         let settings = PortfolioSettings {
             universe_size: Some(3),
             trading: TradingRules {
                 cost_bps: 10.0,
                 ..TradingRules::default()
             },
-            reward: Reward::DifferentialSharpe { eta: 0.1 },
+            allocation,
+            reward,
             random_start: true,
             max_episode_steps: Some(30),
         };
@@ -186,6 +213,27 @@ mod tests {
 
     #[test]
     fn a_restored_game_continues_exactly_mid_episode_and_over_resets() {
+        let residual = Allocation::Residual { max_tilt: 0.5 };
+        for (reward, allocation) in [
+            (Reward::DifferentialSharpe { eta: 0.1 }, Allocation::Direct),
+            (Reward::ExcessLogReturn, residual),
+        ] {
+            continues_exactly(reward, allocation);
+        }
+        // A state with a benchmark does not restore into a game without one, nor the reverse.
+        let mut relative = game_with(Reward::ExcessLogReturn, residual);
+        relative.reset(Some(1));
+        relative.step(&action(0));
+        let e = game().restore(&relative.snapshot().unwrap()).unwrap_err();
+        assert!(e.contains("does not keep"), "{e}");
+        let mut plain = game();
+        plain.reset(Some(1));
+        let e = relative.restore(&plain.snapshot().unwrap()).unwrap_err();
+        assert!(e.contains("needs"), "{e}");
+    }
+
+    fn continues_exactly(reward: Reward, allocation: Allocation) {
+        let game = || game_with(reward, allocation);
         let mut env = game();
         env.reset(Some(9));
         for t in 0..25 {

@@ -1,0 +1,89 @@
+//! A seed ensemble: several trained trading agents played as one policy, which allocates the
+//! average of their mean actions.
+//!
+//! Averaging the actions (rather than the final weights) keeps one allocation rule: the
+//! members share their tickers, their allocation (direct, or a tilt away from equal weight)
+//! and their exposure limit, so that the average action goes through the same rule each
+//! member was trained under. For a residual allocation the weights are affine in the action,
+//! so the average action is the average of the members' weights before the exposure limit.
+//! An ensemble of one agent is that agent, exactly.
+
+use super::{AgentPolicy, AllocationPolicy, Decision};
+use crate::error::{Error, Result};
+
+/// The average of several agents' mean actions, allocated by their common rule.
+#[derive(Debug)]
+pub struct EnsemblePolicy {
+    name: String,
+    members: Vec<AgentPolicy>,
+}
+
+impl EnsemblePolicy {
+    /// The ensemble of `members`, named `name`; `labels` name the members in errors (their run
+    /// folders).
+    ///
+    /// Fails if there is no member, or the members differ in their stocks, their allocation
+    /// rule or their exposure limit.
+    pub fn new(name: &str, members: Vec<AgentPolicy>, labels: &[String]) -> Result<Self> {
+        let Some(first) = members.first() else {
+            return Err(Error::Argument(
+                "an ensemble needs at least one agent".into(),
+            ));
+        };
+        for (member, label) in members.iter().zip(labels).skip(1) {
+            let differs = if member.universe() != first.universe() {
+                Some(format!(
+                    "allocates over {:?}, the first over {:?}",
+                    member.universe().unwrap_or_default(),
+                    first.universe().unwrap_or_default()
+                ))
+            } else if member.allocation() != first.allocation() {
+                Some(format!(
+                    "allocates by {:?}, the first by {:?}",
+                    member.allocation(),
+                    first.allocation()
+                ))
+            } else if member.rules() != first.rules() {
+                Some(format!(
+                    "was trained under the exposure limit {:?}, the first under {:?}",
+                    member.rules().max_gross_exposure,
+                    first.rules().max_gross_exposure
+                ))
+            } else {
+                None
+            };
+            if let Some(what) = differs {
+                return Err(Error::Argument(format!(
+                    "ensemble member {label} {what}; an ensemble averages the actions of agents \
+                     that share their stocks, allocation and exposure limit"
+                )));
+            }
+        }
+        Ok(Self {
+            name: name.to_string(),
+            members,
+        })
+    }
+}
+
+impl AllocationPolicy for EnsemblePolicy {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn universe(&self) -> Option<&[String]> {
+        self.members[0].universe()
+    }
+
+    fn weights(&mut self, decision: &Decision<'_>) -> Result<Vec<f64>> {
+        let mut sum = vec![0.0; decision.tickers.len()];
+        for member in &self.members {
+            for (s, a) in sum.iter_mut().zip(member.mean_action(decision)?) {
+                *s += a;
+            }
+        }
+        let k = self.members.len() as f64;
+        let mean: Vec<f64> = sum.into_iter().map(|s| s / k).collect();
+        Ok(self.members[0].allocate(&mean, decision.available))
+    }
+}

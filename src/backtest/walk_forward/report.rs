@@ -1,0 +1,312 @@
+//! The report of a walk-forward evaluation: the stitched out-of-sample table (Markdown,
+//! printed and written, and CSV), every fold's periods, selections and scores (Markdown and
+//! CSV), and the stitched equity curves against the baselines (PNG).
+
+use super::jobs::Outcome;
+use super::{stitch, Fold};
+use crate::backtest::plot::equity_and_drawdowns;
+use crate::backtest::{BacktestResult, Baseline, Metrics};
+use crate::error::Result;
+use crate::files::write_atomic;
+use crate::stats::Sample;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The name of the row of the variant chosen in each fold on validation.
+pub const SELECTED: &str = "selected on validation";
+
+/// One row of the stitched table: a policy's test periods end to end.
+#[derive(Debug, Clone)]
+pub struct StitchedRow {
+    /// What the row is.
+    pub name: String,
+    /// The stitched record.
+    pub record: BacktestResult,
+}
+
+/// The stitched rows: per variant its ensemble, the variant chosen on validation, and the
+/// baselines, in that order.
+pub fn stitched_rows(outcome: &Outcome) -> Vec<StitchedRow> {
+    let folds = outcome.folds.len();
+    let row = |name: &str, parts: Vec<&BacktestResult>| StitchedRow {
+        name: name.to_string(),
+        record: stitch(name, &parts),
+    };
+    let mut rows = Vec::new();
+    if outcome.variants.len() > 1 {
+        let parts = (0..folds)
+            .map(|k| &outcome.ensembles[k][outcome.selected[k]].test)
+            .collect();
+        rows.push(row(SELECTED, parts));
+    }
+    for (j, variant) in outcome.variants.iter().enumerate() {
+        let parts = (0..folds).map(|k| &outcome.ensembles[k][j].test).collect();
+        rows.push(row(&format!("{variant} ensemble"), parts));
+    }
+    for (b, baseline) in [Baseline::EqualWeight, Baseline::BuyAndHold]
+        .iter()
+        .enumerate()
+    {
+        let parts = (0..folds).map(|k| &outcome.baselines[k][b].test).collect();
+        rows.push(row(baseline.name(), parts));
+    }
+    rows
+}
+
+/// Each seed's stitched record of `variant`: its chosen checkpoints' test periods end to end.
+pub fn seed_records(outcome: &Outcome, variant: usize) -> Vec<BacktestResult> {
+    (0..outcome.seeds.len())
+        .map(|i| {
+            let parts: Vec<&BacktestResult> = (0..outcome.folds.len())
+                .map(|k| &outcome.job(k, variant, i).test)
+                .collect();
+            stitch(&parts[0].name.clone(), &parts)
+        })
+        .collect()
+}
+
+/// The figures of a stitched table, in its column order: name, value.
+fn figures(m: &Metrics) -> [(&'static str, Option<f64>); 6] {
+    [
+        ("Sharpe", m.sharpe),
+        ("annualised return", Some(m.annualised_return)),
+        ("annualised volatility", m.annualised_volatility),
+        ("max drawdown", Some(m.max_drawdown)),
+        ("avg daily turnover", Some(m.average_turnover)),
+        ("total return", Some(m.total_return)),
+    ]
+}
+
+/// A figure as the tables show it: the Sharpe ratio with three decimals, the others as
+/// percentages.
+fn show(name: &str, value: Option<f64>) -> String {
+    match (name, value) {
+        (_, None) => "n/a".into(),
+        ("Sharpe", Some(x)) => format!("{x:.3}"),
+        (_, Some(x)) => format!("{:.2}%", 100.0 * x),
+    }
+}
+
+/// The Markdown report: the folds, the stitched table, the seeds' spread and every fold's
+/// test Sharpe ratios.
+pub fn markdown(outcome: &Outcome, title: &str) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "{title}\n");
+    let _ = writeln!(
+        out,
+        "| fold | training | validation | test | chosen on validation |\n|---|---|---|---|---|"
+    );
+    for (k, fold) in outcome.folds.iter().enumerate() {
+        let chosen = &outcome.variants[outcome.selected[k]];
+        let sharpe = outcome.ensembles[k][outcome.selected[k]]
+            .validation
+            .metrics
+            .sharpe;
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {chosen} ensemble (validation Sharpe {}) |",
+            k + 1,
+            fold.train.label(),
+            fold.validation.label(),
+            fold.test.label(),
+            show("Sharpe", sharpe)
+        );
+    }
+    let rows = stitched_rows(outcome);
+    let first = outcome.folds[0].test.from;
+    let last = rows[0].record.days.last().map(|d| d.date);
+    let _ = writeln!(
+        out,
+        "\nStitched out of sample ({first} to {}, {} trading days, each test period traded from \
+         cash):\n",
+        last.map_or("-".into(), |d| d.to_string()),
+        rows[0].record.days.len()
+    );
+    let header: Vec<&str> = figures(&rows[0].record.metrics)
+        .iter()
+        .map(|f| f.0)
+        .collect();
+    let _ = writeln!(out, "| | {} |", header.join(" | "));
+    let _ = writeln!(out, "|---|{}", "---:|".repeat(header.len()));
+    for row in &rows {
+        let cells: Vec<String> = figures(&row.record.metrics)
+            .iter()
+            .map(|(name, value)| show(name, *value))
+            .collect();
+        let _ = writeln!(out, "| {} | {} |", row.name, cells.join(" | "));
+    }
+    let _ = writeln!(
+        out,
+        "\nEach seed alone (its checkpoint chosen on validation in every fold), stitched; mean \
+         +- standard error across the {} seeds:\n",
+        outcome.seeds.len()
+    );
+    let seeds: Vec<String> = outcome.seeds.iter().map(|s| format!("seed {s}")).collect();
+    let _ = writeln!(out, "| Sharpe | {} | mean +- s.e. |", seeds.join(" | "));
+    let _ = writeln!(out, "|---|{}---:|", "---:|".repeat(seeds.len()));
+    for (j, variant) in outcome.variants.iter().enumerate() {
+        let sharpes: Vec<Option<f64>> = seed_records(outcome, j)
+            .iter()
+            .map(|r| r.metrics.sharpe)
+            .collect();
+        let cells: Vec<String> = sharpes.iter().map(|s| show("Sharpe", *s)).collect();
+        let _ = writeln!(
+            out,
+            "| {variant} | {} | {} |",
+            cells.join(" | "),
+            mean_and_error(&sharpes)
+        );
+    }
+    let names: Vec<String> = outcome.folds.iter().map(Fold::name).collect();
+    let _ = writeln!(
+        out,
+        "\nSharpe ratio on each test period (in brackets: on the fold's validation period):\n"
+    );
+    let _ = writeln!(out, "| | {} |", names.join(" | "));
+    let _ = writeln!(out, "|---|{}", "---:|".repeat(names.len()));
+    let per_fold = |name: &str, pick: &dyn Fn(usize) -> (Option<f64>, Option<f64>)| {
+        let cells: Vec<String> = (0..outcome.folds.len())
+            .map(|k| {
+                let (test, validation) = pick(k);
+                format!("{} ({})", show("Sharpe", test), show("Sharpe", validation))
+            })
+            .collect();
+        format!("| {name} | {} |\n", cells.join(" | "))
+    };
+    if outcome.variants.len() > 1 {
+        out.push_str(&per_fold(SELECTED, &|k| {
+            let e = &outcome.ensembles[k][outcome.selected[k]];
+            (e.test.metrics.sharpe, e.validation.metrics.sharpe)
+        }));
+    }
+    for (j, variant) in outcome.variants.iter().enumerate() {
+        out.push_str(&per_fold(&format!("{variant} ensemble"), &|k| {
+            let e = &outcome.ensembles[k][j];
+            (e.test.metrics.sharpe, e.validation.metrics.sharpe)
+        }));
+    }
+    for (b, baseline) in [Baseline::EqualWeight, Baseline::BuyAndHold]
+        .iter()
+        .enumerate()
+    {
+        out.push_str(&per_fold(baseline.name(), &|k| {
+            let e = &outcome.baselines[k][b];
+            (e.test.metrics.sharpe, e.validation.metrics.sharpe)
+        }));
+    }
+    out
+}
+
+/// `mean +- s.e.` of the Sharpe ratios that exist, or `n/a`.
+fn mean_and_error(values: &[Option<f64>]) -> String {
+    let known: Vec<f64> = values.iter().flatten().copied().collect();
+    if known.is_empty() {
+        return "n/a".into();
+    }
+    let sample = Sample::of(&known);
+    let missing = values.len() - known.len();
+    let note = match missing {
+        0 => String::new(),
+        m => format!(" ({m} without a ratio)"),
+    };
+    match sample.standard_error() {
+        Some(se) => format!("{:.3} +- {se:.3}{note}", sample.mean),
+        None => format!("{:.3}{note}", sample.mean),
+    }
+}
+
+/// The stitched table as CSV: `row,days,sharpe,annualised_return,annualised_volatility,
+/// max_drawdown,average_turnover,total_return` (empty where a ratio does not exist).
+pub fn stitched_csv(outcome: &Outcome) -> String {
+    let mut out = String::from(
+        "row,days,sharpe,annualised_return,annualised_volatility,max_drawdown,average_turnover,total_return\n",
+    );
+    let opt = |x: Option<f64>| x.map_or(String::new(), |x| x.to_string());
+    let mut rows = stitched_rows(outcome);
+    for j in 0..outcome.variants.len() {
+        rows.extend(
+            seed_records(outcome, j)
+                .into_iter()
+                .map(|record| StitchedRow {
+                    name: record.name.clone(),
+                    record,
+                }),
+        );
+    }
+    for row in rows {
+        let m = &row.record.metrics;
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{},{}",
+            row.name,
+            m.days,
+            opt(m.sharpe),
+            m.annualised_return,
+            opt(m.annualised_volatility),
+            m.max_drawdown,
+            m.average_turnover,
+            m.total_return
+        );
+    }
+    out
+}
+
+/// Every run's selection and scores as CSV, one line per fold, variant and seed: the
+/// periods, the chosen checkpoint's step among the kept ones, its validation and test
+/// metrics.
+pub fn folds_csv(outcome: &Outcome) -> String {
+    let mut out = String::from(
+        "fold,train,validation,test,variant,seed,candidates,chosen_step,validation_sharpe,\
+         test_sharpe,test_annualised_return,test_annualised_volatility,test_max_drawdown,\
+         test_average_turnover,run\n",
+    );
+    let opt = |x: Option<f64>| x.map_or(String::new(), |x| x.to_string());
+    for job in &outcome.jobs {
+        let fold = &outcome.folds[job.fold];
+        let t = &job.test.metrics;
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            job.fold + 1,
+            fold.train.label(),
+            fold.validation.label(),
+            fold.test.label(),
+            outcome.variants[job.variant],
+            job.seed,
+            job.candidates.len(),
+            job.candidates[job.chosen].steps,
+            opt(job.validation.metrics.sharpe),
+            opt(t.sharpe),
+            t.annualised_return,
+            opt(t.annualised_volatility),
+            t.max_drawdown,
+            t.average_turnover,
+            job.dir.display()
+        );
+    }
+    out
+}
+
+/// Writes `walk_forward.md`, `walk_forward.csv`, `folds.csv` and `walk_forward.png` into
+/// `dir` (atomically), and returns their paths.
+pub fn write(outcome: &Outcome, title: &str, dir: &Path) -> Result<Vec<PathBuf>> {
+    let files = [
+        ("walk_forward.md", markdown(outcome, &format!("## {title}"))),
+        ("walk_forward.csv", stitched_csv(outcome)),
+        ("folds.csv", folds_csv(outcome)),
+    ];
+    let mut written = Vec::new();
+    for (name, text) in files {
+        let path = dir.join(name);
+        write_atomic(&path, text.as_bytes())?;
+        written.push(path);
+    }
+    let path = dir.join("walk_forward.png");
+    let curves: Vec<BacktestResult> = stitched_rows(outcome)
+        .into_iter()
+        .map(|row| row.record)
+        .collect();
+    equity_and_drawdowns(&curves, title, &path)?;
+    written.push(path);
+    Ok(written)
+}

@@ -1,0 +1,255 @@
+//! `a2c walk-forward`: train the trading agent fold by fold, choose its checkpoint (and the
+//! variant) on validation years, score the choice on the next untouched year, and report the
+//! test years stitched together against equal weight and buy and hold.
+
+use super::train::{parse_seed_list, SeedList};
+use crate::backtest::walk_forward::jobs::{self, Plan, Progress, Variant};
+use crate::backtest::walk_forward::{read_folds, report, yearly_folds, Fold};
+use crate::backtest::BacktestSettings;
+use crate::config::{Config, PENDULUM_ONLY_KEYS};
+use crate::error::{Error, Result};
+use crate::market::trading::TradingRules;
+use crate::market::DataSource;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+/// The arguments of `a2c walk-forward`.
+#[derive(Debug, Clone, clap::Args)]
+#[command(after_help = "Examples:\n  \
+    a2c walk-forward --preset a2c --seeds 0-4\n  \
+    a2c walk-forward --preset book --preset a2c --preset ppo --residual --seeds 0-4 \\\n      \
+    --first-test 2020 --last-test 2022 --out runs/walk-forward\n  \
+    a2c walk-forward --preset book --preset a2c --preset a2c+residual --folds folds.csv\n\n\
+    The fold of test year Y trains on the --train-years years before its --validation-years\n\
+    validation years, which end the year before Y. Each run keeps about --candidates\n\
+    checkpoints; the one with the best Sharpe ratio net of costs on the validation years is\n\
+    scored on year Y. The seeds' chosen checkpoints also play as an ensemble (the average of\n\
+    their mean actions), and with several variants the one whose ensemble did best on\n\
+    validation is the fold's choice. A folds file has the header\n\
+    train_from,train_to,validation_from,validation_to,test_from,test_to. Running the command\n\
+    again with the same settings reuses the runs it finished.")]
+pub struct WalkForwardArgs {
+    /// A trading preset to train (book, a2c, a3c or ppo; repeatable), or `NAME+residual` for
+    /// that preset's residual twin alone (see --residual). Default: a2c.
+    #[arg(long = "preset", value_name = "NAME")]
+    pub presets: Vec<String>,
+    /// Also train each preset's residual twin: actions are tilts away from equal weight
+    /// (`allocation = { residual = { max_tilt } }`) and the reward is the day's log growth in
+    /// excess of equal weight's (`reward = "excess_log_return"`).
+    #[arg(long)]
+    pub residual: bool,
+    /// The residual twins' largest tilt, as a multiple of the equal share 1/N.
+    #[arg(long, value_name = "X", default_value_t = 1.0)]
+    pub max_tilt: f64,
+    /// Replace one setting of every variant, e.g. `--set max_steps=10000` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// The seeds, e.g. `0-4` or `0,3,7`.
+    #[arg(long, value_name = "SEEDS", default_value = "0-4", value_parser = parse_seed_list)]
+    pub seeds: SeedList,
+    /// The first test year.
+    #[arg(long, value_name = "YEAR", default_value_t = 2020)]
+    pub first_test: i32,
+    /// The last test year: the final test period.
+    #[arg(long, value_name = "YEAR", default_value_t = 2022)]
+    pub last_test: i32,
+    /// Years of training in each fold (a window that rolls forward).
+    #[arg(long, value_name = "N", default_value_t = 8)]
+    pub train_years: u32,
+    /// Years of validation in each fold, after the training years.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub validation_years: u32,
+    /// Read the folds from a CSV file instead (see below).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["first_test", "last_test", "train_years", "validation_years"])]
+    pub folds: Option<PathBuf>,
+    /// About how many checkpoints each run keeps to choose from (evenly over its steps).
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = super::count)]
+    pub candidates: usize,
+    /// Costs of the validation and test backtests, in basis points of the value traded.
+    #[arg(long, value_name = "BPS", default_value_t = 10.0)]
+    pub cost_bps: f64,
+    /// The folder of daily price files (default: the bundled 20 S&P 500 stocks).
+    #[arg(long, value_name = "DIR")]
+    pub data: Option<PathBuf>,
+    /// The folder of the runs and the reports.
+    #[arg(long, value_name = "DIR", default_value = "runs/walk-forward")]
+    pub out: PathBuf,
+    /// Runs trained at once (default: the machine's cores).
+    #[arg(long, value_name = "N", value_parser = super::count)]
+    pub jobs: Option<usize>,
+}
+
+impl WalkForwardArgs {
+    /// The variants: each preset with every `--set`, and its residual twin if asked.
+    fn variants(&self) -> Result<Vec<Variant>> {
+        let presets = match self.presets.is_empty() {
+            true => vec!["a2c".to_string()],
+            false => self.presets.clone(),
+        };
+        let mut variants = Vec::new();
+        for preset in presets {
+            // `NAME+residual` is the residual twin of preset NAME alone.
+            let (base, twin_only) = match preset.strip_suffix("+residual") {
+                Some(base) => (base, true),
+                None => (preset.as_str(), false),
+            };
+            let (name, mut config) = Config::load_trade(Some(base), None)?;
+            for assignment in &self.overrides {
+                let key = assignment.split_once('=').map_or("", |(k, _)| k.trim());
+                if PENDULUM_ONLY_KEYS.contains(&key) {
+                    return Err(Error::Argument(format!(
+                        "--set {assignment}: `{key}` is a Pendulum setting; the walk-forward \
+                         trains the trading agent"
+                    )));
+                }
+                config = config.apply_override(assignment)?;
+            }
+            let variant = Variant { name, config };
+            if twin_only {
+                variants.push(variant.residual_twin(self.max_tilt)?);
+            } else if self.residual {
+                let twin = variant.residual_twin(self.max_tilt)?;
+                variants.push(variant);
+                variants.push(twin);
+            } else {
+                variants.push(variant);
+            }
+        }
+        if let Some(twice) = variants
+            .iter()
+            .enumerate()
+            .find(|(i, v)| variants[..*i].iter().any(|u| u.name == v.name))
+        {
+            return Err(Error::Argument(format!(
+                "the variant {} is asked for twice",
+                twice.1.name
+            )));
+        }
+        Ok(variants)
+    }
+
+    /// The folds: from the file, or rolling a year at a time.
+    fn folds(&self) -> Result<Vec<Fold>> {
+        match &self.folds {
+            Some(path) => read_folds(path),
+            None => yearly_folds(
+                self.first_test,
+                self.last_test,
+                self.train_years,
+                self.validation_years,
+            ),
+        }
+    }
+}
+
+/// Runs `a2c walk-forward`.
+pub fn run(args: WalkForwardArgs) -> Result<()> {
+    let folds = args.folds()?;
+    let variants = args.variants()?;
+    let rules = TradingRules {
+        cost_bps: args.cost_bps,
+        ..TradingRules::default()
+    };
+    rules.validate()?;
+    let threads = args.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
+    let plan = Plan {
+        folds,
+        variants,
+        seeds: args.seeds.0.clone(),
+        data: DataSource::from_option(args.data.clone()),
+        out: args.out.clone(),
+        candidates: args.candidates,
+        threads,
+        settings: BacktestSettings {
+            trading: rules,
+            ..BacktestSettings::default()
+        },
+    };
+    std::fs::create_dir_all(&plan.out).map_err(|e| Error::io(&plan.out, e))?;
+    let names: Vec<&str> = plan.variants.iter().map(|v| v.name.as_str()).collect();
+    let runs = plan.folds.len() * plan.variants.len() * plan.seeds.len();
+    println!(
+        "walk-forward of {} on {}: {} folds (test {} to {}) x {} seeds = {runs} runs, {threads} \
+         at a time, into {}",
+        names.join(", "),
+        plan.data,
+        plan.folds.len(),
+        plan.folds[0].test.label(),
+        plan.folds[plan.folds.len() - 1].test.label(),
+        plan.seeds.len(),
+        plan.out.display()
+    );
+    // Until the report is written, a stop request lets the running runs checkpoint.
+    let _training = crate::run::Training::begin();
+    let bar = ProgressBar::new(runs as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} runs, {elapsed}  {msg}")
+            .expect("a valid template"),
+    );
+    bar.tick();
+    let outcome = jobs::run(&plan, |progress| match progress {
+        Progress::Job(result) => {
+            bar.inc(1);
+            let chosen = &result.candidates[result.chosen];
+            let line = format!(
+                "fold {} {} seed {}: chose step {} ({} kept; validation Sharpe {}), test Sharpe \
+                 {} ({:.0} s of training{})",
+                plan.folds[result.fold].name(),
+                plan.variants[result.variant].name,
+                result.seed,
+                chosen.steps,
+                result.candidates.len(),
+                sharpe(chosen.validation.sharpe),
+                sharpe(result.test.metrics.sharpe),
+                result.wall_seconds,
+                if result.reused { ", reused" } else { "" }
+            );
+            // A hidden bar (output not a terminal) prints nothing of its own.
+            match bar.is_hidden() {
+                true => println!("{line}"),
+                false => bar.println(line),
+            }
+        }
+        Progress::Ensembles => bar.set_message("scoring the ensembles and the baselines"),
+    });
+    bar.finish_and_clear();
+    let outcome = match outcome {
+        Err(Error::Interrupted) => {
+            eprintln!("stopped; the finished runs are kept: the same command continues from them");
+            return Err(Error::Interrupted);
+        }
+        other => other?,
+    };
+    let title = format!(
+        "Walk-forward on {}, costs {} bps, seeds {}",
+        plan.data,
+        args.cost_bps,
+        seeds_label(&plan.seeds)
+    );
+    let markdown = report::markdown(&outcome, &format!("## {title}"));
+    print!("{markdown}");
+    for path in report::write(&outcome, &title, &plan.out)? {
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// A Sharpe ratio for a progress line.
+fn sharpe(value: Option<f64>) -> String {
+    value.map_or("n/a".into(), |s| format!("{s:.3}"))
+}
+
+/// `0-4` for consecutive seeds, else the list.
+fn seeds_label(seeds: &[u64]) -> String {
+    let consecutive = seeds.windows(2).all(|w| w[1] == w[0] + 1);
+    match (consecutive, seeds.first(), seeds.last()) {
+        (true, Some(a), Some(b)) if a != b => format!("{a}-{b}"),
+        _ => seeds
+            .iter()
+            .map(u64::to_string)
+            .collect::<Vec<_>>()
+            .join(","),
+    }
+}
