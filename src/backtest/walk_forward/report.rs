@@ -194,6 +194,29 @@ pub fn markdown(outcome: &Outcome, title: &str) -> String {
             (e.test.metrics.sharpe, e.validation.metrics.sharpe)
         }));
     }
+    let _ = writeln!(
+        out,
+        "\nThe checkpoint each run chose (its step; validation Sharpe -> test Sharpe; every \
+         run's metrics are in folds.csv):\n"
+    );
+    let _ = writeln!(out, "| run | {} |", names.join(" | "));
+    let _ = writeln!(out, "|---|{}", "---:|".repeat(names.len()));
+    for (j, variant) in outcome.variants.iter().enumerate() {
+        for (i, seed) in outcome.seeds.iter().enumerate() {
+            let cells: Vec<String> = (0..outcome.folds.len())
+                .map(|k| {
+                    let job = outcome.job(k, j, i);
+                    format!(
+                        "{} ({} -> {})",
+                        job.candidates[job.chosen].steps,
+                        show("Sharpe", job.validation.metrics.sharpe),
+                        show("Sharpe", job.test.metrics.sharpe)
+                    )
+                })
+                .collect();
+            let _ = writeln!(out, "| {variant} seed {seed} | {} |", cells.join(" | "));
+        }
+    }
     out
 }
 
