@@ -2,7 +2,7 @@
 //! printed and written, and CSV), every fold's periods, selections and scores (Markdown and
 //! CSV), and the stitched equity curves against the baselines (PNG).
 
-use super::jobs::Outcome;
+use super::jobs::{Judged, Outcome};
 use super::{stitch, Fold};
 use crate::backtest::plot::equity_and_drawdowns;
 use crate::backtest::{BacktestResult, Baseline, Metrics};
@@ -24,33 +24,43 @@ pub struct StitchedRow {
     pub record: BacktestResult,
 }
 
-/// The stitched rows: per variant its ensemble, the variant chosen on validation, and the
-/// baselines, in that order.
-pub fn stitched_rows(outcome: &Outcome) -> Vec<StitchedRow> {
-    let folds = outcome.folds.len();
-    let row = |name: &str, parts: Vec<&BacktestResult>| StitchedRow {
-        name: name.to_string(),
-        record: stitch(name, &parts),
-    };
+/// The policies judged in fold `k`, in the order of the tables: the variant chosen on
+/// validation (when there are several), each variant's ensemble, then the baselines.
+fn judged_in_fold(outcome: &Outcome, k: usize) -> Vec<(String, &Judged)> {
     let mut rows = Vec::new();
     if outcome.variants.len() > 1 {
-        let parts = (0..folds)
-            .map(|k| &outcome.ensembles[k][outcome.selected[k]].test)
-            .collect();
-        rows.push(row(SELECTED, parts));
+        rows.push((
+            SELECTED.to_string(),
+            &outcome.ensembles[k][outcome.selected[k]],
+        ));
     }
     for (j, variant) in outcome.variants.iter().enumerate() {
-        let parts = (0..folds).map(|k| &outcome.ensembles[k][j].test).collect();
-        rows.push(row(&format!("{variant} ensemble"), parts));
+        rows.push((format!("{variant} ensemble"), &outcome.ensembles[k][j]));
     }
     for (b, baseline) in [Baseline::EqualWeight, Baseline::BuyAndHold]
         .iter()
         .enumerate()
     {
-        let parts = (0..folds).map(|k| &outcome.baselines[k][b].test).collect();
-        rows.push(row(baseline.name(), parts));
+        rows.push((baseline.name().to_string(), &outcome.baselines[k][b]));
     }
     rows
+}
+
+/// The stitched rows: the rows of [`judged_in_fold`], each one's test periods end to end.
+pub fn stitched_rows(outcome: &Outcome) -> Vec<StitchedRow> {
+    let per_fold: Vec<Vec<(String, &Judged)>> = (0..outcome.folds.len())
+        .map(|k| judged_in_fold(outcome, k))
+        .collect();
+    (0..per_fold[0].len())
+        .map(|r| {
+            let name = per_fold[0][r].0.clone();
+            let parts: Vec<&BacktestResult> = per_fold.iter().map(|f| &f[r].1.test).collect();
+            StitchedRow {
+                record: stitch(&name, &parts),
+                name,
+            }
+        })
+        .collect()
 }
 
 /// Each seed's stitched record of `variant`: its chosen checkpoints' test periods end to end.
@@ -113,13 +123,15 @@ pub fn markdown(outcome: &Outcome, title: &str) -> String {
         );
     }
     let rows = stitched_rows(outcome);
-    let first = outcome.folds[0].test.from;
+    let first = rows[0].record.days.first().map(|d| d.date);
     let last = rows[0].record.days.last().map(|d| d.date);
+    let day = |d: Option<chrono::NaiveDate>| d.map_or("-".into(), |d| d.to_string());
     let _ = writeln!(
         out,
-        "\nStitched out of sample ({first} to {}, {} trading days, each test period traded from \
+        "\nStitched out of sample ({} to {}, {} trading days, each test period traded from \
          cash):\n",
-        last.map_or("-".into(), |d| d.to_string()),
+        day(first),
+        day(last),
         rows[0].record.days.len()
     );
     let header: Vec<&str> = figures(&rows[0].record.metrics)
@@ -157,43 +169,30 @@ pub fn markdown(outcome: &Outcome, title: &str) -> String {
             mean_and_error(&sharpes)
         );
     }
+    for (k, fold) in outcome.folds.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "\nFold {}: test {} (validation {}), net of costs:\n",
+            k + 1,
+            fold.test.label(),
+            fold.validation.label()
+        );
+        let _ = writeln!(out, "| | validation Sharpe | {} |", header.join(" | "));
+        let _ = writeln!(out, "|---|---:|{}", "---:|".repeat(header.len()));
+        for (name, judged) in judged_in_fold(outcome, k) {
+            let cells: Vec<String> = figures(&judged.test.metrics)
+                .iter()
+                .map(|(name, value)| show(name, *value))
+                .collect();
+            let _ = writeln!(
+                out,
+                "| {name} | {} | {} |",
+                show("Sharpe", judged.validation.metrics.sharpe),
+                cells.join(" | ")
+            );
+        }
+    }
     let names: Vec<String> = outcome.folds.iter().map(Fold::name).collect();
-    let _ = writeln!(
-        out,
-        "\nSharpe ratio on each test period (in brackets: on the fold's validation period):\n"
-    );
-    let _ = writeln!(out, "| | {} |", names.join(" | "));
-    let _ = writeln!(out, "|---|{}", "---:|".repeat(names.len()));
-    let per_fold = |name: &str, pick: &dyn Fn(usize) -> (Option<f64>, Option<f64>)| {
-        let cells: Vec<String> = (0..outcome.folds.len())
-            .map(|k| {
-                let (test, validation) = pick(k);
-                format!("{} ({})", show("Sharpe", test), show("Sharpe", validation))
-            })
-            .collect();
-        format!("| {name} | {} |\n", cells.join(" | "))
-    };
-    if outcome.variants.len() > 1 {
-        out.push_str(&per_fold(SELECTED, &|k| {
-            let e = &outcome.ensembles[k][outcome.selected[k]];
-            (e.test.metrics.sharpe, e.validation.metrics.sharpe)
-        }));
-    }
-    for (j, variant) in outcome.variants.iter().enumerate() {
-        out.push_str(&per_fold(&format!("{variant} ensemble"), &|k| {
-            let e = &outcome.ensembles[k][j];
-            (e.test.metrics.sharpe, e.validation.metrics.sharpe)
-        }));
-    }
-    for (b, baseline) in [Baseline::EqualWeight, Baseline::BuyAndHold]
-        .iter()
-        .enumerate()
-    {
-        out.push_str(&per_fold(baseline.name(), &|k| {
-            let e = &outcome.baselines[k][b];
-            (e.test.metrics.sharpe, e.validation.metrics.sharpe)
-        }));
-    }
     let _ = writeln!(
         out,
         "\nThe checkpoint each run chose (its step; validation Sharpe -> test Sharpe; every \
