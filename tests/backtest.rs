@@ -277,9 +277,9 @@ fn the_residual_game_at_zero_tilt_is_the_equal_weight_baseline_day_for_day() {
 }
 
 /// A fresh trading agent for the 20 bundled stocks with a small trunk, its weights drawn from
-/// `seed`, allocating by `allocation`; with `zero_mean` its mean head is all zeros (a mean
-/// action of exactly 0).
-fn agent(seed: u64, allocation: &str, zero_mean: bool) -> AgentPolicy {
+/// `seed`, allocating by `allocation`, under the preset's gross-exposure limit of 1 or
+/// `limit`; with `zero_mean` its mean head is all zeros (a mean action of exactly 0).
+fn agent(seed: u64, allocation: &str, limit: Option<f64>, zero_mean: bool) -> AgentPolicy {
     let (_, config) = Config::load_trade(Some("a2c"), None).unwrap();
     let config = config
         .apply_override(&format!("seed={seed}"))
@@ -287,6 +287,8 @@ fn agent(seed: u64, allocation: &str, zero_mean: bool) -> AgentPolicy {
         .apply_override("lstm_units=[8]")
         .unwrap()
         .apply_override(&format!("allocation={allocation}"))
+        .unwrap()
+        .apply_override(&format!("max_gross_exposure={:?}", limit.unwrap_or(1.0)))
         .unwrap();
     let model = trading::new_model(&config, 20).unwrap();
     if zero_mean {
@@ -325,13 +327,13 @@ fn a_residual_agent_with_a_zero_tilt_is_the_equal_weight_baseline_exactly() {
         reward: Reward::ExcessLogReturn,
     };
     let residual = "{ residual = { max_tilt = 1.0 } }";
-    let mut zero = agent(0, residual, true);
+    let mut zero = agent(0, residual, None, true);
     let played = backtest(&market, &mut zero, &settings, |_, _| {}).unwrap();
     let baseline = backtest(&market, &mut EqualWeight, &settings, |_, _| {}).unwrap();
     assert_eq!(played.days, baseline.days);
     assert_eq!(played.metrics, baseline.metrics);
     // An untrained agent's small mean is a small tilt: near equal weight, not equal to it.
-    let mut fresh = agent(0, residual, false);
+    let mut fresh = agent(0, residual, None, false);
     let near = backtest(&market, &mut fresh, &settings, |_, _| {}).unwrap();
     assert_ne!(near.days, baseline.days);
     let gap = (near.metrics.total_return - baseline.metrics.total_return).abs();
@@ -347,21 +349,34 @@ fn an_ensemble_of_one_agent_is_that_agent_and_of_several_their_average() {
     };
     let alone = backtest(
         &market,
-        &mut agent(3, "\"direct\"", false),
+        &mut agent(3, "\"direct\"", None, false),
         &settings,
         |_, _| {},
     )
     .unwrap();
     let labels = vec!["run3".to_string()];
-    let mut one =
-        EnsemblePolicy::new("ensemble", vec![agent(3, "\"direct\"", false)], &labels).unwrap();
+    let mut one = EnsemblePolicy::new(
+        "ensemble",
+        vec![agent(3, "\"direct\"", None, false)],
+        &labels,
+    )
+    .unwrap();
     let ensemble = backtest(&market, &mut one, &settings, |_, _| {}).unwrap();
     assert_eq!(ensemble.days, alone.days);
-    // Two agents: each day's target is the exposure-limited average of their mean actions.
-    let (a, b) = (agent(1, "\"direct\"", false), agent(2, "\"direct\"", false));
+    // Two agents whose exposure limit of 0.5 binds on their near-equal weights: each day's
+    // target is the limited allocation of their average action, which is not the average of
+    // their limited weights.
+    let wide = "{ residual = { max_tilt = 50.0 } }";
+    let (a, b) = (
+        agent(1, wide, Some(0.5), false),
+        agent(2, wide, Some(0.5), false),
+    );
     let labels = vec!["run1".to_string(), "run2".to_string()];
     let mut two = EnsemblePolicy::new("ensemble", vec![a, b], &labels).unwrap();
-    let (a, b) = (agent(1, "\"direct\"", false), agent(2, "\"direct\"", false));
+    let (a, b) = (
+        agent(1, wide, Some(0.5), false),
+        agent(2, wide, Some(0.5), false),
+    );
     let tickers = market.tickers().to_vec();
     let decision = Decision {
         date: market.dates()[LOOKBACK],
@@ -375,15 +390,20 @@ fn an_ensemble_of_one_agent_is_that_agent_and_of_several_their_average() {
         b.mean_action(&decision).unwrap(),
     );
     let average: Vec<f64> = ma.iter().zip(&mb).map(|(x, y)| (x + y) / 2.0).collect();
-    assert_eq!(
-        two.weights(&decision).unwrap(),
-        a.allocate(&average, &[true; 20])
+    let weights = two.weights(&decision).unwrap();
+    assert_eq!(weights, a.allocate(&average, &[true; 20]));
+    let (wa, wb) = (a.allocate(&ma, &[true; 20]), b.allocate(&mb, &[true; 20]));
+    let naive: Vec<f64> = wa.iter().zip(&wb).map(|(x, y)| (x + y) / 2.0).collect();
+    let gap: f64 = naive.iter().zip(&weights).map(|(x, y)| (x - y).abs()).sum();
+    assert!(
+        gap > 1e-6,
+        "the limit binds, so the two averages differ: {gap}"
     );
     // Members that allocate differently are refused, naming the member.
     let labels = vec!["run1".to_string(), "runs/residual".to_string()];
     let mixed = vec![
-        agent(1, "\"direct\"", false),
-        agent(2, "{ residual = { max_tilt = 1.0 } }", false),
+        agent(1, "\"direct\"", None, false),
+        agent(2, "{ residual = { max_tilt = 1.0 } }", None, false),
     ];
     let e = EnsemblePolicy::new("ensemble", mixed, &labels)
         .unwrap_err()

@@ -470,6 +470,52 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
         "{residual_config}"
     );
 
+    // Each run chose its best checkpoint on 2021 alone, and the fold chose the variant whose
+    // ensemble did best on 2021.
+    for variant in ["a2c", "a2c+residual"] {
+        for seed in 0..2 {
+            let record = out_dir.join(format!("fold-2022/{variant}/seed{seed}/walk_forward.json"));
+            let record: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(record).unwrap()).unwrap();
+            let result = &record["result"];
+            let sharpe = |c: &serde_json::Value| c["validation"]["sharpe"].as_f64().unwrap();
+            let candidates = result["candidates"].as_array().unwrap();
+            let best = candidates
+                .iter()
+                .map(sharpe)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let chosen = result["chosen"].as_u64().unwrap() as usize;
+            assert_eq!(sharpe(&candidates[chosen]), best, "{variant} seed {seed}");
+            for (period, year) in [("validation", "2021"), ("test", "2022")] {
+                let days = result[period]["days"].as_array().unwrap();
+                assert!(days
+                    .iter()
+                    .all(|d| d["date"].as_str().unwrap().starts_with(year)));
+            }
+        }
+    }
+    let validation_sharpe = |row: &str| -> f64 {
+        let line = stdout
+            .lines()
+            .filter(|l| l.starts_with(row))
+            .nth(1)
+            .unwrap();
+        line.split('|').nth(2).unwrap().trim().parse().unwrap()
+    };
+    let (plain, residual) = (
+        validation_sharpe("| a2c ensemble |"),
+        validation_sharpe("| a2c+residual ensemble |"),
+    );
+    let chosen = if plain >= residual {
+        "a2c ensemble"
+    } else {
+        "a2c+residual ensemble"
+    };
+    assert!(
+        stdout.contains(&format!("| 2022 | {chosen} (validation Sharpe")),
+        "{stdout}"
+    );
+
     // The same command again reuses every run, and reports the same table.
     let again = a2c(&args);
     assert!(again.status.success(), "{}", text(&again.stderr));
@@ -477,6 +523,43 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
     assert_eq!(second.matches(", reused)").count(), 4, "{second}");
     let table = |s: &str| s[s.find("Stitched").unwrap()..s.find("wrote").unwrap()].to_string();
     assert_eq!(table(&second), table(&stdout));
+
+    // One variant of the two reuses its runs; other costs score them again without training.
+    let scores = out_dir.join("fold-2022/a2c+residual/seed0/scores.csv");
+    let trained = std::fs::metadata(&scores).unwrap().modified().unwrap();
+    let mut narrower: Vec<&str> = args.to_vec();
+    narrower.drain(1..3);
+    let out = a2c(&narrower);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(
+        text(&out.stdout).matches(", reused)").count(),
+        2,
+        "{}",
+        text(&out.stdout)
+    );
+    narrower.extend(["--cost-bps", "20"]);
+    let out = a2c(&narrower);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let rescored = text(&out.stdout);
+    assert!(
+        !rescored.contains("reused") && rescored.contains("costs 20 bps"),
+        "{rescored}"
+    );
+    assert_eq!(
+        std::fs::metadata(&scores).unwrap().modified().unwrap(),
+        trained
+    );
+    // Test years the data does not hold are refused before any training.
+    let mut beyond: Vec<&str> = args.to_vec();
+    beyond[10] = "2023";
+    let out = a2c(&beyond);
+    assert!(!out.status.success());
+    let stderr = text(&out.stderr);
+    assert!(
+        stderr.contains("fold 2023, test period: the data has no trading day"),
+        "{stderr}"
+    );
+    assert!(!out_dir.join("fold-2023").exists());
 
     // The seeds of one variant as an ensemble backtest; several folders need --ensemble.
     let seeds = out_dir.join("fold-2022/a2c");

@@ -24,7 +24,15 @@ impl EnsemblePolicy {
     ///
     /// Fails if there is no member, or the members differ in their stocks, their allocation
     /// rule or their exposure limit.
+    ///
+    /// # Panics
+    /// If `labels` and `members` differ in length.
     pub fn new(name: &str, members: Vec<AgentPolicy>, labels: &[String]) -> Result<Self> {
+        assert_eq!(
+            members.len(),
+            labels.len(),
+            "an ensemble needs one label per member"
+        );
         let Some(first) = members.first() else {
             return Err(Error::Argument(
                 "an ensemble needs at least one agent".into(),

@@ -38,9 +38,10 @@ pub struct WalkForwardArgs {
     /// excess of equal weight's (`reward = "excess_log_return"`).
     #[arg(long)]
     pub residual: bool,
-    /// The residual twins' largest tilt, as a multiple of the equal share 1/N.
-    #[arg(long, value_name = "X", default_value_t = 1.0)]
-    pub max_tilt: f64,
+    /// The residual twins' largest tilt, as a multiple of the equal share 1/N, in (0, 100]
+    /// (default: 1, weights from none to twice the equal share).
+    #[arg(long, value_name = "X")]
+    pub max_tilt: Option<f64>,
     /// Replace one setting of every variant, e.g. `--set max_steps=10000` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
@@ -62,8 +63,9 @@ pub struct WalkForwardArgs {
     /// Read the folds from a CSV file instead (see below).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["first_test", "last_test", "train_years", "validation_years"])]
     pub folds: Option<PathBuf>,
-    /// About how many checkpoints each run keeps to choose from (evenly over its steps).
-    #[arg(long, value_name = "N", default_value_t = 5, value_parser = super::count)]
+    /// About how many checkpoints each run keeps to choose from (evenly over its steps), 1 to
+    /// 100.
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = candidates)]
     pub candidates: usize,
     /// Costs of the validation and test backtests, in basis points of the value traded.
     #[arg(long, value_name = "BPS", default_value_t = 10.0)]
@@ -79,9 +81,23 @@ pub struct WalkForwardArgs {
     pub jobs: Option<usize>,
 }
 
+/// Reads `--candidates`: 1 to 100 (each kept checkpoint is a folder of the run's weights).
+fn candidates(text: &str) -> std::result::Result<usize, String> {
+    text.parse::<usize>()
+        .ok()
+        .filter(|n| (1..=100).contains(n))
+        .ok_or_else(|| "expected a whole number from 1 to 100".to_string())
+}
+
 impl WalkForwardArgs {
     /// The variants: each preset with every `--set`, and its residual twin if asked.
     fn variants(&self) -> Result<Vec<Variant>> {
+        let max_tilt = self.max_tilt.unwrap_or(1.0);
+        if !(max_tilt > 0.0 && max_tilt <= 100.0) {
+            return Err(Error::Argument(format!(
+                "--max-tilt {max_tilt}: expected a number in (0, 100]"
+            )));
+        }
         let presets = match self.presets.is_empty() {
             true => vec!["a2c".to_string()],
             false => self.presets.clone(),
@@ -106,14 +122,21 @@ impl WalkForwardArgs {
             }
             let variant = Variant { name, config };
             if twin_only {
-                variants.push(variant.residual_twin(self.max_tilt)?);
+                variants.push(variant.residual_twin(max_tilt)?);
             } else if self.residual {
-                let twin = variant.residual_twin(self.max_tilt)?;
+                let twin = variant.residual_twin(max_tilt)?;
                 variants.push(variant);
                 variants.push(twin);
             } else {
                 variants.push(variant);
             }
+        }
+        let residual = variants.iter().any(|v| v.name.ends_with("+residual"));
+        if self.max_tilt.is_some() && !residual {
+            return Err(Error::Argument(
+                "--max-tilt applies to residual variants; add --residual or a NAME+residual preset"
+                    .into(),
+            ));
         }
         if let Some(twice) = variants
             .iter()

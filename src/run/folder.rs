@@ -29,7 +29,18 @@ const RUN_FILES: &[&str] = &[
     "seeds.csv",
     "seeds.md",
     "seeds.png",
+    // The walk-forward's record of the run it trained here.
+    "walk_forward.json",
 ];
+
+/// The sub-folder of a run folder holding its kept checkpoints (`keep_checkpoints`).
+pub const KEPT_CHECKPOINTS: &str = "checkpoints";
+
+/// The folder in which a run that keeps its checkpoints (`keep_checkpoints`) keeps the one of
+/// step `steps`: `dir/checkpoints/step-NNNNNNNN` (eight digits, so that names sort by step).
+pub fn kept_checkpoint_dir(dir: &Path, steps: u64) -> PathBuf {
+    dir.join(KEPT_CHECKPOINTS).join(format!("step-{steps:08}"))
+}
 
 /// The files of [`RUN_FILES`] that `dir` holds, in that order, and its TensorBoard folder:
 /// what a run there wrote.
@@ -188,15 +199,15 @@ fn is_seed_folder(dir: &Path, name: &str) -> bool {
         && dir.join(name).join("config.toml").is_file()
 }
 
-/// Removes, of the entries `found` in `dir`, the files a run writes and the `seedN` folders of
-/// a `--seeds` run (each only once its lock is taken: none is being resumed).
+/// Removes, of the entries `found` in `dir`, the files a run writes (its TensorBoard folder and
+/// kept checkpoints included) and the `seedN` folders of a `--seeds` run (each only once its lock is taken: none is being resumed).
 fn remove_run_files(dir: &Path, found: &[String]) -> Result<()> {
     for name in found {
         let path = dir.join(name);
         let removed = if is_seed_folder(dir, name) {
             let _lock = FolderLock::take(&path)?;
             std::fs::remove_dir_all(&path)
-        } else if name == TB_DIR && path.is_dir() {
+        } else if (name == TB_DIR || name == KEPT_CHECKPOINTS) && path.is_dir() {
             std::fs::remove_dir_all(&path)
         } else if RUN_FILES.contains(&name.as_str()) {
             std::fs::remove_file(&path)

@@ -5,7 +5,7 @@
 
 use super::checkpoint::{self, GameDetails, Metadata, TrainingProgress};
 use super::drive::{self, Event, ResumeState, Saver, Snapshot, SnapshotKind, TrainingOutcome};
-use super::folder::{write_run_config, FolderLock};
+use super::folder::{kept_checkpoint_dir, write_run_config, FolderLock};
 use super::resume;
 use super::scoreboard::Scoreboard;
 use super::tb_log::TensorBoardLog;
@@ -302,15 +302,6 @@ fn run<G: Game>(
     }
     finish_run(dir, config, G::TITLE, game.goals(config), outcome)
 }
-
-/// The folder in which a run that keeps its checkpoints (`keep_checkpoints`) keeps the one of
-/// step `steps`: `dir/checkpoints/step-NNNNNNNN` (eight digits, so that names sort by step).
-pub fn kept_checkpoint_dir(dir: &Path, steps: u64) -> PathBuf {
-    dir.join(KEPT_CHECKPOINTS).join(format!("step-{steps:08}"))
-}
-
-/// The sub-folder of a run folder holding its kept checkpoints.
-pub const KEPT_CHECKPOINTS: &str = "checkpoints";
 
 /// Writes the checkpoint of a driver that does not write its own (A3C).
 fn save_final<M>(

@@ -6,9 +6,10 @@
 //!
 //! Each training run's folder is `OUT/fold-TEST/VARIANT/seedN`, and when its run and scores
 //! are done it holds `walk_forward.json` (the config it trained with, its fold, and the
-//! scores). A command run again with the same settings reuses what is done, so an
-//! interrupted walk-forward continues where it stopped; a run whose config differs is
-//! trained again.
+//! scores). A command run again with the same settings reuses the runs that finished (an
+//! interrupted walk-forward loses only the runs it was training, which train again from the
+//! start); a run whose config or training prices differ trains again, and one whose scoring
+//! rules or validation and test prices differ is scored again without training.
 
 use super::{scoring_market, select_by_validation, Fold};
 use crate::backtest::{
@@ -20,10 +21,8 @@ use crate::config::Config;
 use crate::env::portfolio::LOOKBACK;
 use crate::error::{Error, Result};
 use crate::files::write_atomic;
-use crate::market::trading::Allocation;
 use crate::market::{DataSource, DateRange, LoadOptions, Market};
-use crate::run::folder::create_run_folder;
-use crate::run::pipeline::KEPT_CHECKPOINTS;
+use crate::run::folder::{create_run_folder, kept_checkpoint_dir, KEPT_CHECKPOINTS};
 use crate::run::seeds::train_seeds;
 use crate::run::trading;
 use serde::{Deserialize, Serialize};
@@ -60,11 +59,6 @@ impl Variant {
             name: format!("{}+residual", self.name),
             config,
         })
-    }
-
-    /// Whether the variant allocates by tilts away from equal weight.
-    pub fn is_residual(&self) -> bool {
-        matches!(self.config.allocation, Allocation::Residual { .. })
     }
 }
 
@@ -133,7 +127,10 @@ struct JobRecord {
     config: String,
     /// The fold.
     fold: Fold,
-    /// The scoring settings its scores were computed with (their debug form).
+    /// The prices it trained on ([`Market::fingerprint`]).
+    prices: String,
+    /// What its scores were computed with: the scoring rules (their debug form) and the
+    /// fingerprints of the validation and test prices.
     scoring: String,
     /// The scores.
     result: JobResult,
@@ -196,8 +193,17 @@ pub fn run(plan: &Plan, on_progress: impl Fn(Progress<'_>) + Sync) -> Result<Out
         ));
     }
     let market = load_all(plan)?;
-    // Periods the data cannot score are refused before hours of training, not after.
+    // Periods the data cannot train or score are refused before hours of training, not after.
+    let first_day = market.dates()[0];
     for fold in &plan.folds {
+        if first_day > fold.train.from + chrono::Days::new(14) {
+            return Err(Error::Argument(format!(
+                "fold {}: the data starts on {first_day}, after the first day of its training \
+                 period ({}); choose later folds or fewer --train-years",
+                fold.name(),
+                fold.train.from
+            )));
+        }
         for (name, period) in [("validation", &fold.validation), ("test", &fold.test)] {
             scoring_market(&market, period).map_err(|e| {
                 Error::Argument(format!("fold {}, {name} period: {e}", fold.name()))
@@ -225,11 +231,11 @@ pub fn run(plan: &Plan, on_progress: impl Fn(Progress<'_>) + Sync) -> Result<Out
     if interrupted {
         return Err(Error::Interrupted);
     }
-    if let Some((id, e)) = outcome.failed.into_iter().next() {
-        return Err(Error::Argument(format!(
-            "walk-forward run {}: {e}",
-            describe_job(plan, id as usize)
-        )));
+    for (id, e) in &outcome.failed {
+        eprintln!("run {} failed: {e}", describe_job(plan, *id as usize));
+    }
+    if let Some((_, e)) = outcome.failed.into_iter().next() {
+        return Err(e);
     }
     let jobs = outcome.done;
     on_progress(Progress::Ensembles);
@@ -352,16 +358,30 @@ fn run_job(
     let steps = expected_steps(&config, &loaded.market);
     let every = steps.div_ceil(plan.candidates.max(1) as u64).max(1);
     let config = config.apply_override(&format!("checkpoint_every_steps={every}"))?;
-    let scoring = format!("{:?}", plan.settings);
+    // What the scores depend on besides the weights: the rules, and the prices of the periods.
+    let scoring = format!(
+        "{:?}; validation {}; test {}",
+        plan.settings,
+        scoring_market(market, &fold.validation)?.fingerprint(),
+        scoring_market(market, &fold.test)?.fingerprint()
+    );
+    let prices = loaded.market.fingerprint();
     let record_path = dir.join(JOB_FILE);
-    let earlier =
-        read_record(&record_path).filter(|r| r.fold == *fold && r.config == config.to_toml());
+    let earlier = read_record(&record_path)
+        .filter(|r| r.fold == *fold && r.config == config.to_toml() && r.prices == prices);
     let wall_seconds = match earlier {
         Some(r) if r.scoring == scoring => {
+            // The run's place in this plan, which may list other folds or variants.
+            let chosen_dir = kept_checkpoint_dir(&dir, r.result.candidates[r.result.chosen].steps);
             return Ok(JobResult {
+                fold: fold_index,
+                variant: variant_index,
+                seed,
+                dir,
+                chosen_dir,
                 reused: true,
                 ..r.result
-            })
+            });
         }
         Some(r) => r.result.wall_seconds,
         None => {
@@ -387,6 +407,7 @@ fn run_job(
     let record = JobRecord {
         config: config.to_toml(),
         fold: *fold,
+        prices,
         scoring,
         result: result.clone(),
     };

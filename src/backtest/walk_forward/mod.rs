@@ -100,15 +100,20 @@ pub fn yearly_folds(
     train_years: u32,
     validation_years: u32,
 ) -> Result<Vec<Fold>> {
-    if train_years == 0 || validation_years == 0 {
+    if !(1..=100).contains(&train_years) || !(1..=100).contains(&validation_years) {
         return Err(Error::Argument(format!(
-            "{train_years} training and {validation_years} validation years: expected at least \
-             one of each"
+            "{train_years} training and {validation_years} validation years: expected 1 to 100 \
+             of each"
         )));
     }
-    if first_test > last_test || !(1000..=9000).contains(&first_test) || last_test > 9000 {
+    if !(1900..=9000).contains(&first_test) || !(1900..=9000).contains(&last_test) {
         return Err(Error::Argument(format!(
-            "test years {first_test} to {last_test}: expected a first year not after the last"
+            "test years {first_test} to {last_test}: expected years from 1900 to 9000"
+        )));
+    }
+    if first_test > last_test {
+        return Err(Error::Argument(format!(
+            "test years {first_test} to {last_test}: the first comes after the last"
         )));
     }
     let (train, validation) = (train_years as i32, validation_years as i32);
@@ -370,6 +375,11 @@ mod tests {
         assert_eq!(two[1].train.label(), "2015-2019");
         assert!(yearly_folds(2022, 2021, 8, 1).is_err());
         assert!(yearly_folds(2021, 2022, 0, 1).is_err());
+        assert!(yearly_folds(2021, 2022, 300_000, 1)
+            .unwrap_err()
+            .to_string()
+            .contains("expected 1 to 100"));
+        assert!(yearly_folds(-5, 2022, 8, 1).is_err());
     }
 
     #[test]
