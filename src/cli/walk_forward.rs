@@ -3,7 +3,8 @@
 //! test years stitched together against equal weight and buy and hold.
 
 use super::train::{parse_seed_list, SeedList};
-use crate::backtest::walk_forward::jobs::{self, Plan, Progress, Variant};
+use crate::backtest::walk_forward::jobs::{self, Progress};
+use crate::backtest::walk_forward::plan::{Plan, Variant};
 use crate::backtest::walk_forward::{read_folds, report, yearly_folds, Fold};
 use crate::backtest::BacktestSettings;
 use crate::config::{Config, PENDULUM_ONLY_KEYS};

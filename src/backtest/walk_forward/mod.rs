@@ -14,10 +14,13 @@
 //! backtest of a period starts in cash, so the first day of each period pays for buying the
 //! portfolio; the baselines are stitched the same way, so they pay it too.
 //!
-//! This module holds the periods, their checks, the selection and the stitching; [`jobs`]
-//! trains and selects every fold's agents, and [`report`] writes the tables and the plot.
+//! This module holds the periods, their checks, the selection and the stitching; [`plan`]
+//! what a walk-forward is asked to do, [`job`] trains and selects one run, [`jobs`] all of them with their ensembles, and [`report`]
+//! writes the tables and the plot.
 
+pub mod job;
 pub mod jobs;
+pub mod plan;
 pub mod report;
 
 use super::{backtest, AllocationPolicy, BacktestResult, BacktestSettings, DailyRecord, Metrics};

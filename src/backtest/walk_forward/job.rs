@@ -1,0 +1,264 @@
+//! One run of a walk-forward: trained on its fold's training period (or reused from an
+//! earlier command), its kept checkpoints backtested on the validation period, the best one
+//! chosen and backtested on the test period. A finished run's folder holds [`JOB_FILE`], the
+//! record that lets a later command reuse it.
+
+use super::plan::{Plan, Variant};
+use super::{scoring_market, select_by_validation, Fold};
+use crate::backtest::{backtest, AgentPolicy, AllocationPolicy, BacktestResult, Metrics};
+use crate::config::Config;
+use crate::env::portfolio::LOOKBACK;
+use crate::error::{Error, Result};
+use crate::files::write_atomic;
+use crate::market::Market;
+use crate::run::folder::{create_run_folder, kept_checkpoint_dir, KEPT_CHECKPOINTS};
+use crate::run::trading;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The file a finished training run of a walk-forward keeps in its folder.
+pub const JOB_FILE: &str = "walk_forward.json";
+
+/// A kept checkpoint and its validation metrics.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CandidateScore {
+    /// Its training step.
+    pub steps: u64,
+    /// Its backtest on the validation period.
+    pub validation: Metrics,
+}
+
+/// One training run of a walk-forward, with its selection and its test.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct JobResult {
+    /// The fold's index.
+    pub fold: usize,
+    /// The variant's index.
+    pub variant: usize,
+    /// The seed.
+    pub seed: u64,
+    /// The run folder.
+    pub dir: PathBuf,
+    /// Seconds it trained.
+    pub wall_seconds: f64,
+    /// Whether this command found it trained and scored already (and reused it).
+    #[serde(default)]
+    pub reused: bool,
+    /// Every kept checkpoint, by step.
+    pub candidates: Vec<CandidateScore>,
+    /// The index of the chosen one in `candidates`.
+    pub chosen: usize,
+    /// The chosen checkpoint's folder.
+    pub chosen_dir: PathBuf,
+    /// The chosen checkpoint on the validation period.
+    pub validation: BacktestResult,
+    /// The chosen checkpoint on the test period.
+    pub test: BacktestResult,
+}
+
+/// What a finished run's [`JOB_FILE`] holds.
+#[derive(Debug, Serialize, Deserialize)]
+struct JobRecord {
+    /// The config the run trained with, as TOML.
+    config: String,
+    /// The fold.
+    fold: Fold,
+    /// The prices it trained on ([`Market::fingerprint`]).
+    prices: String,
+    /// What its scores were computed with: the scoring rules (their debug form) and the
+    /// fingerprints of the validation and test prices.
+    scoring: String,
+    /// The scores.
+    result: JobResult,
+}
+
+/// The folder of a run: `OUT/fold-TEST/VARIANT/seedN`.
+pub fn job_dir(plan: &Plan, fold: &Fold, variant: &Variant, seed: u64) -> PathBuf {
+    plan.out
+        .join(format!("fold-{}", fold.name()))
+        .join(&variant.name)
+        .join(format!("seed{seed}"))
+}
+
+/// The config of a run: the variant's, with the seed, the fold's training dates, and its
+/// checkpoints kept.
+fn job_config(fold: &Fold, variant: &Variant, seed: u64) -> Result<Config> {
+    let config = variant
+        .config
+        .apply_override(&format!("seed={seed}"))?
+        .apply_override(&format!("data_from=\"{}\"", fold.train.from))?
+        .apply_override(&format!("data_to=\"{}\"", fold.train.to))?
+        .apply_override("keep_checkpoints=true")?;
+    Ok(config)
+}
+
+/// Trains (or reuses) one run, then selects and tests its checkpoint.
+pub(super) fn run_job(
+    plan: &Plan,
+    market: &Market,
+    fold_index: usize,
+    variant_index: usize,
+    seed: u64,
+) -> Result<JobResult> {
+    let fold = &plan.folds[fold_index];
+    let variant = &plan.variants[variant_index];
+    let dir = job_dir(plan, fold, variant, seed);
+    let config = job_config(fold, variant, seed)?;
+    let loaded = trading::load_market(&plan.data, &config)?;
+    let steps = expected_steps(&config, &loaded.market);
+    let every = steps.div_ceil(plan.candidates.max(1) as u64).max(1);
+    let config = config.apply_override(&format!("checkpoint_every_steps={every}"))?;
+    // What the scores depend on besides the weights: the rules, and the prices of the periods.
+    let scoring = format!(
+        "{:?}; validation {}; test {}",
+        plan.settings,
+        scoring_market(market, &fold.validation)?.fingerprint(),
+        scoring_market(market, &fold.test)?.fingerprint()
+    );
+    let prices = loaded.market.fingerprint();
+    let record_path = dir.join(JOB_FILE);
+    let earlier = read_record(&record_path)
+        .filter(|r| r.fold == *fold && r.config == config.to_toml() && r.prices == prices);
+    let wall_seconds = match earlier {
+        Some(r) if r.scoring == scoring => {
+            // The run's place in this plan, which may list other folds or variants.
+            let chosen_dir = kept_checkpoint_dir(&dir, r.result.candidates[r.result.chosen].steps);
+            return Ok(JobResult {
+                fold: fold_index,
+                variant: variant_index,
+                seed,
+                dir,
+                chosen_dir,
+                reused: true,
+                ..r.result
+            });
+        }
+        Some(r) => r.result.wall_seconds,
+        None => {
+            let game = trading::prepare_game(&config, loaded.market)?;
+            let folder = create_run_folder(Some(&dir), "", true)?;
+            let start = Instant::now();
+            let run = trading::train_trade(&config, &plan.data, game, &folder.dir, |_| {}, |_| {})?;
+            if run.outcome.interrupted {
+                return Err(Error::Interrupted);
+            }
+            start.elapsed().as_secs_f64()
+        }
+    };
+    let result = score_job(
+        plan,
+        market,
+        fold_index,
+        variant_index,
+        seed,
+        &dir,
+        wall_seconds,
+    )?;
+    let record = JobRecord {
+        config: config.to_toml(),
+        fold: *fold,
+        prices,
+        scoring,
+        result: result.clone(),
+    };
+    let json = serde_json::to_string(&record).expect("a job record serialises");
+    write_atomic(&record_path, json.as_bytes())?;
+    Ok(result)
+}
+
+/// The record of an earlier run in this folder, if there is a readable one.
+fn read_record(path: &Path) -> Option<JobRecord> {
+    let text = std::fs::read(path).ok()?;
+    serde_json::from_slice(&text).ok()
+}
+
+/// About how many steps a run of `config` on `market` takes: its step limit, or its episodes
+/// times the episode's length, whichever comes first.
+fn expected_steps(config: &Config, market: &Market) -> u64 {
+    let windows = market.n_days().saturating_sub(LOOKBACK + 1) as u64;
+    let episode = windows.min(config.max_episode_steps as u64).max(1);
+    let by_episodes = episode.saturating_mul(config.max_episodes as u64);
+    match config.max_steps {
+        0 => by_episodes,
+        limit => limit.min(by_episodes),
+    }
+}
+
+/// Backtests every kept checkpoint of the run in `dir` on the fold's validation period,
+/// chooses the best, and backtests it on the test period.
+fn score_job(
+    plan: &Plan,
+    market: &Market,
+    fold_index: usize,
+    variant_index: usize,
+    seed: u64,
+    dir: &Path,
+    wall_seconds: f64,
+) -> Result<JobResult> {
+    let fold = &plan.folds[fold_index];
+    let kept = kept_checkpoints(dir)?;
+    let validation = scoring_market(market, &fold.validation)?;
+    let mut agents = kept
+        .iter()
+        .map(|(steps, path)| {
+            Ok(AgentPolicy::new(
+                trading::load(path)?,
+                &format!("step {steps}"),
+            ))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut candidates: Vec<&mut dyn AllocationPolicy> = agents
+        .iter_mut()
+        .map(|a| a as &mut dyn AllocationPolicy)
+        .collect();
+    let (chosen, results) = select_by_validation(&mut candidates, &validation, &plan.settings)?;
+    let test = scoring_market(market, &fold.test)?;
+    let name = format!("{} seed {seed}", plan.variants[variant_index].name);
+    let mut test_result = backtest(&test, &mut agents[chosen], &plan.settings, |_, _| {})?;
+    test_result.name = name.clone();
+    let mut validation_result = results[chosen].clone();
+    validation_result.name = name;
+    Ok(JobResult {
+        fold: fold_index,
+        variant: variant_index,
+        seed,
+        dir: dir.to_path_buf(),
+        wall_seconds,
+        reused: false,
+        candidates: kept
+            .iter()
+            .zip(&results)
+            .map(|((steps, _), r)| CandidateScore {
+                steps: *steps,
+                validation: r.metrics,
+            })
+            .collect(),
+        chosen,
+        chosen_dir: kept[chosen].1.clone(),
+        validation: validation_result,
+        test: test_result,
+    })
+}
+
+/// The kept checkpoints of the run in `dir` (`checkpoints/step-N`), by step.
+fn kept_checkpoints(dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
+    let folder = dir.join(KEPT_CHECKPOINTS);
+    let entries = std::fs::read_dir(&folder).map_err(|e| Error::io(&folder, e))?;
+    let mut kept: Vec<(u64, PathBuf)> = entries
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let steps = name.strip_prefix("step-")?.parse().ok()?;
+            Some((steps, e.path()))
+        })
+        .collect();
+    kept.sort();
+    if kept.is_empty() {
+        return Err(Error::bad_file(
+            &folder,
+            "holds no kept checkpoint (step-N folder)",
+        ));
+    }
+    Ok(kept)
+}
