@@ -391,7 +391,7 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
     let tmp = tempfile::tempdir().unwrap();
     let out_dir = tmp.path().join("wf");
     let out_arg = out_dir.to_str().unwrap();
-    let args = [
+    let mut args = vec![
         "walk-forward",
         "--preset",
         "a2c",
@@ -407,19 +407,17 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
         "1",
         "--candidates",
         "2",
-        "--set",
-        "lstm_units=[6, 5]",
-        "--set",
-        "actor_hidden_units=7",
-        "--set",
-        "critic_hidden_units=4",
+    ];
+    // SMALL's network (its `--to` does not apply: the folds set the dates).
+    args.extend(&SMALL[..6]);
+    args.extend([
         "--set",
         "universe_size=5",
         "--set",
         "max_steps=128",
         "--out",
         out_arg,
-    ];
+    ]);
     let out = a2c(&args);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let stdout = text(&out.stdout);
@@ -527,7 +525,7 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
     // One variant of the two reuses its runs; other costs score them again without training.
     let scores = out_dir.join("fold-2022/a2c+residual/seed0/scores.csv");
     let trained = std::fs::metadata(&scores).unwrap().modified().unwrap();
-    let mut narrower: Vec<&str> = args.to_vec();
+    let mut narrower = args.clone();
     narrower.drain(1..3);
     let out = a2c(&narrower);
     assert!(out.status.success(), "{}", text(&out.stderr));
@@ -550,7 +548,7 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
         trained
     );
     // Test years the data does not hold are refused before any training.
-    let mut beyond: Vec<&str> = args.to_vec();
+    let mut beyond = args.clone();
     beyond[10] = "2023";
     let out = a2c(&beyond);
     assert!(!out.status.success());

@@ -10,6 +10,7 @@
 
 use super::{AgentPolicy, AllocationPolicy, Decision};
 use crate::error::{Error, Result};
+use crate::run::trading::TradingCheckpoint;
 
 /// The average of several agents' mean actions, allocated by their common rule.
 #[derive(Debug)]
@@ -71,6 +72,22 @@ impl EnsemblePolicy {
             name: name.to_string(),
             members,
         })
+    }
+}
+
+impl EnsemblePolicy {
+    /// The ensemble of trained agents' `checkpoints`, named `name`; each member is named in
+    /// errors by the metadata file it was read from. Fails as [`new`](Self::new) does.
+    pub fn of_checkpoints(name: &str, checkpoints: Vec<TradingCheckpoint>) -> Result<Self> {
+        let labels: Vec<String> = checkpoints
+            .iter()
+            .map(|c| c.path.display().to_string())
+            .collect();
+        let members = checkpoints
+            .into_iter()
+            .map(|c| AgentPolicy::new(c, name))
+            .collect();
+        Self::new(name, members, &labels)
     }
 }
 

@@ -212,15 +212,7 @@ pub fn backtest(
             break;
         }
     }
-    let column = |f: fn(&DailyRecord) -> f64| records.iter().map(f).collect::<Vec<f64>>();
-    let mut metrics = Metrics::compute(
-        &column(|d| d.portfolio_return),
-        &column(|d| d.turnover),
-        &column(|d| d.reward),
-    );
-    if ruined_on.is_some() {
-        metrics = metrics.ruined();
-    }
+    let metrics = record_metrics(&records, ruined_on.is_some());
     Ok(BacktestResult {
         name: policy.name().to_string(),
         tickers: market.tickers().to_vec(),
@@ -229,6 +221,20 @@ pub fn backtest(
         metrics,
         ruined_on,
     })
+}
+
+/// The metrics of a daily record; those of a ruined account (no ratios) if `ruined`.
+fn record_metrics(days: &[DailyRecord], ruined: bool) -> Metrics {
+    let column = |f: fn(&DailyRecord) -> f64| days.iter().map(f).collect::<Vec<f64>>();
+    let metrics = Metrics::compute(
+        &column(|d| d.portfolio_return),
+        &column(|d| d.turnover),
+        &column(|d| d.reward),
+    );
+    match ruined {
+        true => metrics.ruined(),
+        false => metrics,
+    }
 }
 
 /// A policy's answer must have one number per stock.

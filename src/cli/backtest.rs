@@ -292,15 +292,9 @@ impl Report {
                 vec![Box::new(AgentPolicy::new(*checkpoint, &name))]
             }
             Chosen::Ensemble(members) => {
-                let labels: Vec<String> = members
-                    .iter()
-                    .map(|m| m.path.display().to_string())
-                    .collect();
-                let agents = members
-                    .into_iter()
-                    .map(|m| AgentPolicy::new(m, "member"))
-                    .collect();
-                vec![Box::new(EnsemblePolicy::new("ensemble", agents, &labels)?)]
+                vec![Box::new(EnsemblePolicy::of_checkpoints(
+                    "ensemble", members,
+                )?)]
             }
             Chosen::Baseline(b) => vec![b.policy()],
             Chosen::File(path) => vec![Box::new(WeightsFile::read(&path, data)?)],

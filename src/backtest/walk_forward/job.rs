@@ -4,7 +4,7 @@
 //! record that lets a later command reuse it.
 
 use super::plan::{Plan, Variant};
-use super::{scoring_market, select_by_validation, Fold};
+use super::{select_by_validation, Fold, FoldMarkets};
 use crate::backtest::{backtest, AgentPolicy, AllocationPolicy, BacktestResult, Metrics};
 use crate::config::Config;
 use crate::env::portfolio::LOOKBACK;
@@ -96,7 +96,7 @@ fn job_config(fold: &Fold, variant: &Variant, seed: u64) -> Result<Config> {
 /// Trains (or reuses) one run, then selects and tests its checkpoint.
 pub(super) fn run_job(
     plan: &Plan,
-    market: &Market,
+    scored: &FoldMarkets,
     fold_index: usize,
     variant_index: usize,
     seed: u64,
@@ -113,8 +113,8 @@ pub(super) fn run_job(
     let scoring = format!(
         "{:?}; validation {}; test {}",
         plan.settings,
-        scoring_market(market, &fold.validation)?.fingerprint(),
-        scoring_market(market, &fold.test)?.fingerprint()
+        scored.validation.fingerprint(),
+        scored.test.fingerprint()
     );
     let prices = loaded.market.fingerprint();
     let record_path = dir.join(JOB_FILE);
@@ -148,7 +148,7 @@ pub(super) fn run_job(
     };
     let result = score_job(
         plan,
-        market,
+        scored,
         fold_index,
         variant_index,
         seed,
@@ -189,16 +189,14 @@ fn expected_steps(config: &Config, market: &Market) -> u64 {
 /// chooses the best, and backtests it on the test period.
 fn score_job(
     plan: &Plan,
-    market: &Market,
+    scored: &FoldMarkets,
     fold_index: usize,
     variant_index: usize,
     seed: u64,
     dir: &Path,
     wall_seconds: f64,
 ) -> Result<JobResult> {
-    let fold = &plan.folds[fold_index];
     let kept = kept_checkpoints(dir)?;
-    let validation = scoring_market(market, &fold.validation)?;
     let mut agents = kept
         .iter()
         .map(|(steps, path)| {
@@ -212,10 +210,10 @@ fn score_job(
         .iter_mut()
         .map(|a| a as &mut dyn AllocationPolicy)
         .collect();
-    let (chosen, results) = select_by_validation(&mut candidates, &validation, &plan.settings)?;
-    let test = scoring_market(market, &fold.test)?;
+    let (chosen, results) =
+        select_by_validation(&mut candidates, &scored.validation, &plan.settings)?;
     let name = format!("{} seed {seed}", plan.variants[variant_index].name);
-    let mut test_result = backtest(&test, &mut agents[chosen], &plan.settings, |_, _| {})?;
+    let mut test_result = backtest(&scored.test, &mut agents[chosen], &plan.settings, |_, _| {})?;
     test_result.name = name.clone();
     let mut validation_result = results[chosen].clone();
     validation_result.name = name;

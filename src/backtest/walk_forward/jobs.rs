@@ -13,10 +13,8 @@
 
 use super::job::{run_job, JobResult};
 use super::plan::Plan;
-use super::{scoring_market, Fold};
-use crate::backtest::{
-    backtest, AgentPolicy, AllocationPolicy, BacktestResult, Baseline, EnsemblePolicy,
-};
+use super::{Fold, FoldMarkets};
+use crate::backtest::{backtest, AllocationPolicy, BacktestResult, Baseline, EnsemblePolicy};
 use crate::cluster;
 use crate::error::{Error, Result};
 use crate::market::{DateRange, LoadOptions, Market};
@@ -92,12 +90,12 @@ pub fn run(plan: &Plan, on_progress: impl Fn(Progress<'_>) + Sync) -> Result<Out
                 fold.train.from
             )));
         }
-        for (name, period) in [("validation", &fold.validation), ("test", &fold.test)] {
-            scoring_market(&market, period).map_err(|e| {
-                Error::Argument(format!("fold {}, {name} period: {e}", fold.name()))
-            })?;
-        }
     }
+    let scored = plan
+        .folds
+        .iter()
+        .map(|fold| FoldMarkets::of(&market, fold))
+        .collect::<Result<Vec<_>>>()?;
     let (f, v, s) = (plan.folds.len(), plan.variants.len(), plan.seeds.len());
     let ids: Vec<u64> = (0..(f * v * s) as u64).collect();
     let outcome = train_seeds(
@@ -107,7 +105,7 @@ pub fn run(plan: &Plan, on_progress: impl Fn(Progress<'_>) + Sync) -> Result<Out
             let id = id as usize;
             let (fold, rest) = (id / (v * s), id % (v * s));
             let (variant, seed_index) = (rest / s, rest % s);
-            run_job(plan, &market, fold, variant, plan.seeds[seed_index])
+            run_job(plan, &scored[fold], fold, variant, plan.seeds[seed_index])
         },
         |result| on_progress(Progress::Job(result)),
     );
@@ -130,35 +128,27 @@ pub fn run(plan: &Plan, on_progress: impl Fn(Progress<'_>) + Sync) -> Result<Out
     let mut ensembles = Vec::with_capacity(f);
     let mut baselines = Vec::with_capacity(f);
     let mut selected = Vec::with_capacity(f);
-    for (k, fold) in plan.folds.iter().enumerate() {
-        let validation = scoring_market(&market, &fold.validation)?;
-        let test = scoring_market(&market, &fold.test)?;
+    for (k, FoldMarkets { validation, test }) in scored.iter().enumerate() {
         // A fresh policy for each period: a policy may keep state (buy and hold does).
         let judge = |make: &dyn Fn() -> Result<Box<dyn AllocationPolicy>>| -> Result<Judged> {
             Ok(Judged {
-                validation: backtest(&validation, make()?.as_mut(), &plan.settings, |_, _| {})?,
-                test: backtest(&test, make()?.as_mut(), &plan.settings, |_, _| {})?,
+                validation: backtest(validation, make()?.as_mut(), &plan.settings, |_, _| {})?,
+                test: backtest(test, make()?.as_mut(), &plan.settings, |_, _| {})?,
             })
         };
         let mut of_fold = Vec::with_capacity(v);
         for (j, variant) in plan.variants.iter().enumerate() {
             let members: Vec<&JobResult> = (0..s).map(|i| &jobs[(k * v + j) * s + i]).collect();
             let ensemble = || -> Result<Box<dyn AllocationPolicy>> {
-                let labels: Vec<String> = members
+                let checkpoints = members
                     .iter()
-                    .map(|m| m.chosen_dir.display().to_string())
-                    .collect();
-                let agents = members
-                    .iter()
-                    .map(|m| {
-                        Ok(AgentPolicy::new(
-                            trading::load(&m.chosen_dir)?,
-                            &variant.name,
-                        ))
-                    })
+                    .map(|m| trading::load(&m.chosen_dir))
                     .collect::<Result<Vec<_>>>()?;
                 let name = format!("{} ensemble", variant.name);
-                Ok(Box::new(EnsemblePolicy::new(&name, agents, &labels)?))
+                Ok(Box::new(EnsemblePolicy::of_checkpoints(
+                    &name,
+                    checkpoints,
+                )?))
             };
             of_fold.push(judge(&ensemble)?);
         }

@@ -23,7 +23,10 @@ pub mod jobs;
 pub mod plan;
 pub mod report;
 
-use super::{backtest, AllocationPolicy, BacktestResult, BacktestSettings, DailyRecord, Metrics};
+use super::{
+    backtest, record_metrics, AllocationPolicy, BacktestResult, BacktestSettings, DailyRecord,
+    Metrics,
+};
 use crate::env::portfolio::LOOKBACK;
 use crate::error::{Error, Result};
 use crate::market::file::parse_iso_date;
@@ -274,6 +277,32 @@ pub fn scoring_market(market: &Market, period: &Period) -> Result<Market> {
     Ok(market.slice(first - LOOKBACK..end))
 }
 
+/// The markets on which one fold's validation and test periods are scored (each from
+/// [`scoring_market`]), cut once for every run of the fold.
+#[derive(Debug, Clone)]
+pub struct FoldMarkets {
+    /// The validation period's market.
+    pub validation: Market,
+    /// The test period's market.
+    pub test: Market,
+}
+
+impl FoldMarkets {
+    /// The markets of `fold`'s validation and test periods on `market`.
+    ///
+    /// Fails, naming the fold and the period, where [`scoring_market`] fails.
+    pub fn of(market: &Market, fold: &Fold) -> Result<Self> {
+        let cut = |name: &str, period: &Period| {
+            scoring_market(market, period)
+                .map_err(|e| Error::Argument(format!("fold {}, {name} period: {e}", fold.name())))
+        };
+        Ok(Self {
+            validation: cut("validation", &fold.validation)?,
+            test: cut("test", &fold.test)?,
+        })
+    }
+}
+
 /// The Sharpe ratio by which candidates are ranked: a ruined or flat record (no ratio) ranks
 /// below every other.
 pub fn ranking_sharpe(metrics: &Metrics) -> f64 {
@@ -327,15 +356,7 @@ pub fn stitch(name: &str, parts: &[&BacktestResult]) -> BacktestResult {
             break;
         }
     }
-    let column = |f: fn(&DailyRecord) -> f64| days.iter().map(f).collect::<Vec<f64>>();
-    let mut metrics = Metrics::compute(
-        &column(|d| d.portfolio_return),
-        &column(|d| d.turnover),
-        &column(|d| d.reward),
-    );
-    if ruined_on.is_some() {
-        metrics = metrics.ruined();
-    }
+    let metrics = record_metrics(&days, ruined_on.is_some());
     BacktestResult {
         name: name.to_string(),
         tickers: parts[0].tickers.clone(),
