@@ -200,15 +200,21 @@ impl<M: ActorCritic> BookLearner<M> {
     /// targets, the actor's step, then the critic's step on the trunk the actor has moved.
     fn train_shared_on(&mut self, batch: &[Transition]) -> Result<Losses> {
         let model = &self.model;
-        let observations = model.input_tensor(&stacked(batch.iter().map(|t| &t.observation)))?;
-        let next = model.input_tensor(&stacked(batch.iter().map(|t| &t.next_observation)))?;
-        // One pass of the trunk gives the policy and V(s); another gives V(s').
-        let (mean, variance, values) = model.policy_and_value(&observations)?;
-        let next_values = values_of(&model.value(&next)?)?;
-        let (targets, advantages) = self.targets(batch, &values_of(&values)?, &next_values);
+        let n = batch.len();
+        // States s and s' stacked: one pass of the trunk, which reads its weights once per
+        // step for both, gives the policy at s, V(s) and V(s'). No loss reads the s' rows of
+        // the policy, so their gradient is zero and the trunk's backward pass skips them.
+        let states = batch.iter().map(|t| &t.observation);
+        let next_states = batch.iter().map(|t| &t.next_observation);
+        let stacked_states = model.input_tensor(&stacked(states.chain(next_states)))?;
+        let (mean, variance, values) = model.policy_and_value(&stacked_states)?;
+        let v = values_of(&values)?;
+        let (targets, advantages) = self.targets(batch, &v[..n], &v[n..]);
+        let (mean, variance) = (mean.narrow(0, 0, n)?, variance.narrow(0, 0, n)?);
         let actor_loss = self.actor_loss(batch, &mean, &variance, &advantages)?;
         let actor_value = finite_value(&actor_loss, "actor loss")?;
         self.optimizers.apply_actor(&actor_loss.backward()?)?;
+        let observations = stacked_states.narrow(0, 0, n)?;
         let critic_loss = critic_loss(&self.model.value(&observations)?, &targets)?;
         let critic_value = finite_value(&critic_loss, "critic loss")?;
         self.optimizers.apply_critic(&critic_loss.backward()?)?;
@@ -372,6 +378,61 @@ mod tests {
         )
         .unwrap();
         opt.step(&loss.backward().unwrap()).unwrap();
+    }
+
+    #[test]
+    fn fused_and_composed_dense_layers_train_the_book_agent_alike() {
+        use crate::env::Env;
+        // The same learner twice, one with candle's composed dense layers, fed the same
+        // Pendulum transitions for 200 updates: the weights stay within 1e-6 (f32).
+        let config = Config::preset("book").unwrap();
+        let spec = crate::run::EnvSpec::pendulum_from(&config);
+        let learner = |fused: bool| {
+            let mut model = crate::run::new_model(&spec.make(), &config).unwrap();
+            model.set_fused(fused);
+            BookLearner::new(model, config.book_settings(), &config.optimization())
+        };
+        let (mut fused, mut composed) = (learner(true), learner(false));
+        let mut env = spec.make();
+        let mut observation = env.reset(Some(3));
+        let (mut rng, mut rng_fused, mut rng_composed) = (
+            ChaCha8Rng::seed_from_u64(1),
+            ChaCha8Rng::seed_from_u64(2),
+            ChaCha8Rng::seed_from_u64(2),
+        );
+        for _ in 0..200 {
+            let (_, action) = fused.model.sample(&observation, &mut rng).unwrap();
+            let step = env.step(&action);
+            let t = Transition {
+                observation,
+                action,
+                reward: step.reward * config.reward_scale,
+                next_observation: step.observation.clone(),
+                done: step.done(),
+            };
+            fused.observe_and_train(t.clone(), &mut rng_fused).unwrap();
+            composed.observe_and_train(t, &mut rng_composed).unwrap();
+            observation = if step.done() {
+                env.reset(None)
+            } else {
+                step.observation
+            };
+        }
+        let (a, b) = (
+            snapshot(&fused.model.named_vars()),
+            snapshot(&composed.model.named_vars()),
+        );
+        for (x, y) in a.iter().flatten().zip(b.iter().flatten()) {
+            assert!(
+                (x - y).abs() <= 1e-6 * y.abs().max(1.0),
+                "fused {x} vs composed {y}"
+            );
+        }
+        assert_ne!(
+            a,
+            snapshot(&learner(true).model.named_vars()),
+            "the weights moved"
+        );
     }
 
     #[test]

@@ -1,14 +1,19 @@
 //! Dense (fully connected) layers with Keras-style initialisation ([`Dense`]), and the
-//! activations the reference uses after them ([`Activation`]), softplus among them as one
-//! candle operation with its own derivative.
+//! activations the reference uses after them ([`Activation`]). On the CPU a layer's forward pass
+//! is one fused candle operation with its own backward pass (the `fused` module); elsewhere,
+//! and as the reference the fused operation is tested against, it is composed of candle's own
+//! operations, softplus among them as one operation with its own derivative.
 //!
 //! Weights are drawn from the run's own seeded generator (candle's CPU generator cannot be
 //! seeded), so the same seed gives the same initial network on every machine.
 
+mod fused;
+
 use candle_core::{
-    backend::BackendStorage, CpuStorage, CustomOp1, DType, Device, Layout, Result, Shape, Tensor,
-    Var,
+    backend::BackendStorage, CpuStorage, CustomOp1, DType, Device, Error, Layout, Result, Shape,
+    Tensor, Var,
 };
+use fused::{DenseOp, Dims};
 use rand::Rng;
 
 /// The activation applied after a dense layer's affine map.
@@ -105,6 +110,10 @@ pub struct Dense {
     pub bias: Var,
     /// The activation after the affine map.
     pub activation: Activation,
+    /// Whether [`forward`](Self::forward) runs as one fused operation (on the CPU; the
+    /// default) or as candle's own operations (the reference the fused one is tested and
+    /// timed against; other devices always take it).
+    pub fused: bool,
 }
 
 impl Dense {
@@ -173,6 +182,7 @@ impl Dense {
             weight: Var::from_tensor(&weight)?,
             bias: Var::zeros(outputs, dtype, device)?,
             activation,
+            fused: true,
         })
     }
 
@@ -193,6 +203,48 @@ impl Dense {
 
     /// `activation(x W + b)` for a batch `x` of shape `(batch, inputs)`.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        self.forward_scaled(x, 1.0, 0.0)
+    }
+
+    /// `scale * activation(x W + b) + shift` for a batch `x` of shape `(batch, inputs)`: one
+    /// fused operation on the CPU (f32 or f64) unless [`fused`](Self::fused) is off, candle's
+    /// own operations otherwise.
+    pub fn forward_scaled(&self, x: &Tensor, scale: f64, shift: f64) -> Result<Tensor> {
+        if !self.fused || !x.device().is_cpu() {
+            return self.forward_composed(x, scale, shift);
+        }
+        let (rows, inputs) = x.dims2()?;
+        if inputs != self.inputs() {
+            return Err(Error::Msg(format!(
+                "dense {}: input {:?} does not fit (batch, {})",
+                self.name,
+                x.dims(),
+                self.inputs()
+            )));
+        }
+        let dims = Dims {
+            rows,
+            inputs,
+            outputs: self.outputs(),
+        };
+        let (weight, bias) = (self.weight.as_tensor(), self.bias.as_tensor());
+        match x.dtype() {
+            DType::F32 => x.apply_op3(
+                weight,
+                bias,
+                DenseOp::<f32>::new(dims, self.activation, scale, shift),
+            ),
+            DType::F64 => x.apply_op3(
+                weight,
+                bias,
+                DenseOp::<f64>::new(dims, self.activation, scale, shift),
+            ),
+            _ => self.forward_composed(x, scale, shift),
+        }
+    }
+
+    /// [`forward_scaled`](Self::forward_scaled) composed of candle's own operations.
+    pub fn forward_composed(&self, x: &Tensor, scale: f64, shift: f64) -> Result<Tensor> {
         let product = x.matmul(self.weight.as_tensor())?;
         let rows = x.dim(0)?;
         let z = if rows == 1 {
@@ -200,13 +252,17 @@ impl Dense {
         } else {
             // For a batch the bias enters as `ones (batch, 1) . b (1, outputs)`: the same
             // values, but its gradient is then one matrix product, where candle sums a
-            // broadcast's gradient over the batch with a slow strided reduction (a fifth of a
-            // PPO run's time). A single row (the book learner) keeps the cheaper broadcast.
+            // broadcast's gradient over the batch with a slow strided reduction.
             let ones = Tensor::ones((rows, 1), x.dtype(), x.device())?;
             let bias = self.bias.as_tensor().reshape((1, self.outputs()))?;
             (product + ones.matmul(&bias)?)?
         };
-        self.activation.apply(&z)
+        let y = self.activation.apply(&z)?;
+        if scale == 1.0 && shift == 0.0 {
+            Ok(y)
+        } else {
+            y.affine(scale, shift)
+        }
     }
 
     /// A copy with variables of its own.
@@ -216,6 +272,7 @@ impl Dense {
             weight: Var::from_tensor(&self.weight.as_tensor().copy()?)?,
             bias: Var::from_tensor(&self.bias.as_tensor().copy()?)?,
             activation: self.activation,
+            fused: self.fused,
         })
     }
 
@@ -281,6 +338,7 @@ mod tests {
             weight: Var::from_tensor(&w).unwrap(),
             bias: Var::new(&[0.5f64, -4.0], &Device::Cpu).unwrap(),
             activation: Activation::Relu,
+            fused: true,
         };
         let x = Tensor::new(&[[1.0f64, 1.0]], &Device::Cpu).unwrap();
         let y: Vec<Vec<f64>> = layer.forward(&x).unwrap().to_vec2().unwrap();

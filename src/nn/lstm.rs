@@ -12,9 +12,9 @@
 //! and a zero initial state.
 
 mod activation;
+mod cell;
 mod element;
 mod gemv;
-mod matmul;
 mod op;
 mod output;
 

@@ -10,8 +10,10 @@
 //! - [`normalize`]: running statistics for observations and rewards;
 //! - [`optim`]: the Adam and RMSprop optimisers and the global gradient norm.
 
+mod cpu;
 pub mod dense;
 pub mod lstm;
+pub(crate) mod matmul;
 pub mod normalize;
 pub mod optim;
 pub mod summary;

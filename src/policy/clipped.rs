@@ -11,11 +11,12 @@
 //! `mean_i max((V_i - R_i)^2, (old_V_i + clip(V_i - old_V_i, -eps_v, eps_v) - R_i)^2)`.
 
 use super::gaussian::{
-    entropy, log_density, storage, tensor_like, values, LogDensity, MeanVarianceLoss,
+    entropy, log_density, scalar_of, storage, tensor_like, values, LogDensity, MeanVarianceLoss,
     MeanVarianceOp,
 };
+use super::tensors::values_of;
 use candle_core::{
-    backend::BackendStorage, CpuStorage, CustomOp1, DType, Error, Layout, Result, Shape, Tensor,
+    backend::BackendStorage, CpuStorage, CustomOp1, Error, Layout, Result, Shape, Tensor,
 };
 
 /// The clipped surrogate loss as an operation on the `(batch, action_size)` mean and variance.
@@ -186,8 +187,8 @@ impl CustomOp1 for ClippedValueLoss {
     }
 
     fn bwd(&self, values: &Tensor, _loss: &Tensor, grad_loss: &Tensor) -> Result<Option<Tensor>> {
-        let g = grad_loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
-        let v: Vec<f64> = values.to_dtype(DType::F64)?.flatten_all()?.to_vec1()?;
+        let g = scalar_of(grad_loss)?;
+        let v = values_of(values)?;
         let (_, grad) = self.evaluate(&v);
         Ok(Some(tensor_like(
             values,

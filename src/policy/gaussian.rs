@@ -7,6 +7,7 @@
 //! batch-of-one training step. The derivatives are the closed forms below; the tests and
 //! `tests/gradients.rs` check them against finite differences.
 
+use super::tensors::values_of;
 use candle_core::{
     backend::BackendStorage, CpuStorage, CustomOp1, CustomOp2, DType, Error, Layout, Result, Shape,
     Tensor,
@@ -68,6 +69,17 @@ pub(super) fn values(storage: &CpuStorage, layout: &Layout, op: &str) -> Result<
     }
 }
 
+/// The value of a one-element tensor (a loss's gradient) as f64.
+pub(super) fn scalar_of(t: &Tensor) -> Result<f64> {
+    match values_of(t)?[..] {
+        [g] => Ok(g),
+        _ => Err(Error::Msg(format!(
+            "expected one value, got shape {:?}",
+            t.dims()
+        ))),
+    }
+}
+
 /// Builds a storage of `dtype` from f64 values.
 pub(super) fn storage(dtype: DType, xs: Vec<f64>) -> Result<CpuStorage> {
     match dtype {
@@ -79,7 +91,14 @@ pub(super) fn storage(dtype: DType, xs: Vec<f64>) -> Result<CpuStorage> {
 
 /// A tensor shaped like `like` holding `xs`.
 pub(super) fn tensor_like(like: &Tensor, xs: Vec<f64>) -> Result<Tensor> {
-    Tensor::from_vec(xs, like.shape(), like.device())?.to_dtype(like.dtype())
+    match like.dtype() {
+        // One tensor instead of two (a conversion): losses' backward passes are hot paths.
+        DType::F32 => {
+            let xs: Vec<f32> = xs.into_iter().map(|x| x as f32).collect();
+            Tensor::from_vec(xs, like.shape(), like.device())
+        }
+        _ => Tensor::from_vec(xs, like.shape(), like.device())?.to_dtype(like.dtype()),
+    }
 }
 
 /// The actor's loss `-sum_i sum_j (log_prob_ij * advantage_i + entropy_coef * entropy_ij)`,
@@ -150,9 +169,8 @@ impl<L: MeanVarianceLoss> CustomOp2 for MeanVarianceOp<L> {
         _loss: &Tensor,
         grad_loss: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>)> {
-        let to_vec = |t: &Tensor| t.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>();
-        let g = grad_loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
-        let (_, d_mean, d_variance) = self.0.evaluate(&to_vec(mean)?, &to_vec(variance)?);
+        let g = scalar_of(grad_loss)?;
+        let (_, d_mean, d_variance) = self.0.evaluate(&values_of(mean)?, &values_of(variance)?);
         let scale = |xs: Vec<f64>| xs.into_iter().map(|x| x * g).collect();
         Ok((
             Some(tensor_like(mean, scale(d_mean))?),
@@ -220,8 +238,8 @@ impl CustomOp1 for CriticLoss {
     }
 
     fn bwd(&self, values: &Tensor, _loss: &Tensor, grad_loss: &Tensor) -> Result<Option<Tensor>> {
-        let g = grad_loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
-        let v: Vec<f64> = values.to_dtype(DType::F64)?.flatten_all()?.to_vec1()?;
+        let g = scalar_of(grad_loss)?;
+        let v = values_of(values)?;
         let n = self.targets.len() as f64;
         let mut grad = vec![0.0; v.len()];
         for (i, t) in self.targets.iter().enumerate() {

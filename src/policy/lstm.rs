@@ -135,6 +135,36 @@ impl LstmActorCritic {
         &self.shape
     }
 
+    /// The trunk's LSTM layers, input side first.
+    pub fn trunk_layers(&self) -> &[Lstm] {
+        &self.trunk
+    }
+
+    /// The actor head's dense layers: the relu layer, then the mean and the variance layers
+    /// (both of which read it).
+    pub fn actor_head(&self) -> [&Dense; 3] {
+        [&self.actor_hidden, &self.mean, &self.variance]
+    }
+
+    /// The critic head's dense layers: the relu layer, then the value layer.
+    pub fn critic_head(&self) -> [&Dense; 2] {
+        [&self.critic_hidden, &self.value]
+    }
+
+    /// Runs the heads' dense layers fused (the default) or composed of candle's own operations
+    /// (the reference; see [`Dense::fused`]). The LSTM layers are always fused.
+    pub fn set_fused(&mut self, fused: bool) {
+        for layer in [
+            &mut self.actor_hidden,
+            &mut self.mean,
+            &mut self.variance,
+            &mut self.critic_hidden,
+            &mut self.value,
+        ] {
+            layer.fused = fused;
+        }
+    }
+
     /// The trunk's features `(batch, last units)` for an input `(batch, lookback, stocks)`.
     fn features(&self, input: &Tensor) -> Result<Tensor> {
         let last = self.trunk.len() - 1;
@@ -153,7 +183,7 @@ impl LstmActorCritic {
     fn heads_policy(&self, features: &Tensor) -> Result<(Tensor, Tensor)> {
         let h = self.actor_hidden.forward(features)?;
         let mean = self.mean.forward(&h)?;
-        let variance = self.variance.forward(&h)?.affine(1.0, MIN_VARIANCE)?;
+        let variance = self.variance.forward_scaled(&h, 1.0, MIN_VARIANCE)?;
         Ok((mean, variance))
     }
 

@@ -115,11 +115,11 @@ impl MlpActor {
     fn forward_with_features(&self, observations: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
         let h = through(&self.hidden, observations)?;
         let mean = match self.mean.activation {
-            Activation::Tanh => self.mean.forward(&h)?.affine(self.action_bound, 0.0)?,
+            Activation::Tanh => self.mean.forward_scaled(&h, self.action_bound, 0.0)?,
             _ => self.mean.forward(&h)?,
         };
         let variance = match &self.spread {
-            SpreadParams::Head(head) => head.forward(&h)?.affine(1.0, MIN_VARIANCE)?,
+            SpreadParams::Head(head) => head.forward_scaled(&h, 1.0, MIN_VARIANCE)?,
             SpreadParams::LogStd(log_std) => log_std
                 .as_tensor()
                 .affine(2.0, 0.0)?
@@ -273,6 +273,28 @@ impl MlpActorCritic {
     /// The shape it was built with.
     pub fn shape(&self) -> &MlpShape {
         &self.shape
+    }
+
+    /// Runs every dense layer fused (the default) or composed of candle's own operations (the
+    /// reference; see [`Dense::fused`]).
+    pub fn set_fused(&mut self, fused: bool) {
+        let actor = &mut self.actor;
+        let spread_head = match &mut actor.spread {
+            SpreadParams::Head(head) => Some(head),
+            _ => None,
+        };
+        let layers = actor
+            .hidden
+            .iter_mut()
+            .chain([&mut actor.mean])
+            .chain(spread_head);
+        let critic = &mut self.critic;
+        for layer in layers
+            .chain(critic.hidden.iter_mut())
+            .chain([&mut critic.value])
+        {
+            layer.fused = fused;
+        }
     }
 
     /// The actor's variables (for its optimiser).

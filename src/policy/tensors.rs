@@ -2,10 +2,26 @@
 //! actor-critic: [`values_of`] reads a tensor out as f64 values, [`rows_tensor`] builds a
 //! `(rows, row_size)` tensor of any dtype from them.
 
-use candle_core::{DType, Device, Result, Tensor};
+use candle_core::{CpuStorage, DType, Device, Result, Storage, Tensor};
 
 /// The entries of an f32 or f64 tensor as f64 values, row after row.
+///
+/// A contiguous tensor on the CPU is read straight from its storage; `flatten_all` and
+/// `to_vec1` would build two tensors first, and this is on every hot path (values, losses'
+/// backward passes).
 pub fn values_of(t: &Tensor) -> Result<Vec<f64>> {
+    {
+        let (storage, layout) = t.storage_and_layout();
+        if let (Storage::Cpu(cpu), Some((start, end))) = (&*storage, layout.contiguous_offsets()) {
+            match cpu {
+                CpuStorage::F32(xs) => {
+                    return Ok(xs[start..end].iter().map(|&x| f64::from(x)).collect())
+                }
+                CpuStorage::F64(xs) => return Ok(xs[start..end].to_vec()),
+                _ => {}
+            }
+        }
+    }
     match t.dtype() {
         DType::F32 => Ok(t
             .flatten_all()?

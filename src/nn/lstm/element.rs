@@ -1,9 +1,9 @@
 //! The element types the LSTM kernels run on, f32 and f64 ([`Element`]): their gate
-//! activations and the batch-of-one vector-matrix products of the recurrence, with the
-//! `gemm` fallbacks of those products.
+//! activations and the vector-matrix products of the recurrence for batches of one and two,
+//! with the `gemm` fallbacks of those products.
 
-use super::matmul::{matmul, Scalar, View, ViewMut};
 use super::{activation, gemv};
+use crate::nn::matmul::{matmul, Scalar, View, ViewMut};
 
 /// The element types the kernels run on: f32 and f64.
 ///
@@ -19,6 +19,13 @@ pub(super) trait Element: Scalar {
     /// `z += h R` for a row vector `h` (`n`), a row-major `R` (`n x G`) and `z` (`G`).
     fn add_vec_mat(z: &mut [Self], h: &[Self], r: &[Self]) {
         gemm_add_vec_mat(z, h, r);
+    }
+
+    /// [`add_vec_mat`](Self::add_vec_mat) for two rows at once (a batch of two), each row
+    /// getting the sums it would get alone.
+    fn add_two_vecs_mat([z0, z1]: [&mut [Self]; 2], [h0, h1]: [&[Self]; 2], r: &[Self]) {
+        Self::add_vec_mat(z0, h0, r);
+        Self::add_vec_mat(z1, h1, r);
     }
 
     /// `dh = dz R^T` for a row vector `dz` (`G`), a row-major `R` (`n x G`) and `dh` (`n`).
@@ -63,6 +70,13 @@ impl Element for f32 {
     fn add_vec_mat(z: &mut [Self], h: &[Self], r: &[Self]) {
         if !gemv::add_vec_mat(z, h, r) {
             gemm_add_vec_mat(z, h, r);
+        }
+    }
+
+    fn add_two_vecs_mat([z0, z1]: [&mut [Self]; 2], [h0, h1]: [&[Self]; 2], r: &[Self]) {
+        if !gemv::add_two_vecs_mat([&mut *z0, &mut *z1], [h0, h1], r) {
+            gemm_add_vec_mat(z0, h0, r);
+            gemm_add_vec_mat(z1, h1, r);
         }
     }
 

@@ -36,6 +36,34 @@ pub(super) fn add_vec_mat(z: &mut [f32], h: &[f32], r: &[f32]) -> bool {
     false
 }
 
+/// [`add_vec_mat`] for two rows at once, `z0 += h0 R` and `z1 += h1 R`, reading `R` once for
+/// both (a batch of two: the book's `V(s)` and `V(s')`). Each row's sums are those
+/// [`add_vec_mat`] computes, to the bit. Returns `false`, leaving both alone, where AVX2 and
+/// FMA are missing.
+pub(super) fn add_two_vecs_mat(
+    [z0, z1]: [&mut [f32]; 2],
+    [h0, h1]: [&[f32]; 2],
+    r: &[f32],
+) -> bool {
+    let (n, g) = (h0.len(), z0.len());
+    assert!(
+        h1.len() == n && z1.len() == g && r.len() == n * g,
+        "vector-matrix product: rows of {} and {} inputs, {} and {} outputs, for R of {}",
+        n,
+        h1.len(),
+        g,
+        z1.len(),
+        r.len()
+    );
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has AVX2 and FMA (checked above); the lengths were checked.
+        unsafe { add_two_vecs_mat_avx2([z0, z1], [h0, h1], r) };
+        return true;
+    }
+    false
+}
+
 /// `dh = dz R^T` for `dz` of length `g`, `R` row-major `n x g` and `dh` of length `n`.
 /// Returns `false`, leaving `dh` alone, where AVX2 and FMA are missing.
 pub(super) fn vec_mat_t(dh: &mut [f32], dz: &[f32], r: &[f32]) -> bool {
@@ -103,6 +131,80 @@ unsafe fn add_vec_mat_avx2(z: &mut [f32], h: &[f32], r: &[f32]) {
             .enumerate()
             .map(|(k, &hk)| hk * r[k * g + c])
             .sum::<f32>();
+    }
+}
+
+/// [`add_columns`] for two rows: `z_b[c0 .. c0 + 8V] += h_b R[.., c0 .. c0 + 8V]`, with
+/// `2V` accumulators and one load of each element of `R` for both.
+///
+/// Safety: AVX2 and FMA are available, `c0 + 8V <= g`, `h_b.len() * g <= r.len()`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn add_columns_two<const V: usize>(
+    [z0, z1]: [&mut [f32]; 2],
+    [h0, h1]: [&[f32]; 2],
+    r: &[f32],
+    c0: usize,
+) {
+    let g = z0.len();
+    let (zp0, zp1, rp) = (
+        z0.as_mut_ptr().add(c0),
+        z1.as_mut_ptr().add(c0),
+        r.as_ptr().add(c0),
+    );
+    let mut acc0 = [_mm256_setzero_ps(); V];
+    let mut acc1 = [_mm256_setzero_ps(); V];
+    for q in 0..V {
+        acc0[q] = _mm256_loadu_ps(zp0.add(8 * q));
+        acc1[q] = _mm256_loadu_ps(zp1.add(8 * q));
+    }
+    for (k, (&a, &b)) in h0.iter().zip(h1).enumerate() {
+        let (a, b) = (_mm256_set1_ps(a), _mm256_set1_ps(b));
+        let row = rp.add(k * g);
+        for q in 0..V {
+            let w = _mm256_loadu_ps(row.add(8 * q));
+            acc0[q] = _mm256_fmadd_ps(a, w, acc0[q]);
+            acc1[q] = _mm256_fmadd_ps(b, w, acc1[q]);
+        }
+    }
+    for q in 0..V {
+        _mm256_storeu_ps(zp0.add(8 * q), acc0[q]);
+        _mm256_storeu_ps(zp1.add(8 * q), acc1[q]);
+    }
+}
+
+/// Safety: AVX2 and FMA are available, `r.len() == h_b.len() * z_b.len()`, the rows of equal
+/// lengths.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn add_two_vecs_mat_avx2([z0, z1]: [&mut [f32]; 2], h: [&[f32]; 2], r: &[f32]) {
+    let g = z0.len();
+    let mut c0 = 0;
+    while c0 + 48 <= g {
+        add_columns_two::<6>([&mut *z0, &mut *z1], h, r, c0);
+        c0 += 48;
+    }
+    if c0 + 32 <= g {
+        add_columns_two::<4>([&mut *z0, &mut *z1], h, r, c0);
+        c0 += 32;
+    }
+    if c0 + 16 <= g {
+        add_columns_two::<2>([&mut *z0, &mut *z1], h, r, c0);
+        c0 += 16;
+    }
+    if c0 + 8 <= g {
+        add_columns_two::<1>([&mut *z0, &mut *z1], h, r, c0);
+        c0 += 8;
+    }
+    // The remaining columns as `add_vec_mat_avx2` takes them.
+    for (z, h) in [(z0, h[0]), (z1, h[1])] {
+        for (c, z) in z.iter_mut().enumerate().skip(c0) {
+            *z += h
+                .iter()
+                .enumerate()
+                .map(|(k, &hk)| hk * r[k * g + c])
+                .sum::<f32>();
+        }
     }
 }
 
@@ -194,6 +296,12 @@ mod tests {
             for (a, b) in z.iter().zip(&expected) {
                 assert!((a - b).abs() < 1e-4, "{n}x{g}: {a} vs {b}");
             }
+            // Two rows at once give each row's single-row sums, to the bit.
+            let (h1, mut z0, mut z1) = (data(n, 0.53), data(g, 0.05), data(g, 0.21));
+            let (mut alone0, mut alone1) = (z0.clone(), z1.clone());
+            assert!(add_vec_mat(&mut alone0, &h, &r) && add_vec_mat(&mut alone1, &h1, &r));
+            assert!(add_two_vecs_mat([&mut z0, &mut z1], [&h, &h1], &r));
+            assert_eq!((z0, z1), (alone0, alone1), "{n}x{g}");
             let mut dh = vec![0.0; n];
             assert!(vec_mat_t(&mut dh, &dz, &r));
             for (k, got) in dh.iter().enumerate() {

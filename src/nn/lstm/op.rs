@@ -51,12 +51,12 @@
 //! `db`. The layer builds `[W; b]` with one `cat` (a copy of the weights, a few microseconds);
 //! candle's backward of `cat` hands each part its rows of the gradient.
 
+use super::cell::{cell_backward, cell_forward};
 use super::element::Element;
-use super::matmul::{matmul, View, ViewMut};
 use super::output::LstmOutput;
-use candle_core::{
-    CpuStorage, CustomOp3, Error, Layout, Result, Shape, Storage, Tensor, WithDType,
-};
+use crate::nn::cpu::{cpu_slice, storage_slice};
+use crate::nn::matmul::{matmul, View, ViewMut};
+use candle_core::{CpuStorage, CustomOp3, Error, Layout, Result, Shape, Tensor};
 use std::sync::Mutex;
 
 /// The sizes of one application of the layer.
@@ -122,57 +122,6 @@ impl<T> LstmOp<T> {
     }
 }
 
-/// The contiguous elements of a CPU storage under `layout`, checked to number `expected`.
-fn cpu_slice<'a, T: WithDType>(
-    storage: &'a CpuStorage,
-    layout: &Layout,
-    expected: usize,
-    what: &str,
-) -> Result<&'a [T]> {
-    let (start, end) = layout
-        .contiguous_offsets()
-        .ok_or_else(|| Error::Msg(format!("fused lstm: the {what} is not contiguous")))?;
-    if end - start != expected {
-        return Err(Error::Msg(format!(
-            "fused lstm: the {what} has {} elements, expected {expected}",
-            end - start
-        )));
-    }
-    Ok(&T::cpu_storage_as_slice(storage)?[start..end])
-}
-
-/// The CPU storage of a tensor that an operation received (the guard keeps it readable).
-fn cpu_storage<'a>(storage: &'a Storage, what: &str) -> Result<&'a CpuStorage> {
-    match storage {
-        Storage::Cpu(cpu) => Ok(cpu),
-        _ => Err(Error::Msg(format!(
-            "fused lstm: the {what} is not on the CPU"
-        ))),
-    }
-}
-
-/// One step of the cell for one batch row, in one pass over the units: activates the
-/// pre-activations `z = [i | f | g | o]` in place and writes `c_t`, `tanh(c_t)` and `h_t`.
-/// Every unit does the same arithmetic, so in f32 the loop runs on SIMD lanes.
-fn cell_forward<T: Element>(z: &mut [T], c_prev: &[T], c: &mut [T], c_tanh: &mut [T], h: &mut [T]) {
-    let n = c.len();
-    let (z_i, rest) = z.split_at_mut(n);
-    let (z_f, rest) = rest.split_at_mut(n);
-    let (z_g, z_o) = rest.split_at_mut(n);
-    // Equal lengths up front let the compiler drop the bounds checks in the loop.
-    let (z_o, c_prev, c_tanh, h) = (&mut z_o[..n], &c_prev[..n], &mut c_tanh[..n], &mut h[..n]);
-    for j in 0..n {
-        let i = z_i[j].sigmoid();
-        let f = z_f[j].sigmoid();
-        let g = z_g[j].tanh();
-        let o = z_o[j].sigmoid();
-        (z_i[j], z_f[j], z_g[j], z_o[j]) = (i, f, g, o);
-        c[j] = f * c_prev[j] + i * g;
-        c_tanh[j] = c[j].tanh();
-        h[j] = o * c_tanh[j];
-    }
-}
-
 /// The forward pass over all steps (see the module documentation).
 fn forward<T: Element>(d: Dims, x: &[T], kernel_and_bias: &[T], recurrent: &[T]) -> Trajectory<T> {
     let (n, g4, rows) = (d.units, d.gates(), d.rows());
@@ -200,6 +149,20 @@ fn forward<T: Element>(d: Dims, x: &[T], kernel_and_bias: &[T], recurrent: &[T])
             T::add_vec_mat(
                 &mut gates[t * g4..(t + 1) * g4],
                 &hidden[(t - 1) * n..t * n],
+                recurrent,
+            );
+        } else if t > 0 && d.batch == 2 {
+            // The same for both rows, reading R once (batch row 1 starts T rows on).
+            let (first, second) = gates.split_at_mut(d.time * g4);
+            T::add_two_vecs_mat(
+                [
+                    &mut first[t * g4..(t + 1) * g4],
+                    &mut second[t * g4..(t + 1) * g4],
+                ],
+                [
+                    &hidden[(t - 1) * n..t * n],
+                    &hidden[(d.time + t - 1) * n..(d.time + t) * n],
+                ],
                 recurrent,
             );
         } else if t > 0 {
@@ -237,35 +200,18 @@ fn forward<T: Element>(d: Dims, x: &[T], kernel_and_bias: &[T], recurrent: &[T])
     }
 }
 
-/// One step back through the cell for one batch row (the equations of the module
-/// documentation). `dh` is the total gradient on `h_t`; `dc` comes in as the gradient on
-/// `c_t` from step `t + 1` and leaves as the gradient on `c_{t-1}`; `dz` receives `dZ_t`.
-fn cell_backward<T: Element>(
-    gates: &[T],
-    c_prev: &[T],
-    c_tanh: &[T],
-    dh: &[T],
-    dc: &mut [T],
-    dz: &mut [T],
-) {
-    let n = dc.len();
-    let one = T::one();
-    let (i, rest) = gates.split_at(n);
-    let (f, rest) = rest.split_at(n);
-    let (g, o) = rest.split_at(n);
-    let (dz_i, rest) = dz.split_at_mut(n);
-    let (dz_f, rest) = rest.split_at_mut(n);
-    let (dz_g, dz_o) = rest.split_at_mut(n);
-    let (o, c_prev, c_tanh, dh) = (&o[..n], &c_prev[..n], &c_tanh[..n], &dh[..n]);
-    for j in 0..n {
-        let (i, f, g, o, tc) = (i[j], f[j], g[j], o[j], c_tanh[j]);
-        let dc_t = dc[j] + dh[j] * o * (one - tc * tc);
-        dz_i[j] = dc_t * g * i * (one - i);
-        dz_f[j] = dc_t * c_prev[j] * f * (one - f);
-        dz_g[j] = dc_t * i * (one - g * g);
-        dz_o[j] = dh[j] * tc * o * (one - o);
-        dc[j] = dc_t * f;
-    }
+/// Which batch rows the output's gradient reaches: a row whose gradient is zero at every step
+/// (the `V(s')` row of the book's stacked pass, which no loss reads) has a zero gradient all
+/// the way back, and the backward pass skips it.
+fn rows_with_gradient<T: Element>(d: Dims, output: LstmOutput, grad_out: &[T]) -> Vec<bool> {
+    let per_row = match output {
+        LstmOutput::Sequence => d.time * d.units,
+        LstmOutput::Last => d.units,
+    };
+    grad_out
+        .chunks_exact(per_row)
+        .map(|row| row.iter().any(|&g| g != T::zero()))
+        .collect()
 }
 
 /// The gradients `(dX, d[W; b], dR)` of the loss, given its gradient `grad_out` on the
@@ -282,6 +228,9 @@ fn backward<T: Element>(
     want_x: bool,
 ) -> (Option<Vec<T>>, Vec<T>, Vec<T>) {
     let (n, g4, rows, steps) = (d.units, d.gates(), d.rows(), d.time);
+    let active = rows_with_gradient(d, output, grad_out);
+    let active_rows: Vec<usize> = (0..d.batch).filter(|&b| active[b]).collect();
+    let all_active = active_rows.len() == d.batch;
     let mut dz = vec![T::zero(); rows * g4];
     // dh: the gradient on h_t of every batch row; dc: the gradient on c_t carried back from
     // step t + 1. Both are zero past the last step.
@@ -289,7 +238,7 @@ fn backward<T: Element>(
     let mut dc = vec![T::zero(); d.batch * n];
     let zero_state = vec![T::zero(); n];
     for t in (0..steps).rev() {
-        for b in 0..d.batch {
+        for &b in &active_rows {
             let r = b * steps + t;
             let dh = &mut dh[b * n..(b + 1) * n];
             // The output's own gradient on h_t joins the one from step t + 1.
@@ -317,11 +266,19 @@ fn backward<T: Element>(
                 &mut dz[r * g4..(r + 1) * g4],
             );
         }
-        if t > 0 && d.batch == 1 {
-            // dh_{t-1} = dZ_t R^T (it replaces dh_t).
-            T::vec_mat_t(&mut dh, &dz[t * g4..(t + 1) * g4], recurrent);
-        } else if t > 0 {
-            // The same for every batch row at once.
+        if t == 0 {
+            continue;
+        }
+        if let [b] = active_rows[..] {
+            // dh_{t-1} = dZ_t R^T (it replaces dh_t), for the one row that has a gradient.
+            let r = b * steps + t;
+            T::vec_mat_t(
+                &mut dh[b * n..(b + 1) * n],
+                &dz[r * g4..(r + 1) * g4],
+                recurrent,
+            );
+        } else if !active_rows.is_empty() {
+            // The same for every batch row at once (a row without gradient stays zero).
             matmul(
                 ViewMut::rows(&mut dh, d.batch, n, n),
                 View::rows(&dz[t * g4..], d.batch, g4, steps * g4),
@@ -331,44 +288,57 @@ fn backward<T: Element>(
         }
     }
 
-    // [dW; db] = [X 1]^T dZ: one product for all steps, then the column sums of dZ.
+    // The products over all steps: for every batch row at once, or, where some rows have no
+    // gradient, for the steps of each row that has one (row b's steps are rows b T .. b T + T
+    // of every buffer).
+    let blocks: Vec<(usize, usize)> = if all_active {
+        vec![(0, rows)]
+    } else {
+        active_rows.iter().map(|&b| (b * steps, steps)).collect()
+    };
+
+    // [dW; db] = [X 1]^T dZ: one product per block, then the column sums of dZ.
     let (kernel, _) = kernel_and_bias.split_at(d.input * g4);
     let mut d_kernel_and_bias = vec![T::zero(); (d.input + 1) * g4];
     let (d_kernel, d_bias) = d_kernel_and_bias.split_at_mut(d.input * g4);
-    matmul(
-        ViewMut::rows(d_kernel, d.input, g4, g4),
-        View::transposed(x, d.input, rows, d.input),
-        View::rows(&dz, rows, g4, g4),
-        false,
-    );
-    for dz_row in dz.chunks_exact(g4) {
-        for (db, &dz) in d_bias.iter_mut().zip(dz_row) {
-            *db += dz;
+    for (i, &(first, count)) in blocks.iter().enumerate() {
+        matmul(
+            ViewMut::rows(d_kernel, d.input, g4, g4),
+            View::transposed(&x[first * d.input..], d.input, count, d.input),
+            View::rows(&dz[first * g4..], count, g4, g4),
+            i > 0,
+        );
+        for dz_row in dz[first * g4..(first + count) * g4].chunks_exact(g4) {
+            for (db, &dz) in d_bias.iter_mut().zip(dz_row) {
+                *db += dz;
+            }
         }
     }
 
     // dR = sum_t h_{t-1}^T dZ_t: per batch row, its outputs at steps 0..T-1 against its gate
     // gradients at steps 1..T (h_{-1} = 0 contributes nothing).
     let mut d_recurrent = vec![T::zero(); n * g4];
-    for b in 0..d.batch {
+    for (i, &b) in active_rows.iter().enumerate() {
         let first = b * steps;
         matmul(
             ViewMut::rows(&mut d_recurrent, n, g4, g4),
             View::transposed(&saved.hidden[first * n..], n, steps - 1, n),
             View::rows(&dz[(first + 1) * g4..], steps - 1, g4, g4),
-            b > 0,
+            i > 0,
         );
     }
 
     // dX = dZ W^T, only for an input that needs it (the first layer's is data).
     let dx = want_x.then(|| {
         let mut dx = vec![T::zero(); rows * d.input];
-        matmul(
-            ViewMut::rows(&mut dx, rows, d.input, d.input),
-            View::rows(&dz, rows, g4, g4),
-            View::transposed(kernel, g4, d.input, g4),
-            false,
-        );
+        for &(first, count) in &blocks {
+            matmul(
+                ViewMut::rows(&mut dx[first * d.input..], count, d.input, d.input),
+                View::rows(&dz[first * g4..], count, g4, g4),
+                View::transposed(kernel, g4, d.input, g4),
+                false,
+            );
+        }
         dx
     });
     (dx, d_kernel_and_bias, d_recurrent)
@@ -390,6 +360,9 @@ fn output_of<T: Element>(d: Dims, output: LstmOutput, saved: &Trajectory<T>) -> 
     }
 }
 
+/// The operation's name, in errors.
+const OP: &str = "fused lstm";
+
 impl<T: Element> CustomOp3 for LstmOp<T> {
     fn name(&self) -> &'static str {
         "fused-lstm"
@@ -406,14 +379,15 @@ impl<T: Element> CustomOp3 for LstmOp<T> {
     ) -> Result<(CpuStorage, Shape)> {
         let d = self.dims;
         let g4 = d.gates();
-        let x = cpu_slice::<T>(x, x_layout, d.rows() * d.input, "input")?;
+        let x = cpu_slice::<T>(x, x_layout, d.rows() * d.input, OP, "input")?;
         let kernel_and_bias = cpu_slice::<T>(
             kernel_and_bias,
             kernel_and_bias_layout,
             (d.input + 1) * g4,
+            OP,
             "kernel",
         )?;
-        let recurrent = cpu_slice::<T>(recurrent, recurrent_layout, d.units * g4, "recurrent")?;
+        let recurrent = cpu_slice::<T>(recurrent, recurrent_layout, d.units * g4, OP, "recurrent")?;
         let saved = forward(d, x, kernel_and_bias, recurrent);
         let (out, shape) = output_of(d, self.output, &saved);
         *self
@@ -440,33 +414,13 @@ impl<T: Element> CustomOp3 for LstmOp<T> {
             LstmOutput::Last => d.batch * d.units,
         };
         let (grad_storage, grad_layout) = grad_output.storage_and_layout();
-        let grad = cpu_slice::<T>(
-            cpu_storage(&grad_storage, "output gradient")?,
-            grad_layout,
-            out_len,
-            "output gradient",
-        )?;
+        let grad = storage_slice::<T>(&grad_storage, grad_layout, out_len, OP, "output gradient")?;
         let (x_storage, x_layout) = x.storage_and_layout();
-        let xs = cpu_slice::<T>(
-            cpu_storage(&x_storage, "input")?,
-            x_layout,
-            d.rows() * d.input,
-            "input",
-        )?;
+        let xs = storage_slice::<T>(&x_storage, x_layout, d.rows() * d.input, OP, "input")?;
         let (kb_storage, kb_layout) = kernel_and_bias.storage_and_layout();
-        let kb = cpu_slice::<T>(
-            cpu_storage(&kb_storage, "kernel")?,
-            kb_layout,
-            (d.input + 1) * g4,
-            "kernel",
-        )?;
+        let kb = storage_slice::<T>(&kb_storage, kb_layout, (d.input + 1) * g4, OP, "kernel")?;
         let (r_storage, r_layout) = recurrent.storage_and_layout();
-        let rs = cpu_slice::<T>(
-            cpu_storage(&r_storage, "recurrent")?,
-            r_layout,
-            d.units * g4,
-            "recurrent",
-        )?;
+        let rs = storage_slice::<T>(&r_storage, r_layout, d.units * g4, OP, "recurrent")?;
         let cache = self
             .saved
             .lock()

@@ -432,3 +432,61 @@ fn names_copies_and_shapes() {
     let tail = seq.narrow(1, 4, 1).unwrap().squeeze(1).unwrap();
     assert_eq!(values(&tail), values(&last));
 }
+
+/// Two stacked layers (the trunk's shape: every step into the second layer, its last step
+/// out) over `x`, f32, and the gradients of `sum(row 0 of the output * weights)`: the loss the
+/// book's actor takes on a stacked `[s; s']` pass, which reads row 0 only.
+fn stacked_trunk_gradients(layers: &[Lstm; 2], x: &Tensor, weights: &[f32]) -> Vec<Vec<f32>> {
+    let h = layers[0].forward(x, LstmOutput::Sequence).unwrap();
+    let out = layers[1].forward(&h, LstmOutput::Last).unwrap();
+    let w = Tensor::from_slice(weights, (1, weights.len()), &CPU).unwrap();
+    let loss = out
+        .narrow(0, 0, 1)
+        .unwrap()
+        .mul(&w)
+        .unwrap()
+        .sum_all()
+        .unwrap();
+    let grads = loss.backward().unwrap();
+    let mut all = vec![out.flatten_all().unwrap().to_vec1().unwrap()];
+    for layer in layers {
+        for v in layer.vars() {
+            let g = grads.get(v.as_tensor()).expect("a gradient");
+            all.push(g.flatten_all().unwrap().to_vec1().unwrap());
+        }
+    }
+    all
+}
+
+#[test]
+fn a_batch_of_two_gives_each_row_its_batch_of_one_results_and_skips_a_row_without_gradient() {
+    // Units whose gate columns take every block width of the two-row kernel (48, 40 = 32 + 8,
+    // 20 = 16 + 4 one at a time).
+    for units in [12, 10, 5] {
+        let mut r = rng(units as u64);
+        let layers = [
+            Lstm::keras_init("a", 3, units, &mut r, DType::F32, &CPU).unwrap(),
+            Lstm::keras_init("b", units, 7, &mut r, DType::F32, &CPU).unwrap(),
+        ];
+        let (time, input) = (6, 3);
+        let rows: Vec<f32> = random(&mut r, 2 * time * input)
+            .iter()
+            .map(|&v| v as f32)
+            .collect();
+        let pair = Tensor::from_slice(&rows, (2, time, input), &CPU).unwrap();
+        let first = pair.narrow(0, 0, 1).unwrap().contiguous().unwrap();
+        let second = pair.narrow(0, 1, 1).unwrap().contiguous().unwrap();
+        let weights: Vec<f32> = (0..7).map(|k| 0.5 - 0.2 * k as f32).collect();
+        let both = stacked_trunk_gradients(&layers, &pair, &weights);
+        let alone = stacked_trunk_gradients(&layers, &first, &weights);
+        let other = stacked_trunk_gradients(&layers, &second, &weights);
+        // The outputs: row 0 as alone, row 1 as the second window alone, to the bit.
+        assert_eq!(
+            both[0],
+            [alone[0].clone(), other[0].clone()].concat(),
+            "{units} units"
+        );
+        // The weights' gradients: only row 0 has one, so they are the single row's.
+        assert_eq!(both[1..], alone[1..], "{units} units");
+    }
+}

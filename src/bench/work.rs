@@ -1,0 +1,181 @@
+//! The arithmetic behind each row of `a2c bench`: the multiply-adds of the matrix products a
+//! measured unit performs, counted from the layers' shapes, so that the table can say how many
+//! multiply-adds per nanosecond were achieved and how far that is from the machine's limit.
+//!
+//! Only the matrix products are counted (the activations, the losses and the optimiser are
+//! linear in the number of weights or outputs, and small beside them). A backward pass does
+//! two products per forward product, the weights' gradient and the input's, except for the
+//! input of the first layer, which is data; an LSTM layer's recurrent product is needed both
+//! ways (the gradient flows back through time), its input projection only for the weights
+//! when its input is data.
+
+use crate::config::Config;
+use crate::nn::{Dense, Lstm};
+use crate::policy::{LstmActorCritic, MlpActorCritic};
+use std::ops::Add;
+
+/// Multiply-adds of the matrix products of a forward pass and of its backward pass.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Work {
+    /// The forward pass's.
+    pub forward: f64,
+    /// The backward pass's.
+    pub backward: f64,
+}
+
+impl Work {
+    /// Forward and backward together.
+    pub fn total(self) -> f64 {
+        self.forward + self.backward
+    }
+
+    /// The forward pass alone.
+    pub fn forward_only(self) -> f64 {
+        self.forward
+    }
+}
+
+impl Add for Work {
+    type Output = Work;
+
+    fn add(self, other: Work) -> Work {
+        Work {
+            forward: self.forward + other.forward,
+            backward: self.backward + other.backward,
+        }
+    }
+}
+
+/// A dense layer on `rows` rows; its backward pass computes the input's gradient when
+/// `input_gradient`.
+pub fn dense(layer: &Dense, rows: usize, input_gradient: bool) -> Work {
+    let product = (rows * layer.inputs() * layer.outputs()) as f64;
+    Work {
+        forward: product,
+        backward: if input_gradient { 2.0 } else { 1.0 } * product,
+    }
+}
+
+/// Dense layers on `rows` rows whose first reads data and the others read layers (so their
+/// inputs get gradients).
+pub fn dense_stack(layers: &[&Dense], rows: usize) -> Work {
+    layers
+        .iter()
+        .enumerate()
+        .map(|(i, layer)| dense(layer, rows, i > 0))
+        .fold(Work::default(), Add::add)
+}
+
+/// An LSTM layer over `batch` sequences of `time` steps: the input projection of every step
+/// and the recurrent product of every step but the first (whose state is zero).
+pub fn lstm(layer: &Lstm, batch: usize, time: usize, input_gradient: bool) -> Work {
+    let gates = 4 * layer.units();
+    let projection = (batch * time * layer.input_size() * gates) as f64;
+    let recurrent = (batch * (time - 1) * layer.units() * gates) as f64;
+    Work {
+        forward: projection + recurrent,
+        backward: if input_gradient { 2.0 } else { 1.0 } * projection + 2.0 * recurrent,
+    }
+}
+
+/// The trading agent's LSTM trunk over `batch` windows.
+pub fn trunk(model: &LstmActorCritic, batch: usize) -> Work {
+    let time = model.shape().lookback;
+    model
+        .trunk_layers()
+        .iter()
+        .enumerate()
+        .map(|(i, layer)| lstm(layer, batch, time, i > 0))
+        .fold(Work::default(), Add::add)
+}
+
+/// Heads of the trading agent on `rows` rows (they read the trunk, so every input gets a
+/// gradient).
+fn heads(layers: &[&Dense], rows: usize) -> Work {
+    layers
+        .iter()
+        .map(|layer| dense(layer, rows, true))
+        .fold(Work::default(), Add::add)
+}
+
+/// The book learner's step on Pendulum: the critic on `s` and `s'` stacked, the actor on `s`,
+/// one backward pass through both.
+pub fn book_step(model: &MlpActorCritic) -> f64 {
+    (dense_stack(&model.critic.layers(), 2) + dense_stack(&model.actor.layers(), 1)).total()
+}
+
+/// One act: the actor's forward pass on one observation.
+pub fn act(model: &MlpActorCritic) -> f64 {
+    dense_stack(&model.actor.layers(), 1).forward_only()
+}
+
+/// The trading agent's reference training step: trunk and both heads on one window, forward
+/// and backward.
+pub fn lstm_step(model: &LstmActorCritic) -> f64 {
+    let heads = heads(&model.actor_head(), 1) + heads(&model.critic_head(), 1);
+    (trunk(model, 1) + heads).total()
+}
+
+/// The book learner's update of the trading agent: the trunk and both heads on `s` and `s'`
+/// stacked, the actor's backward pass (the trunk for `s` alone, its `s'` row having no
+/// gradient), then the critic's forward and backward passes on `s`.
+pub fn lstm_book_update(model: &LstmActorCritic) -> f64 {
+    let (actor, critic) = (model.actor_head(), model.critic_head());
+    let pair = trunk(model, 2).forward + heads(&actor, 2).forward + heads(&critic, 2).forward;
+    let actor_backward = trunk(model, 1).backward + heads(&actor, 2).backward;
+    let critic_step = (trunk(model, 1) + heads(&critic, 1)).total();
+    pair + actor_backward + critic_step
+}
+
+/// One environment step of A2C or A3C training with `config`'s rollouts: the act (actor and
+/// critic on the observation), its share of the update (forward and backward on the
+/// transition) and of the bootstrap value (the critic once per rollout).
+pub fn on_policy_step(model: &MlpActorCritic, config: &Config) -> f64 {
+    let (actor, critic) = (
+        dense_stack(&model.actor.layers(), 1),
+        dense_stack(&model.critic.layers(), 1),
+    );
+    let act = actor.forward + critic.forward;
+    let update = (actor + critic).total();
+    act + update + critic.forward / config.n_steps as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    #[test]
+    fn the_book_step_is_counted_from_the_layer_shapes_by_hand() {
+        let config = Config::preset("book").unwrap();
+        let spec = crate::run::EnvSpec::pendulum_from(&config);
+        let model = crate::run::new_model(&spec.make(), &config).unwrap();
+        // Critic 3 -> 30 -> 1 on two rows: forward 2 (90 + 30); backward 2 (90 + 2 * 30).
+        // Actor 3 -> 30 -> {mean 1, variance 1} on one row: forward 90 + 30 + 30, backward
+        // 90 + 2 * 30 + 2 * 30.
+        let critic = 2.0 * (90.0 + 30.0) + 2.0 * (90.0 + 60.0);
+        let actor = (90.0 + 60.0) + (90.0 + 120.0);
+        assert_eq!(book_step(&model), critic + actor);
+        assert_eq!(act(&model), 150.0);
+    }
+
+    #[test]
+    fn an_lstm_layer_counts_its_projection_and_its_recurrence() {
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+        let layer = Lstm::keras_init(
+            "l",
+            3,
+            2,
+            &mut rng,
+            candle_core::DType::F32,
+            &candle_core::Device::Cpu,
+        )
+        .unwrap();
+        // 2 windows of 5 steps, 8 gate columns: projection 2*5*3*8 = 240, recurrence
+        // 2*4*2*8 = 128.
+        let w = lstm(&layer, 2, 5, false);
+        assert_eq!(w.forward, 368.0);
+        assert_eq!(w.backward, 240.0 + 256.0);
+        assert_eq!(lstm(&layer, 2, 5, true).backward, 480.0 + 256.0);
+    }
+}
