@@ -381,10 +381,10 @@ mod tests {
     }
 
     #[test]
-    fn fused_and_composed_dense_layers_train_the_book_agent_alike() {
+    fn fused_and_composed_dense_layers_train_the_book_agent_identically() {
         use crate::env::Env;
         // The same learner twice, one with candle's composed dense layers, fed the same
-        // Pendulum transitions for 200 updates: the weights stay within 1e-6 (f32).
+        // Pendulum transitions for 200 updates: the weights stay the same to the bit.
         let config = Config::preset("book").unwrap();
         let spec = crate::run::EnvSpec::pendulum_from(&config);
         let learner = |fused: bool| {

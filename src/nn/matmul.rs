@@ -7,9 +7,8 @@
 //! strides and nothing is copied. `gemm::gemm` takes raw pointers; [`matmul`] checks every
 //! view against its slice first, which is what makes the call sound.
 //!
-//! Small products (the book's 30-unit layers on a batch of one or two) skip `gemm`, whose
-//! set-up took longer than the arithmetic, for plain loops over the checked views (see
-//! [`matmul`] for which).
+//! The fused dense layer calls `gemm` exactly as candle's own matrix product does (same
+//! strides, destination not read), so that its results are candle's to the bit.
 
 use candle_core::WithDType;
 
@@ -99,21 +98,7 @@ impl<'a, T> ViewMut<'a, T> {
     }
 }
 
-/// The largest right-hand side, in elements, that [`matmul`] multiplies with plain loops when
-/// it is read row by row.
-const SMALL_RHS: usize = 2048;
-
-/// The largest product, in multiply-adds, that [`matmul`] computes as plain dot products.
-const SMALL_DOTS: usize = 1024;
-
 /// `dst = lhs @ rhs`, or `dst += lhs @ rhs` when `accumulate`, on one thread.
-///
-/// A row-major `rhs` of at most [`SMALL_RHS`] elements (a small layer's weights, whatever the
-/// batch) is multiplied with plain loops: the choice does not depend on the number of rows,
-/// so each row of the result is the same, to the bit, whether it is computed alone or in a
-/// batch (a batched evaluation scores exactly what one episode after another does). Other
-/// products of at most [`SMALL_DOTS`] multiply-adds are plain dot products; the rest go to
-/// `gemm`.
 ///
 /// Panics if the shapes do not chain; the callers derive every shape from validated
 /// dimensions, so that would be a bug in this module.
@@ -133,13 +118,10 @@ pub(crate) fn matmul<T: Scalar>(
         rhs.rows,
         rhs.cols
     );
-    let (m, n, k) = (dst.rows, dst.cols, lhs.cols);
-    if (rhs.col_stride == 1 && k * n <= SMALL_RHS) || m * n * k <= SMALL_DOTS {
-        small_matmul(dst, lhs, rhs, accumulate);
-        return;
-    }
     // `gemm` computes dst := alpha * dst + beta * lhs @ rhs, reading dst only when asked.
-    let (alpha, beta) = (T::one(), T::one());
+    // Without accumulation alpha is zero, as candle's own product passes it.
+    let alpha = if accumulate { T::one() } else { T::zero() };
+    let beta = T::one();
     // SAFETY: the three views were checked against their slices when built, so every element
     // gemm reads or writes is in bounds; `dst` is borrowed mutably, so it overlaps neither
     // operand, and its elements are distinct (row stride >= columns). `T` is a `Scalar`, so f32 or
@@ -166,45 +148,5 @@ pub(crate) fn matmul<T: Scalar>(
             false,
             gemm::Parallelism::None,
         );
-    }
-}
-
-/// [`matmul`] as plain loops, for small products. With `rhs` and `dst` in row-major order
-/// (the forward pass `x W`, the weight gradient `x^T dz`) each row of `dst` gathers rows of
-/// `rhs` scaled by one element of `lhs`, an inner loop over contiguous slices that the compiler
-/// vectorises; otherwise (`dz W^T`) each element is a dot product.
-fn small_matmul<T: Scalar>(
-    dst: ViewMut<'_, T>,
-    lhs: View<'_, T>,
-    rhs: View<'_, T>,
-    accumulate: bool,
-) {
-    let (m, n, k) = (dst.rows, dst.cols, lhs.cols);
-    let at = |v: &View<'_, T>, r: usize, c: usize| v.data[r * v.row_stride + c * v.col_stride];
-    if rhs.col_stride == 1 {
-        for r in 0..m {
-            let out = &mut dst.data[r * dst.row_stride..][..n];
-            if !accumulate {
-                out.fill(T::zero());
-            }
-            for j in 0..k {
-                let a = at(&lhs, r, j);
-                let row = &rhs.data[j * rhs.row_stride..][..n];
-                for (o, &b) in out.iter_mut().zip(row) {
-                    *o += a * b;
-                }
-            }
-        }
-    } else {
-        for r in 0..m {
-            for c in 0..n {
-                let mut sum = T::zero();
-                for j in 0..k {
-                    sum += at(&lhs, r, j) * at(&rhs, j, c);
-                }
-                let o = &mut dst.data[r * dst.row_stride + c];
-                *o = if accumulate { *o + sum } else { sum };
-            }
-        }
     }
 }

@@ -67,16 +67,23 @@ impl<T> DenseOp<T> {
     }
 }
 
-/// The element types of the fused layer: f32 and f64, with the hyperbolic tangent of the
-/// standard library (the one candle's `tanh` uses, so that fused and composed layers agree).
+/// The element types of the fused layer: f32 and f64, with the standard library's `tanh` and
+/// `exp` (the ones candle's `tanh` and sigmoid use, so that fused and composed layers agree to
+/// the bit).
 pub(super) trait Element: Scalar {
     /// `tanh(self)`.
     fn tanh(self) -> Self;
+    /// `exp(self)`.
+    fn exp(self) -> Self;
 }
 
 impl Element for f32 {
     fn tanh(self) -> Self {
         f32::tanh(self)
+    }
+
+    fn exp(self) -> Self {
+        f32::exp(self)
     }
 }
 
@@ -84,10 +91,14 @@ impl Element for f64 {
     fn tanh(self) -> Self {
         f64::tanh(self)
     }
+
+    fn exp(self) -> Self {
+        f64::exp(self)
+    }
 }
 
-/// The forward pass: the outputs `y` and the slopes `s` (see the module documentation), or
-/// no slopes for a linear layer, whose slope is `scale` everywhere.
+/// The forward pass: the outputs `y` and the slopes `activation'(z)` (see the module
+/// documentation), or no slopes for a linear layer, whose slope is 1 everywhere.
 fn forward<T: Element>(
     d: Dims,
     op: &DenseOp<T>,
@@ -95,8 +106,7 @@ fn forward<T: Element>(
     weight: &[T],
     bias: &[T],
 ) -> (Vec<T>, Option<Vec<T>>) {
-    // z = x W + 1 b: the product, then the bias, in the order the composed layer adds them
-    // (so that each row is the same whatever the batch, as the composed layer's is).
+    // z = x W + 1 b: the product, then the bias, as the composed layer adds them.
     let mut y = vec![T::zero(); d.rows * d.outputs];
     matmul(
         ViewMut::rows(&mut y, d.rows, d.outputs, d.outputs),
@@ -109,53 +119,58 @@ fn forward<T: Element>(
             *z += b;
         }
     }
-    let (scale, shift) = (T::from_f64(op.scale), T::from_f64(op.shift));
-    // Linear and relu layers (every hidden layer) stay in the layer's dtype, in loops the
-    // compiler vectorises; softplus (a head) goes through f64.
+    // Each activation and its slope as candle computes them, in the layer's dtype, except
+    // softplus, which the composed layer's own operation evaluates in f64.
     let slopes = match op.activation {
-        Activation::Linear => {
-            y.iter_mut().for_each(|z| *z = *z * scale + shift);
-            return (y, None);
-        }
+        Activation::Linear => None,
         // candle's relu passes the gradient where z >= 0.
-        Activation::Relu => y
-            .iter_mut()
-            .map(|z| {
-                let active = *z >= T::zero();
-                *z = if active { *z } else { T::zero() } * scale + shift;
-                if active {
-                    scale
-                } else {
-                    T::zero()
-                }
-            })
-            .collect(),
-        Activation::Tanh => y
-            .iter_mut()
-            .map(|z| {
-                // The slope as candle (and Keras and PyTorch) take it: from the rounded
-                // output, whose `1 - t^2` is what the composed layer differentiates in f32.
-                let t = z.tanh();
-                *z = t * scale + shift;
-                scale * (T::one() - t * t)
-            })
-            .collect(),
-        Activation::Softplus => y
-            .iter_mut()
-            .map(|z| {
-                let x = z.to_f64();
-                *z = T::from_f64(super::softplus_f64(x)) * scale + shift;
-                scale * T::from_f64(1.0 / (1.0 + (-x).exp()))
-            })
-            .collect(),
+        Activation::Relu => Some(
+            y.iter_mut()
+                .map(|z| {
+                    let active = *z >= T::zero();
+                    if !active {
+                        *z = T::zero();
+                    }
+                    if active {
+                        T::one()
+                    } else {
+                        T::zero()
+                    }
+                })
+                .collect(),
+        ),
+        // The slope from the output `t`: `1 - t^2`.
+        Activation::Tanh => Some(
+            y.iter_mut()
+                .map(|z| {
+                    *z = z.tanh();
+                    T::one() - *z * *z
+                })
+                .collect(),
+        ),
+        // The slope is the logistic sigmoid of z.
+        Activation::Softplus => Some(
+            y.iter_mut()
+                .map(|z| {
+                    let sigmoid = T::one() / ((T::zero() - *z).exp() + T::one());
+                    *z = T::from_f64(super::softplus_f64(z.to_f64()));
+                    sigmoid
+                })
+                .collect(),
+        ),
     };
-    (y, Some(slopes))
+    if op.scale != 1.0 || op.shift != 0.0 {
+        let (scale, shift) = (T::from_f64(op.scale), T::from_f64(op.shift));
+        y.iter_mut().for_each(|y| *y = *y * scale + shift);
+    }
+    (y, slopes)
 }
 
 /// The gradients `(dx, dW, db)` from the output's gradient `grad`, given the forward pass's
-/// slopes (`None`: `scale` everywhere); `dx` only when `want_x`.
+/// slopes (`None`: 1 everywhere); `dx` only when `want_x`. Every product and sum is the one
+/// candle's backward pass of the composed layer computes, in the same order.
 #[allow(clippy::too_many_arguments)]
-fn backward<T: Scalar>(
+fn backward<T: Element>(
     d: Dims,
     slopes: Option<&[T]>,
     scale: f64,
@@ -164,12 +179,17 @@ fn backward<T: Scalar>(
     grad: &[T],
     want_x: bool,
 ) -> (Option<Vec<T>>, Vec<T>, Vec<T>) {
+    // Through the affine map first (the gradient times the scale), then the activation.
+    let scale = T::from_f64(scale);
     let dz: Vec<T> = match slopes {
+        Some(slopes) if scale != T::one() => grad
+            .iter()
+            .zip(slopes)
+            .map(|(&g, &s)| (g * scale) * s)
+            .collect(),
         Some(slopes) => grad.iter().zip(slopes).map(|(&g, &s)| g * s).collect(),
-        None => {
-            let scale = T::from_f64(scale);
-            grad.iter().map(|&g| g * scale).collect()
-        }
+        None if scale != T::one() => grad.iter().map(|&g| g * scale).collect(),
+        None => grad.to_vec(),
     };
     let mut d_weight = vec![T::zero(); d.inputs * d.outputs];
     matmul(
@@ -178,12 +198,21 @@ fn backward<T: Scalar>(
         View::rows(&dz, d.rows, d.outputs, d.outputs),
         false,
     );
-    let mut d_bias = vec![T::zero(); d.outputs];
-    for row in dz.chunks_exact(d.outputs) {
-        for (db, &dz) in d_bias.iter_mut().zip(row) {
-            *db += dz;
-        }
-    }
+    // One row: the bias's gradient is dz itself. More: the composed layer adds the bias as
+    // `ones (rows, 1) . b`, whose gradient is the product `ones^T dz`.
+    let d_bias = if d.rows == 1 {
+        dz.clone()
+    } else {
+        let ones = vec![T::one(); d.rows];
+        let mut d_bias = vec![T::zero(); d.outputs];
+        matmul(
+            ViewMut::rows(&mut d_bias, 1, d.outputs, d.outputs),
+            View::transposed(&ones, 1, d.rows, 1),
+            View::rows(&dz, d.rows, d.outputs, d.outputs),
+            false,
+        );
+        d_bias
+    };
     let dx = want_x.then(|| {
         let mut dx = vec![T::zero(); d.rows * d.inputs];
         matmul(
@@ -363,10 +392,9 @@ mod tests {
         ]
     }
 
-    /// Checks that the fused and the composed layer give the same output and gradients, to
-    /// `tolerance` relative to the largest magnitude of each (a gradient sums terms over the
-    /// batch, so its rounding error scales with them, not with the sum).
-    fn fused_and_composed_agree(dtype: DType, tolerance: f64) {
+    /// Checks that the fused and the composed layer give the same output and gradients, bit
+    /// for bit.
+    fn fused_and_composed_agree(dtype: DType) {
         for activation in ACTIVATIONS {
             for rows in [1, 4] {
                 for (scale, shift) in [(1.0, 0.0), (2.0, 1e-4)] {
@@ -376,14 +404,12 @@ mod tests {
                     let composed = output_and_gradients(&layer, &x, scale, shift);
                     let parts = ["y", "dx", "dW", "db"];
                     for (what, (f, c)) in parts.iter().zip(fused.iter().zip(&composed)) {
-                        assert_eq!(f.len(), c.len());
-                        let size = c.iter().fold(1.0f64, |m, b| m.max(b.abs()));
-                        for (a, b) in f.iter().zip(c) {
-                            assert!(
-                                (a - b).abs() <= tolerance * size,
-                                "{activation:?}, {rows} rows, {what}: fused {a} vs composed {b}"
-                            );
-                        }
+                        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                        assert_eq!(
+                            bits(f),
+                            bits(c),
+                            "{activation:?}, {dtype:?}, {rows} rows, {what}: fused {f:?} vs composed {c:?}"
+                        );
                     }
                 }
             }
@@ -391,9 +417,9 @@ mod tests {
     }
 
     #[test]
-    fn the_fused_layer_agrees_with_the_composed_one_to_1e_6_in_f32_and_1e_12_in_f64() {
-        fused_and_composed_agree(DType::F32, 1e-6);
-        fused_and_composed_agree(DType::F64, 1e-12);
+    fn the_fused_layer_is_the_composed_one_to_the_bit_in_f32_and_f64() {
+        fused_and_composed_agree(DType::F32);
+        fused_and_composed_agree(DType::F64);
     }
 
     #[test]

@@ -2,28 +2,56 @@
 //! activations and the vector-matrix products of the recurrence for batches of one and two,
 //! with the `gemm` fallbacks of those products.
 
-use super::{activation, gemv};
+use super::activation;
+use super::gemv::{self, PackedColumns};
 use crate::nn::matmul::{matmul, Scalar, View, ViewMut};
+
+/// The recurrent kernel `R` (`n x G`, row-major) of one pass over a sequence, with the f32
+/// kernels' packed copy of it where they run (see [`PackedColumns`]).
+pub(super) struct Recurrent<'a, T> {
+    /// `R` itself.
+    pub rows: &'a [T],
+    packed: Option<PackedColumns>,
+}
+
+impl<'a, T: Element> Recurrent<'a, T> {
+    /// `rows`, an `n x g` matrix, prepared for the products of a pass.
+    pub(super) fn new(rows: &'a [T], n: usize, g: usize) -> Self {
+        Self {
+            rows,
+            packed: T::pack(rows, n, g),
+        }
+    }
+}
 
 /// The element types the kernels run on: f32 and f64.
 ///
 /// For f32 the activations are the vectorisable approximations of the `activation` module,
-/// for f64 (the gradient checks) the standard library's functions. The batch-of-one recurrent
-/// products use the `gemv` kernels in f32 and `gemm` otherwise.
+/// for f64 (the gradient checks) the standard library's functions. The recurrent products of
+/// batches of one and two use the `gemv` kernels in f32 and `gemm` otherwise.
 pub(super) trait Element: Scalar {
     /// The logistic function `1 / (1 + exp(-x))`.
     fn sigmoid(self) -> Self;
     /// The hyperbolic tangent.
     fn tanh(self) -> Self;
 
-    /// `z += h R` for a row vector `h` (`n`), a row-major `R` (`n x G`) and `z` (`G`).
-    fn add_vec_mat(z: &mut [Self], h: &[Self], r: &[Self]) {
-        gemm_add_vec_mat(z, h, r);
+    /// The packed copy of `r` (`n x g`) the forward kernels read, where they run.
+    fn pack(_r: &[Self], _n: usize, _g: usize) -> Option<PackedColumns> {
+        None
+    }
+
+    /// `z += h R` for a row vector `h` (`n`), `R` (`n x G`) and `z` (`G`).
+    fn add_vec_mat(z: &mut [Self], h: &[Self], r: &Recurrent<'_, Self>) {
+        gemm_add_vec_mat(z, h, r.rows);
     }
 
     /// [`add_vec_mat`](Self::add_vec_mat) for two rows at once (a batch of two), each row
     /// getting the sums it would get alone.
-    fn add_two_vecs_mat([z0, z1]: [&mut [Self]; 2], [h0, h1]: [&[Self]; 2], r: &[Self]) {
+    fn add_two_vecs_mat(
+        [z0, z1]: [&mut [Self]; 2],
+        [h0, h1]: [&[Self]; 2],
+        r: &Recurrent<'_, Self>,
+    ) {
         Self::add_vec_mat(z0, h0, r);
         Self::add_vec_mat(z1, h1, r);
     }
@@ -67,16 +95,28 @@ impl Element for f32 {
         activation::tanh(self)
     }
 
-    fn add_vec_mat(z: &mut [Self], h: &[Self], r: &[Self]) {
-        if !gemv::add_vec_mat(z, h, r) {
-            gemm_add_vec_mat(z, h, r);
+    fn pack(r: &[Self], n: usize, g: usize) -> Option<PackedColumns> {
+        PackedColumns::new(r, n, g)
+    }
+
+    fn add_vec_mat(z: &mut [Self], h: &[Self], r: &Recurrent<'_, Self>) {
+        match &r.packed {
+            Some(packed) => gemv::add_vec_mat(z, h, packed),
+            None => gemm_add_vec_mat(z, h, r.rows),
         }
     }
 
-    fn add_two_vecs_mat([z0, z1]: [&mut [Self]; 2], [h0, h1]: [&[Self]; 2], r: &[Self]) {
-        if !gemv::add_two_vecs_mat([&mut *z0, &mut *z1], [h0, h1], r) {
-            gemm_add_vec_mat(z0, h0, r);
-            gemm_add_vec_mat(z1, h1, r);
+    fn add_two_vecs_mat(
+        [z0, z1]: [&mut [Self]; 2],
+        [h0, h1]: [&[Self]; 2],
+        r: &Recurrent<'_, Self>,
+    ) {
+        match &r.packed {
+            Some(packed) => gemv::add_two_vecs_mat([z0, z1], [h0, h1], packed),
+            None => {
+                gemm_add_vec_mat(z0, h0, r.rows);
+                gemm_add_vec_mat(z1, h1, r.rows);
+            }
         }
     }
 

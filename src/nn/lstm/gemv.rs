@@ -1,13 +1,16 @@
-//! The per-step vector-matrix products of a batch-of-one LSTM in f32, with AVX2 and FMA.
+//! The per-step vector-matrix products of an LSTM over a batch of one or two, in f32, with
+//! AVX2 and FMA.
 //!
-//! With one batch row, each step multiplies one vector by the recurrent kernel `R` (`n x G`,
-//! 225 KiB for 120 units): `z += h R` going forward, `dh = dz R^T` going back. Such a
-//! product reads every element of `R` once and does one multiply-add with it, so it is bound
-//! by the bandwidth from the L2 cache; `gemm` (tuned for matrix-matrix products) took 1.5 to
-//! 1.9 times as long as these kernels, which stream `R` once in its natural row-major order:
+//! Each step multiplies the state of each batch row by the recurrent kernel `R` (`n x G`, 225
+//! KiB for 120 units): `z += h R` going forward, `dh = dz R^T` going back. Such a product
+//! reads every element of `R` once and does one multiply-add with it per batch row, so it is
+//! bound by the bandwidth from the L2 cache; `gemm` (tuned for matrix-matrix products) took
+//! 1.5 to 1.9 times as long as these kernels:
 //!
-//! - `z += h R` keeps a block of up to 64 columns of `z` in eight 8-lane accumulators and adds
-//!   `h[k] * R[k, block]` for every row `k`;
+//! - `z += h R` reads `R` packed into blocks of up to 48 columns, each block's rows
+//!   contiguous ([`PackedColumns`]), keeps a block of `z` in six 8-lane accumulators per batch
+//!   row and adds `h[k] * R[k, block]` for every row `k`; with two batch rows each element of
+//!   `R` is loaded once for both;
 //! - `dh = dz R^T` takes 8 rows of `R` at a time, each against the same 8 lanes of `dz`, in
 //!   eight accumulators summed horizontally at the end.
 //!
@@ -15,53 +18,136 @@
 //! versions of both kernels ran 0.76 times as long in isolation on this project's Skylake-SP
 //! Xeon, but the whole training step took 1.01 to 1.16 times as long with them, alternating
 //! the two in one process; the likely cause is that this core lowers its clock while it runs
-//! 512-bit multiply-adds.) The functions
-//! return `false` (and do nothing) where the CPU lacks AVX2 or FMA, and the caller falls back
-//! to `gemm`.
+//! 512-bit multiply-adds.) Where the CPU lacks AVX2 or FMA, [`PackedColumns::new`] and
+//! [`vec_mat_t`] say so, and the caller falls back to `gemm`.
 
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 
-/// `z += h R` for `h` of length `n`, `R` row-major `n x g` (`r.len() == n * g`) and `z` of
-/// length `g`. Returns `false`, leaving `z` alone, where AVX2 and FMA are missing.
-pub(super) fn add_vec_mat(z: &mut [f32], h: &[f32], r: &[f32]) -> bool {
-    let (n, g) = (h.len(), z.len());
-    assert_eq!(r.len(), n * g, "vector-matrix product: R is not {n}x{g}");
-    #[cfg(target_arch = "x86_64")]
-    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has AVX2 and FMA (checked above); the lengths were checked.
-        unsafe { add_vec_mat_avx2(z, h, r) };
-        return true;
+/// The recurrent kernel `R` (`n x g`, row-major) laid out for [`add_vec_mat`] and
+/// [`add_two_vecs_mat`]: its column blocks one after the other, each block's `n` rows
+/// contiguous. A kernel working on one block then reads memory in order, instead of jumping
+/// `g` columns from one row of `R` to the next: 1.5 to 1.6 times as fast on this project's
+/// machine, for a copy of `R` made once per pass over a sequence and read at every step.
+#[derive(Debug)]
+pub(super) struct PackedColumns {
+    data: Vec<f32>,
+    /// `(first column, width, offset in data)` of each block.
+    blocks: Vec<(usize, usize, usize)>,
+    n: usize,
+    g: usize,
+}
+
+/// The widths of the column blocks for `g` columns: 48 (six 8-lane accumulators per row, so
+/// that two rows fit in the 16 registers with their loads), then 32, 16 and 8, then what is
+/// left (an odd number of units), one column at a time.
+fn block_widths(g: usize) -> Vec<usize> {
+    let mut widths = vec![48; g / 48];
+    let mut left = g % 48;
+    for w in [32, 16, 8] {
+        if left >= w {
+            widths.push(w);
+            left -= w;
+        }
     }
-    false
+    if left > 0 {
+        widths.push(left);
+    }
+    widths
+}
+
+impl PackedColumns {
+    /// `r` packed, or `None` where AVX2 and FMA are missing (the caller uses `gemm`).
+    pub(super) fn new(r: &[f32], n: usize, g: usize) -> Option<Self> {
+        assert_eq!(
+            r.len(),
+            n * g,
+            "recurrent kernel: {} values for {n}x{g}",
+            r.len()
+        );
+        #[cfg(target_arch = "x86_64")]
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            let mut data = Vec::with_capacity(n * g);
+            let mut blocks = Vec::new();
+            let mut c0 = 0;
+            for width in block_widths(g) {
+                blocks.push((c0, width, data.len()));
+                for row in r.chunks_exact(g) {
+                    data.extend_from_slice(&row[c0..c0 + width]);
+                }
+                c0 += width;
+            }
+            return Some(Self { data, blocks, n, g });
+        }
+        None
+    }
+}
+
+/// `z += h R` for `h` of length `n`, `R` packed (`n x g`) and `z` of length `g`.
+pub(super) fn add_vec_mat(z: &mut [f32], h: &[f32], r: &PackedColumns) {
+    assert!(
+        h.len() == r.n && z.len() == r.g,
+        "vector-matrix product: {} inputs and {} outputs for R of {}x{}",
+        h.len(),
+        z.len(),
+        r.n,
+        r.g
+    );
+    // SAFETY: `PackedColumns::new` found AVX2 and FMA; the lengths were checked, and every
+    // block lies inside `z` and `r.data` by construction.
+    #[cfg(target_arch = "x86_64")]
+    unsafe {
+        for &(c0, width, offset) in &r.blocks {
+            let (zp, panel) = (z.as_mut_ptr().add(c0), r.data.as_ptr().add(offset));
+            match width {
+                48 => add_columns::<6>(zp, h, panel),
+                32 => add_columns::<4>(zp, h, panel),
+                16 => add_columns::<2>(zp, h, panel),
+                8 => add_columns::<1>(zp, h, panel),
+                _ => add_columns_one_by_one(&mut z[c0..c0 + width], h, &r.data[offset..]),
+            }
+        }
+    }
 }
 
 /// [`add_vec_mat`] for two rows at once, `z0 += h0 R` and `z1 += h1 R`, reading `R` once for
 /// both (a batch of two: the book's `V(s)` and `V(s')`). Each row's sums are those
-/// [`add_vec_mat`] computes, to the bit. Returns `false`, leaving both alone, where AVX2 and
-/// FMA are missing.
+/// [`add_vec_mat`] computes, to the bit: every column is summed over the rows of `R` in the
+/// same order.
 pub(super) fn add_two_vecs_mat(
     [z0, z1]: [&mut [f32]; 2],
     [h0, h1]: [&[f32]; 2],
-    r: &[f32],
-) -> bool {
-    let (n, g) = (h0.len(), z0.len());
+    r: &PackedColumns,
+) {
     assert!(
-        h1.len() == n && z1.len() == g && r.len() == n * g,
-        "vector-matrix product: rows of {} and {} inputs, {} and {} outputs, for R of {}",
-        n,
+        h0.len() == r.n && h1.len() == r.n && z0.len() == r.g && z1.len() == r.g,
+        "vector-matrix product: rows of {} and {} inputs, {} and {} outputs, for R of {}x{}",
+        h0.len(),
         h1.len(),
-        g,
+        z0.len(),
         z1.len(),
-        r.len()
+        r.n,
+        r.g
     );
+    // SAFETY: as in `add_vec_mat`.
     #[cfg(target_arch = "x86_64")]
-    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has AVX2 and FMA (checked above); the lengths were checked.
-        unsafe { add_two_vecs_mat_avx2([z0, z1], [h0, h1], r) };
-        return true;
+    unsafe {
+        for &(c0, width, offset) in &r.blocks {
+            let zp = [z0.as_mut_ptr().add(c0), z1.as_mut_ptr().add(c0)];
+            let panel = r.data.as_ptr().add(offset);
+            match width {
+                48 => add_columns_two::<6>(zp, [h0, h1], panel),
+                32 => add_columns_two::<4>(zp, [h0, h1], panel),
+                16 => add_columns_two::<2>(zp, [h0, h1], panel),
+                8 => add_columns_two::<1>(zp, [h0, h1], panel),
+                _ => {
+                    let panel = &r.data[offset..];
+                    add_columns_one_by_one(&mut z0[c0..c0 + width], h0, panel);
+                    add_columns_one_by_one(&mut z1[c0..c0 + width], h1, panel);
+                }
+            }
+        }
     }
-    false
 }
 
 /// `dh = dz R^T` for `dz` of length `g`, `R` row-major `n x g` and `dh` of length `n`.
@@ -78,89 +164,49 @@ pub(super) fn vec_mat_t(dh: &mut [f32], dz: &[f32], r: &[f32]) -> bool {
     false
 }
 
-/// `z[c0 .. c0 + 8V] += h R[.., c0 .. c0 + 8V]` with `V` accumulators.
+/// `z[0 .. 8V] += h P` for a packed block `P` (`n x 8V`, rows contiguous), with `V`
+/// accumulators.
 ///
-/// Safety: AVX2 and FMA are available, `c0 + 8V <= g`, `h.len() * g <= r.len()`.
+/// Safety: AVX2 and FMA are available; `z` has `8V` elements and `panel` `h.len() * 8V`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn add_columns<const V: usize>(z: &mut [f32], h: &[f32], r: &[f32], c0: usize) {
-    let g = z.len();
-    let (zp, rp) = (z.as_mut_ptr().add(c0), r.as_ptr().add(c0));
+unsafe fn add_columns<const V: usize>(z: *mut f32, h: &[f32], panel: *const f32) {
     let mut acc = [_mm256_setzero_ps(); V];
     for (q, a) in acc.iter_mut().enumerate() {
-        *a = _mm256_loadu_ps(zp.add(8 * q));
+        *a = _mm256_loadu_ps(z.add(8 * q));
     }
     for (k, &hk) in h.iter().enumerate() {
         let hk = _mm256_set1_ps(hk);
-        let row = rp.add(k * g);
+        let row = panel.add(k * 8 * V);
         for (q, a) in acc.iter_mut().enumerate() {
             *a = _mm256_fmadd_ps(hk, _mm256_loadu_ps(row.add(8 * q)), *a);
         }
     }
     for (q, a) in acc.iter().enumerate() {
-        _mm256_storeu_ps(zp.add(8 * q), *a);
+        _mm256_storeu_ps(z.add(8 * q), *a);
     }
 }
 
-/// Safety: AVX2 and FMA are available, `r.len() == h.len() * z.len()`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn add_vec_mat_avx2(z: &mut [f32], h: &[f32], r: &[f32]) {
-    let g = z.len();
-    let mut c0 = 0;
-    while c0 + 64 <= g {
-        add_columns::<8>(z, h, r, c0);
-        c0 += 64;
-    }
-    if c0 + 32 <= g {
-        add_columns::<4>(z, h, r, c0);
-        c0 += 32;
-    }
-    if c0 + 16 <= g {
-        add_columns::<2>(z, h, r, c0);
-        c0 += 16;
-    }
-    if c0 + 8 <= g {
-        add_columns::<1>(z, h, r, c0);
-        c0 += 8;
-    }
-    // Fewer than 8 columns left (an odd number of units): one at a time.
-    for (c, z) in z.iter_mut().enumerate().skip(c0) {
-        *z += h
-            .iter()
-            .enumerate()
-            .map(|(k, &hk)| hk * r[k * g + c])
-            .sum::<f32>();
-    }
-}
-
-/// [`add_columns`] for two rows: `z_b[c0 .. c0 + 8V] += h_b R[.., c0 .. c0 + 8V]`, with
-/// `2V` accumulators and one load of each element of `R` for both.
+/// [`add_columns`] for two rows, with `2V` accumulators and one load of each element of the
+/// block for both.
 ///
-/// Safety: AVX2 and FMA are available, `c0 + 8V <= g`, `h_b.len() * g <= r.len()`.
+/// Safety: as [`add_columns`], for both rows.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn add_columns_two<const V: usize>(
-    [z0, z1]: [&mut [f32]; 2],
+    [z0, z1]: [*mut f32; 2],
     [h0, h1]: [&[f32]; 2],
-    r: &[f32],
-    c0: usize,
+    panel: *const f32,
 ) {
-    let g = z0.len();
-    let (zp0, zp1, rp) = (
-        z0.as_mut_ptr().add(c0),
-        z1.as_mut_ptr().add(c0),
-        r.as_ptr().add(c0),
-    );
     let mut acc0 = [_mm256_setzero_ps(); V];
     let mut acc1 = [_mm256_setzero_ps(); V];
     for q in 0..V {
-        acc0[q] = _mm256_loadu_ps(zp0.add(8 * q));
-        acc1[q] = _mm256_loadu_ps(zp1.add(8 * q));
+        acc0[q] = _mm256_loadu_ps(z0.add(8 * q));
+        acc1[q] = _mm256_loadu_ps(z1.add(8 * q));
     }
     for (k, (&a, &b)) in h0.iter().zip(h1).enumerate() {
         let (a, b) = (_mm256_set1_ps(a), _mm256_set1_ps(b));
-        let row = rp.add(k * g);
+        let row = panel.add(k * 8 * V);
         for q in 0..V {
             let w = _mm256_loadu_ps(row.add(8 * q));
             acc0[q] = _mm256_fmadd_ps(a, w, acc0[q]);
@@ -168,43 +214,21 @@ unsafe fn add_columns_two<const V: usize>(
         }
     }
     for q in 0..V {
-        _mm256_storeu_ps(zp0.add(8 * q), acc0[q]);
-        _mm256_storeu_ps(zp1.add(8 * q), acc1[q]);
+        _mm256_storeu_ps(z0.add(8 * q), acc0[q]);
+        _mm256_storeu_ps(z1.add(8 * q), acc1[q]);
     }
 }
 
-/// Safety: AVX2 and FMA are available, `r.len() == h_b.len() * z_b.len()`, the rows of equal
-/// lengths.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn add_two_vecs_mat_avx2([z0, z1]: [&mut [f32]; 2], h: [&[f32]; 2], r: &[f32]) {
-    let g = z0.len();
-    let mut c0 = 0;
-    while c0 + 48 <= g {
-        add_columns_two::<6>([&mut *z0, &mut *z1], h, r, c0);
-        c0 += 48;
-    }
-    if c0 + 32 <= g {
-        add_columns_two::<4>([&mut *z0, &mut *z1], h, r, c0);
-        c0 += 32;
-    }
-    if c0 + 16 <= g {
-        add_columns_two::<2>([&mut *z0, &mut *z1], h, r, c0);
-        c0 += 16;
-    }
-    if c0 + 8 <= g {
-        add_columns_two::<1>([&mut *z0, &mut *z1], h, r, c0);
-        c0 += 8;
-    }
-    // The remaining columns as `add_vec_mat_avx2` takes them.
-    for (z, h) in [(z0, h[0]), (z1, h[1])] {
-        for (c, z) in z.iter_mut().enumerate().skip(c0) {
-            *z += h
-                .iter()
-                .enumerate()
-                .map(|(k, &hk)| hk * r[k * g + c])
-                .sum::<f32>();
-        }
+/// `z += h P` for a packed block of fewer than 8 columns, one column at a time (an odd
+/// number of units leaves one).
+fn add_columns_one_by_one(z: &mut [f32], h: &[f32], panel: &[f32]) {
+    let width = z.len();
+    for (c, z) in z.iter_mut().enumerate() {
+        *z += h
+            .iter()
+            .enumerate()
+            .map(|(k, &hk)| hk * panel[k * width + c])
+            .sum::<f32>();
     }
 }
 
@@ -281,6 +305,8 @@ mod tests {
             (1, 4),
             (9, 100),
             (17, 68),
+            (13, 52),
+            (29, 116),
         ] {
             let (h, r, dz) = (data(n, 0.37), data(n * g, 0.11), data(g, 0.7));
             let mut z = data(g, 0.05);
@@ -290,17 +316,19 @@ mod tests {
                     expected[c] += h[k] * r[k * g + c];
                 }
             }
-            if !add_vec_mat(&mut z, &h, &r) {
+            let Some(packed) = PackedColumns::new(&r, n, g) else {
                 return; // no AVX2 here: the caller uses gemm, tested through the layer
-            }
+            };
+            add_vec_mat(&mut z, &h, &packed);
             for (a, b) in z.iter().zip(&expected) {
                 assert!((a - b).abs() < 1e-4, "{n}x{g}: {a} vs {b}");
             }
             // Two rows at once give each row's single-row sums, to the bit.
             let (h1, mut z0, mut z1) = (data(n, 0.53), data(g, 0.05), data(g, 0.21));
             let (mut alone0, mut alone1) = (z0.clone(), z1.clone());
-            assert!(add_vec_mat(&mut alone0, &h, &r) && add_vec_mat(&mut alone1, &h1, &r));
-            assert!(add_two_vecs_mat([&mut z0, &mut z1], [&h, &h1], &r));
+            add_vec_mat(&mut alone0, &h, &packed);
+            add_vec_mat(&mut alone1, &h1, &packed);
+            add_two_vecs_mat([&mut z0, &mut z1], [&h, &h1], &packed);
             assert_eq!((z0, z1), (alone0, alone1), "{n}x{g}");
             let mut dh = vec![0.0; n];
             assert!(vec_mat_t(&mut dh, &dz, &r));

@@ -52,7 +52,7 @@
 //! candle's backward of `cat` hands each part its rows of the gradient.
 
 use super::cell::{cell_backward, cell_forward};
-use super::element::Element;
+use super::element::{Element, Recurrent};
 use super::output::LstmOutput;
 use crate::nn::cpu::{cpu_slice, storage_slice};
 use crate::nn::matmul::{matmul, View, ViewMut};
@@ -124,6 +124,7 @@ impl<T> LstmOp<T> {
 
 /// The forward pass over all steps (see the module documentation).
 fn forward<T: Element>(d: Dims, x: &[T], kernel_and_bias: &[T], recurrent: &[T]) -> Trajectory<T> {
+    let packed = Recurrent::new(recurrent, d.units, d.gates());
     let (n, g4, rows) = (d.units, d.gates(), d.rows());
     let (kernel, bias) = kernel_and_bias.split_at(d.input * g4);
 
@@ -149,7 +150,7 @@ fn forward<T: Element>(d: Dims, x: &[T], kernel_and_bias: &[T], recurrent: &[T])
             T::add_vec_mat(
                 &mut gates[t * g4..(t + 1) * g4],
                 &hidden[(t - 1) * n..t * n],
-                recurrent,
+                &packed,
             );
         } else if t > 0 && d.batch == 2 {
             // The same for both rows, reading R once (batch row 1 starts T rows on).
@@ -163,7 +164,7 @@ fn forward<T: Element>(d: Dims, x: &[T], kernel_and_bias: &[T], recurrent: &[T])
                     &hidden[(t - 1) * n..t * n],
                     &hidden[(d.time + t - 1) * n..(d.time + t) * n],
                 ],
-                recurrent,
+                &packed,
             );
         } else if t > 0 {
             // The same for every batch row at once; step t of batch row b is row b * T + t,
