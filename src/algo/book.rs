@@ -422,12 +422,7 @@ mod tests {
             snapshot(&fused.model.named_vars()),
             snapshot(&composed.model.named_vars()),
         );
-        for (x, y) in a.iter().flatten().zip(b.iter().flatten()) {
-            assert!(
-                (x - y).abs() <= 1e-6 * y.abs().max(1.0),
-                "fused {x} vs composed {y}"
-            );
-        }
+        assert_eq!(a, b, "fused and composed weights after 200 updates");
         assert_ne!(
             a,
             snapshot(&learner(true).model.named_vars()),

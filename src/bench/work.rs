@@ -2,8 +2,9 @@
 //! measured unit performs, counted from the layers' shapes, so that the table can say how many
 //! multiply-adds per nanosecond were achieved and how far that is from the machine's limit.
 //!
-//! Only the matrix products are counted (the activations, the losses and the optimiser are
-//! linear in the number of weights or outputs, and small beside them). A backward pass does
+//! Only the products with weight matrices are counted (the activations, the losses, the
+//! optimiser and the bias gradients' `ones^T dz` are linear in the number of weights or
+//! outputs, and small beside them). A backward pass does
 //! two products per forward product, the weights' gradient and the input's, except for the
 //! input of the first layer, which is data; an LSTM layer's recurrent product is needed both
 //! ways (the gradient flows back through time), its input projection only for the weights
@@ -57,7 +58,8 @@ pub fn dense(layer: &Dense, rows: usize, input_gradient: bool) -> Work {
 }
 
 /// Dense layers on `rows` rows whose first reads data and the others read layers (so their
-/// inputs get gradients).
+/// inputs get gradients): a stack with at least one hidden layer, under which every head
+/// reads the last one.
 pub fn dense_stack(layers: &[&Dense], rows: usize) -> Work {
     layers
         .iter()
@@ -116,8 +118,8 @@ pub fn lstm_step(model: &LstmActorCritic) -> f64 {
     (trunk(model, 1) + heads).total()
 }
 
-/// The book learner's update of the trading agent: the trunk and both heads on `s` and `s'`
-/// stacked, the actor's backward pass (the trunk for `s` alone, its `s'` row having no
+/// The book learner's update of the trading agent on one transition (the book's batch): the
+/// trunk and both heads on `s` and `s'` stacked, the actor's backward pass (the trunk for `s` alone, its `s'` row having no
 /// gradient), then the critic's forward and backward passes on `s`.
 pub fn lstm_book_update(model: &LstmActorCritic) -> f64 {
     let (actor, critic) = (model.actor_head(), model.critic_head());

@@ -227,6 +227,8 @@ impl Dense {
             inputs,
             outputs: self.outputs(),
         };
+        // The operation reads plain rows (a free check when `x` is already contiguous).
+        let x = x.contiguous()?;
         let (weight, bias) = (self.weight.as_tensor(), self.bias.as_tensor());
         match x.dtype() {
             DType::F32 => x.apply_op3(
@@ -239,7 +241,7 @@ impl Dense {
                 bias,
                 DenseOp::<f64>::new(dims, self.activation, scale, shift),
             ),
-            _ => self.forward_composed(x, scale, shift),
+            _ => self.forward_composed(&x, scale, shift),
         }
     }
 

@@ -4,9 +4,12 @@
 //! Weights are drawn from the run's own seeded generator (candle's CPU generator cannot be
 //! seeded), so the same seed gives the same initial network on every machine.
 //!
-//! - [`dense`]: the [`Dense`] layer, its initialisers and its [`Activation`];
+//! - [`dense`]: the [`Dense`] layer (one fused candle operation on the CPU), its initialisers
+//!   and its [`Activation`];
 //! - [`summary`](mod@summary): Keras-style model summaries;
 //! - [`lstm`]: the fused, Keras-compatible [`Lstm`] layer;
+//! - `matmul` and `cpu`: the checked single-threaded matrix product and the storage access
+//!   the fused operations share;
 //! - [`normalize`]: running statistics for observations and rewards;
 //! - [`optim`]: the Adam and RMSprop optimisers and the global gradient norm.
 

@@ -13,7 +13,8 @@
 //! clipping).
 
 use candle_core::{
-    backprop::GradStore, CpuStorage, DType, InplaceOp1, Layout, Result, Tensor, Var, WithDType,
+    backprop::GradStore, CpuStorage, DType, InplaceOp1, Layout, Result, Storage, Tensor, Var,
+    WithDType,
 };
 use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
@@ -228,45 +229,44 @@ impl Optimizer {
             UpdateRule::Rmsprop { alpha } => Rule::Rmsprop { lr, alpha, eps },
         };
         // Every gradient is read and checked before anything changes, so a non-finite one (or
-        // one of the wrong size) leaves the weights and moments as they were.
-        let mut read = Vec::with_capacity(self.vars.len());
+        // one of the wrong size) leaves the weights and moments as they were. The values are
+        // read where the gradient keeps them, not copied out.
+        let mut checked = Vec::with_capacity(self.vars.len());
         for (k, (var, grad)) in self.vars.iter().zip(gradients).enumerate() {
             let Some(grad) = grad else {
                 continue;
             };
-            let values = match var.dtype() {
-                DType::F32 => Grad::F32(grad.flatten_all()?.to_vec1()?),
-                DType::F64 => Grad::F64(grad.flatten_all()?.to_vec1()?),
-                other => {
-                    return Err(candle_core::Error::UnsupportedDTypeForOp(
-                        other,
-                        "optimizer",
-                    ));
-                }
-            };
-            if values.len() != var.elem_count() {
+            let name = &self.names[k];
+            if grad.dtype() != var.dtype() || !matches!(var.dtype(), DType::F32 | DType::F64) {
                 return Err(candle_core::Error::Msg(format!(
-                    "optimizer: {} has {} values but its gradient {}",
-                    self.names[k],
+                    "optimizer: {name} is {:?} but its gradient {:?}",
+                    var.dtype(),
+                    grad.dtype()
+                )));
+            }
+            if grad.elem_count() != var.elem_count() {
+                return Err(candle_core::Error::Msg(format!(
+                    "optimizer: {name} has {} values but its gradient {}",
                     var.elem_count(),
-                    values.len()
+                    grad.elem_count()
                 )));
             }
             if !var.is_contiguous() {
                 return Err(candle_core::Error::Msg(format!(
-                    "optimizer: {} is not contiguous",
-                    self.names[k]
+                    "optimizer: {name} is not contiguous"
                 )));
             }
-            if !values.all_finite(scale) {
-                return Err(NonFinite::error(format!("gradient of {}", self.names[k])));
+            // A gradient can be a broadcast view; the update reads plain values.
+            let grad = grad.contiguous()?;
+            if !with_values(&grad, |values| values.all_finite(scale))? {
+                return Err(NonFinite::error(format!("gradient of {name}")));
             }
-            read.push((k, values));
+            checked.push((k, grad));
         }
-        for (k, grad) in read {
+        for (k, grad) in checked {
             let update = InPlace {
                 name: &self.names[k],
-                grad,
+                grad: &grad,
                 rule: &rule,
                 scale,
                 moments: RefCell::new((&mut self.first_moments[k], &mut self.second_moments[k])),
@@ -285,8 +285,8 @@ impl Optimizer {
 struct InPlace<'a> {
     /// The variable's name, for errors.
     name: &'a str,
-    /// Its gradient, already read and checked.
-    grad: Grad,
+    /// Its gradient, contiguous and checked.
+    grad: &'a Tensor,
     rule: &'a Rule,
     /// The factor on the gradient.
     scale: f64,
@@ -306,20 +306,28 @@ impl InplaceOp1 for InPlace<'_> {
         })?;
         let mut moments = self.moments.borrow_mut();
         let (m, v) = &mut *moments;
-        let finite = match (storage, &self.grad) {
-            (CpuStorage::F32(theta), Grad::F32(g)) => {
-                update(self.rule, &mut theta[start..end], g, self.scale, m, v)
-            }
-            (CpuStorage::F64(theta), Grad::F64(g)) => {
-                update(self.rule, &mut theta[start..end], g, self.scale, m, v)
-            }
-            _ => {
-                return Err(candle_core::Error::Msg(format!(
-                    "optimizer: {} and its gradient differ in type",
-                    self.name
-                )))
-            }
-        };
+        let finite = with_values(self.grad, |grad| match (storage, grad) {
+            (CpuStorage::F32(theta), Grad::F32(g)) => Ok(update(
+                self.rule,
+                &mut theta[start..end],
+                g,
+                self.scale,
+                m,
+                v,
+            )),
+            (CpuStorage::F64(theta), Grad::F64(g)) => Ok(update(
+                self.rule,
+                &mut theta[start..end],
+                g,
+                self.scale,
+                m,
+                v,
+            )),
+            _ => Err(candle_core::Error::Msg(format!(
+                "optimizer: {} and its gradient differ in type",
+                self.name
+            ))),
+        })??;
         if !finite {
             return Err(NonFinite::error(format!("value of {}", self.name)));
         }
@@ -340,27 +348,34 @@ pub fn global_norm(gradients: &[Option<Tensor>]) -> Result<f64> {
     Ok(total.sqrt())
 }
 
-/// A gradient read out of its tensor.
-enum Grad {
-    F32(Vec<f32>),
-    F64(Vec<f64>),
+/// A gradient's values, where its tensor keeps them.
+enum Grad<'a> {
+    F32(&'a [f32]),
+    F64(&'a [f64]),
 }
 
-impl Grad {
-    /// Number of values.
-    fn len(&self) -> usize {
-        match self {
-            Grad::F32(g) => g.len(),
-            Grad::F64(g) => g.len(),
-        }
-    }
-
+impl Grad<'_> {
     /// Whether every entry, times `scale`, is finite.
     fn all_finite(&self, scale: f64) -> bool {
         match self {
             Grad::F32(g) => g.iter().all(|x| (*x as f64 * scale).is_finite()),
             Grad::F64(g) => g.iter().all(|x| (x * scale).is_finite()),
         }
+    }
+}
+
+/// `f` of the values of `grad`, a contiguous f32 or f64 tensor on the CPU, read in place.
+fn with_values<R>(grad: &Tensor, f: impl FnOnce(Grad<'_>) -> R) -> Result<R> {
+    let (storage, layout) = grad.storage_and_layout();
+    let (start, end) = layout
+        .contiguous_offsets()
+        .ok_or_else(|| candle_core::Error::Msg("optimizer: a gradient is not contiguous".into()))?;
+    match &*storage {
+        Storage::Cpu(CpuStorage::F32(values)) => Ok(f(Grad::F32(&values[start..end]))),
+        Storage::Cpu(CpuStorage::F64(values)) => Ok(f(Grad::F64(&values[start..end]))),
+        _ => Err(candle_core::Error::Msg(
+            "optimizer: a gradient is not an f32 or f64 tensor on the CPU".into(),
+        )),
     }
 }
 

@@ -467,6 +467,27 @@ mod tests {
     }
 
     #[test]
+    fn a_strided_input_is_taken_as_the_composed_layer_takes_it() {
+        let (mut layer, _) = layer_and_input(Activation::Tanh, 1, DType::F32, 3);
+        let columns = Tensor::new(
+            &[
+                [0.5f32, -1.0, 2.0],
+                [0.1, 0.2, 0.3],
+                [1.0, 0.0, -0.5],
+                [2.0, 1.0, 0.0],
+                [-1.0, 0.5, 0.25],
+            ],
+            &Device::Cpu,
+        )
+        .unwrap();
+        let x = columns.t().unwrap(); // (3, 5), not contiguous
+        let fused: Vec<Vec<f32>> = layer.forward(&x).unwrap().to_vec2().unwrap();
+        layer.fused = false;
+        let composed: Vec<Vec<f32>> = layer.forward(&x).unwrap().to_vec2().unwrap();
+        assert_eq!(fused, composed);
+    }
+
+    #[test]
     fn an_input_of_the_wrong_width_is_refused() {
         let (layer, _) = layer_and_input(Activation::Relu, 2, DType::F32, 1);
         let x = Tensor::zeros((2, 4), DType::F32, &Device::Cpu).unwrap();

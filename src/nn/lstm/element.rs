@@ -1,6 +1,6 @@
 //! The element types the LSTM kernels run on, f32 and f64 ([`Element`]): their gate
-//! activations and the vector-matrix products of the recurrence for batches of one and two,
-//! with the `gemm` fallbacks of those products.
+//! activations and the vector-matrix products of the recurrence (forward for batches of one
+//! and two, backward for one row), with the `gemm` fallbacks of those products.
 
 use super::activation;
 use super::gemv::{self, PackedColumns};
@@ -15,11 +15,12 @@ pub(super) struct Recurrent<'a, T> {
 }
 
 impl<'a, T: Element> Recurrent<'a, T> {
-    /// `rows`, an `n x g` matrix, prepared for the products of a pass.
-    pub(super) fn new(rows: &'a [T], n: usize, g: usize) -> Self {
+    /// `rows`, an `n x g` matrix, prepared for the products of a pass: packed when `pack`
+    /// (a batch of one or two, the batches the packed kernels serve).
+    pub(super) fn new(rows: &'a [T], n: usize, g: usize, pack: bool) -> Self {
         Self {
             rows,
-            packed: T::pack(rows, n, g),
+            packed: if pack { T::pack(rows, n, g) } else { None },
         }
     }
 }
@@ -28,7 +29,8 @@ impl<'a, T: Element> Recurrent<'a, T> {
 ///
 /// For f32 the activations are the vectorisable approximations of the `activation` module,
 /// for f64 (the gradient checks) the standard library's functions. The recurrent products of
-/// batches of one and two use the `gemv` kernels in f32 and `gemm` otherwise.
+/// batches of one and two forward, and of one row backward, use the `gemv` kernels in f32 and
+/// `gemm` otherwise.
 pub(super) trait Element: Scalar {
     /// The logistic function `1 / (1 + exp(-x))`.
     fn sigmoid(self) -> Self;

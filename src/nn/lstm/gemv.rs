@@ -1,5 +1,5 @@
-//! The per-step vector-matrix products of an LSTM over a batch of one or two, in f32, with
-//! AVX2 and FMA.
+//! The per-step vector-matrix products of an LSTM in f32, with AVX2 and FMA: forward for a
+//! batch of one or two, backward for one row.
 //!
 //! Each step multiplies the state of each batch row by the recurrent kernel `R` (`n x G`, 225
 //! KiB for 120 units): `z += h R` going forward, `dh = dz R^T` going back. Such a product
@@ -30,6 +30,7 @@ use std::arch::x86_64::*;
 /// `g` columns from one row of `R` to the next: 1.5 to 1.6 times as fast on this project's
 /// machine, for a copy of `R` made once per pass over a sequence and read at every step.
 #[derive(Debug)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(super) struct PackedColumns {
     data: Vec<f32>,
     /// `(first column, width, offset in data)` of each block.
@@ -41,6 +42,7 @@ pub(super) struct PackedColumns {
 /// The widths of the column blocks for `g` columns: 48 (six 8-lane accumulators per row, so
 /// that two rows fit in the 16 registers with their loads), then 32, 16 and 8, then what is
 /// left (an odd number of units), one column at a time.
+#[cfg(target_arch = "x86_64")]
 fn block_widths(g: usize) -> Vec<usize> {
     let mut widths = vec![48; g / 48];
     let mut left = g % 48;
@@ -221,6 +223,7 @@ unsafe fn add_columns_two<const V: usize>(
 
 /// `z += h P` for a packed block of fewer than 8 columns, one column at a time (an odd
 /// number of units leaves one).
+#[cfg(target_arch = "x86_64")]
 fn add_columns_one_by_one(z: &mut [f32], h: &[f32], panel: &[f32]) {
     let width = z.len();
     for (c, z) in z.iter_mut().enumerate() {
@@ -307,6 +310,8 @@ mod tests {
             (17, 68),
             (13, 52),
             (29, 116),
+            (7, 80),
+            (11, 44),
         ] {
             let (h, r, dz) = (data(n, 0.37), data(n * g, 0.11), data(g, 0.7));
             let mut z = data(g, 0.05);

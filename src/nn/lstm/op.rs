@@ -124,7 +124,7 @@ impl<T> LstmOp<T> {
 
 /// The forward pass over all steps (see the module documentation).
 fn forward<T: Element>(d: Dims, x: &[T], kernel_and_bias: &[T], recurrent: &[T]) -> Trajectory<T> {
-    let packed = Recurrent::new(recurrent, d.units, d.gates());
+    let packed = Recurrent::new(recurrent, d.units, d.gates(), d.batch <= 2);
     let (n, g4, rows) = (d.units, d.gates(), d.rows());
     let (kernel, bias) = kernel_and_bias.split_at(d.input * g4);
 
