@@ -12,9 +12,9 @@
 //! (A3C's workers), given in the order of its variables, scaled by a factor (gradient-norm
 //! clipping).
 
+use super::cpu::storage_slice;
 use candle_core::{
-    backprop::GradStore, CpuStorage, DType, InplaceOp1, Layout, Result, Storage, Tensor, Var,
-    WithDType,
+    backprop::GradStore, CpuStorage, DType, InplaceOp1, Layout, Result, Tensor, Var, WithDType,
 };
 use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
@@ -367,16 +367,18 @@ impl Grad<'_> {
 /// `f` of the values of `grad`, a contiguous f32 or f64 tensor on the CPU, read in place.
 fn with_values<R>(grad: &Tensor, f: impl FnOnce(Grad<'_>) -> R) -> Result<R> {
     let (storage, layout) = grad.storage_and_layout();
-    let (start, end) = layout
-        .contiguous_offsets()
-        .ok_or_else(|| candle_core::Error::Msg("optimizer: a gradient is not contiguous".into()))?;
-    match &*storage {
-        Storage::Cpu(CpuStorage::F32(values)) => Ok(f(Grad::F32(&values[start..end]))),
-        Storage::Cpu(CpuStorage::F64(values)) => Ok(f(Grad::F64(&values[start..end]))),
-        _ => Err(candle_core::Error::Msg(
-            "optimizer: a gradient is not an f32 or f64 tensor on the CPU".into(),
-        )),
-    }
+    let count = grad.elem_count();
+    let (op, what) = ("optimizer", "gradient");
+    Ok(match grad.dtype() {
+        DType::F32 => f(Grad::F32(storage_slice(&storage, layout, count, op, what)?)),
+        DType::F64 => f(Grad::F64(storage_slice(&storage, layout, count, op, what)?)),
+        other => {
+            return Err(candle_core::Error::UnsupportedDTypeForOp(
+                other,
+                "optimizer",
+            ))
+        }
+    })
 }
 
 /// Applies `rule` to every element, with AVX2 and FMA where the processor has them (the
