@@ -128,6 +128,11 @@ impl Cluster {
         value[0] > 0.0
     }
 
+    /// Returns once every rank has called it.
+    pub fn wait_for_all(&self) {
+        self.any(false);
+    }
+
     /// Rank 0's `flag`, on every rank (for the decisions only rank 0 can make: it alone
     /// reads the run folder, records the episodes and evaluates).
     pub fn root_decides(&self, flag: bool) -> bool {

@@ -34,13 +34,13 @@ fn main() -> ExitCode {
     let _mpi = join_mpi_job();
     handle_signals();
     match a2c::cli::run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(a2c::Error::Interrupted) => {
-            ExitCode::from((128 + a2c::run::stop_signal().unwrap_or(SIGINT)) as u8)
-        }
+        Ok(()) => leave_together(ExitCode::SUCCESS),
+        Err(a2c::Error::Interrupted) => leave_together(ExitCode::from(
+            (128 + a2c::run::stop_signal().unwrap_or(SIGINT)) as u8,
+        )),
         Err(a2c::Error::NothingToDo(message)) => {
             println!("{message}");
-            ExitCode::SUCCESS
+            leave_together(ExitCode::SUCCESS)
         }
         Err(e) => {
             let code = if e.is_bad_input() { 2 } else { 1 };
@@ -67,6 +67,14 @@ fn join_mpi_job() -> Option<mpi::environment::Universe> {
     }
     a2c::cluster::set_world(cluster);
     Some(universe)
+}
+
+/// `code`, once every rank of an MPI job has got this far. `mpirun` ends the whole job as
+/// soon as one rank exits with a non-zero status (143 after SIGTERM), which must not cut off
+/// rank 0 while it writes its checkpoint or reports it: the ranks leave together.
+fn leave_together(code: ExitCode) -> ExitCode {
+    a2c::cluster::world().wait_for_all();
+    code
 }
 
 /// Ctrl-C's signal number, and its exit status less 128.

@@ -174,9 +174,13 @@ fn start_until_checkpoint(args: &[String], dir: &Path) -> std::process::Child {
     child
 }
 
+/// SIGTERM goes to the ranks themselves, as a Slurm time limit or `scancel` sends it to every
+/// process of the job. (SIGTERM to `mpirun` alone is OpenMPI's to forward: it sends SIGCONT,
+/// waits `odls_base_sigkill_timeout` seconds, forwards SIGTERM and sends SIGKILL as long
+/// after; with its default of 1 s whether the ranks' last checkpoint and report come first is
+/// a race on a loaded machine. The README says how to give them more.)
 #[test]
-fn sigterm_to_mpirun_stops_both_ranks_and_resume_on_two_ranks_ends_exactly_as_an_uninterrupted_run()
-{
+fn sigterm_to_the_ranks_stops_both_and_resume_on_two_ranks_ends_exactly_as_an_uninterrupted_run() {
     let tmp = tempfile::tempdir().unwrap();
     let (full, cut) = (tmp.path().join("full"), tmp.path().join("cut"));
     let args = two_rank_run(&full, "120000");
@@ -189,12 +193,14 @@ fn sigterm_to_mpirun_stops_both_ranks_and_resume_on_two_ranks_ends_exactly_as_an
 
     let child = start_until_checkpoint(&two_rank_run(&cut, "120000"), &cut);
     std::thread::sleep(Duration::from_millis(200));
-    Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
+    // The ranks are mpirun's children.
+    Command::new("pkill")
+        .args(["-TERM", "-P", &child.id().to_string()])
         .status()
         .unwrap();
     let out = child.wait_with_output().unwrap();
     let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(143), "{}", text(&out.stderr));
     assert!(
         stdout.contains("interrupted after"),
         "{stdout}{}",
