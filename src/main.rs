@@ -4,6 +4,13 @@ use clap::Parser;
 use std::io::IsTerminal;
 use std::process::ExitCode;
 
+/// mimalloc rather than the system's allocator: candle allocates a buffer for every tensor and
+/// a node for every operation, thousands per update, and with glibc's malloc that was about a
+/// quarter of the book learner's step (`a2c bench`: `book_train_step` 43 -> 32 us, the same
+/// results to the bit).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     // candle runs its CPU kernels on as many threads as RAYON_NUM_THREADS says (all cores by
     // default); for the small networks here that is several times slower than one thread.

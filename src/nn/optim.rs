@@ -339,11 +339,7 @@ impl InplaceOp1 for InPlace<'_> {
 pub fn global_norm(gradients: &[Option<Tensor>]) -> Result<f64> {
     let mut total = 0.0;
     for g in gradients.iter().flatten() {
-        total += g
-            .to_dtype(DType::F64)?
-            .sqr()?
-            .sum_all()?
-            .to_scalar::<f64>()?;
+        total += with_values(g, |values| values.sum_of_squares())?;
     }
     Ok(total.sqrt())
 }
@@ -355,11 +351,23 @@ enum Grad<'a> {
 }
 
 impl Grad<'_> {
-    /// Whether every entry, times `scale`, is finite.
-    fn all_finite(&self, scale: f64) -> bool {
+    /// The sum of the squares in f64, added in order from 0: what candle's f64 `sum_all` of
+    /// `to_dtype(F64)?.sqr()` gives, without the three tensors.
+    fn sum_of_squares(&self) -> f64 {
+        let add = |sum: f64, x: f64| sum + x * x;
         match self {
-            Grad::F32(g) => g.iter().all(|x| (*x as f64 * scale).is_finite()),
-            Grad::F64(g) => g.iter().all(|x| (x * scale).is_finite()),
+            Grad::F32(g) => g.iter().fold(0.0, |sum, &x| add(sum, f64::from(x))),
+            Grad::F64(g) => g.iter().fold(0.0, |sum, &x| add(sum, x)),
+        }
+    }
+
+    /// Whether every entry, times `scale`, is finite. Every entry is read (no early exit),
+    /// which lets the compiler vectorise the loop: gradients are almost always finite.
+    fn all_finite(&self, scale: f64) -> bool {
+        let finite = |ok: bool, x: f64| ok & (x * scale).is_finite();
+        match self {
+            Grad::F32(g) => g.iter().fold(true, |ok, &x| finite(ok, f64::from(x))),
+            Grad::F64(g) => g.iter().fold(true, |ok, &x| finite(ok, x)),
         }
     }
 }
@@ -396,13 +404,9 @@ fn update<T: WithDType>(
     #[cfg(target_arch = "x86_64")]
     if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
         // SAFETY: the processor supports the features the function is compiled for.
-        unsafe { update_avx2(rule, theta, grad, scale, m, v) };
-    } else {
-        update_portable(rule, theta, grad, scale, m, v);
+        return unsafe { update_avx2(rule, theta, grad, scale, m, v) };
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    update_portable(rule, theta, grad, scale, m, v);
-    theta.iter().all(|t| t.to_f64().is_finite())
+    update_portable(rule, theta, grad, scale, m, v)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -414,12 +418,12 @@ unsafe fn update_avx2<T: WithDType>(
     scale: f64,
     m: &mut [f64],
     v: &mut [f64],
-) {
-    update_portable(rule, theta, grad, scale, m, v);
+) -> bool {
+    update_portable(rule, theta, grad, scale, m, v)
 }
 
-/// One loop per rule, with no early exit, so that the compiler vectorises it (the caller
-/// checks the new values afterwards).
+/// One loop per rule, with no early exit, so that the compiler vectorises it; returns
+/// whether every new value is finite (checked in the same pass).
 #[inline(always)]
 fn update_portable<T: WithDType>(
     rule: &Rule,
@@ -428,8 +432,14 @@ fn update_portable<T: WithDType>(
     scale: f64,
     m: &mut [f64],
     v: &mut [f64],
-) {
+) -> bool {
     let elements = theta.iter_mut().zip(grad).zip(m).zip(v);
+    let mut finite = true;
+    let mut set = |theta: &mut T, new: f64| {
+        let new = T::from_f64(new);
+        finite &= new.to_f64().is_finite();
+        *theta = new;
+    };
     match *rule {
         Rule::Adam {
             alpha,
@@ -441,17 +451,18 @@ fn update_portable<T: WithDType>(
                 let g = g.to_f64() * scale;
                 *m += (g - *m) * (1.0 - beta1);
                 *v += (g * g - *v) * (1.0 - beta2);
-                *theta = T::from_f64(theta.to_f64() - alpha * *m / (v.sqrt() + eps));
+                set(theta, theta.to_f64() - alpha * *m / (v.sqrt() + eps));
             }
         }
         Rule::Rmsprop { lr, alpha, eps } => {
             for (((theta, g), _), v) in elements {
                 let g = g.to_f64() * scale;
                 *v = alpha * *v + (1.0 - alpha) * g * g;
-                *theta = T::from_f64(theta.to_f64() - lr * g / (v.sqrt() + eps));
+                set(theta, theta.to_f64() - lr * g / (v.sqrt() + eps));
             }
         }
     }
+    finite
 }
 
 /// The constants of one update.
@@ -607,6 +618,23 @@ mod tests {
             13.0,
             epsilon = 1e-12
         );
+    }
+
+    #[test]
+    fn global_norm_adds_the_squares_as_candle_sums_them() {
+        // candle's own f64 reduction of the squares, tensor by tensor, is the reference: the
+        // norm read in place must equal it to the bit (clipped runs stay as they were).
+        let device = Device::Cpu;
+        let a = Tensor::randn(0f32, 3.0, (37, 64), &device).unwrap();
+        let b = Tensor::randn(0f64, 1e-3, 1001, &device).unwrap();
+        let c = Tensor::randn(0f32, 1e4, 5, &device).unwrap();
+        let gradients = [Some(a), Some(b), None, Some(c)];
+        let mut total = 0.0;
+        for g in gradients.iter().flatten() {
+            let squares = g.to_dtype(DType::F64).unwrap().sqr().unwrap();
+            total += squares.sum_all().unwrap().to_scalar::<f64>().unwrap();
+        }
+        assert_eq!(global_norm(&gradients).unwrap(), total.sqrt());
     }
 
     #[test]

@@ -194,13 +194,30 @@ pub fn state_dependent_sample(
     let rows = mean.len() / action_size;
     let width = latent.len() / rows;
     let mut actions = mean.to_vec();
-    for (i, action) in actions.chunks_mut(action_size).enumerate() {
-        let features = &latent[i * width..(i + 1) * width];
-        let matrix = &draws[i * width * action_size..(i + 1) * width * action_size];
-        for (j, &feature) in features.iter().enumerate() {
-            for (a, x) in action.iter_mut().enumerate() {
-                let k = j * action_size + a;
-                *x += feature * std[k] * matrix[k];
+    // Each coordinate sums its terms in the order of j, in a register; four rows at a time, so
+    // that their independent sums overlap instead of each waiting on its last addition.
+    let term = |row: usize, j: usize, a: usize| {
+        let k = j * action_size + a;
+        latent[row * width + j] * std[k] * draws[row * width * action_size + k]
+    };
+    let blocks = rows / 4 * 4;
+    for a in 0..action_size {
+        for first in (0..blocks).step_by(4) {
+            let mut sums: [f64; 4] =
+                std::array::from_fn(|r| actions[(first + r) * action_size + a]);
+            for j in 0..width {
+                for (r, sum) in sums.iter_mut().enumerate() {
+                    *sum += term(first + r, j, a);
+                }
+            }
+            for (r, sum) in sums.into_iter().enumerate() {
+                actions[(first + r) * action_size + a] = sum;
+            }
+        }
+        for row in blocks..rows {
+            let sum = &mut actions[row * action_size + a];
+            for j in 0..width {
+                *sum += term(row, j, a);
             }
         }
     }
@@ -225,6 +242,35 @@ mod tests {
             1,
         );
         assert_eq!(actions, vec![-2.5, 2.0]);
+    }
+
+    #[test]
+    fn rows_summed_four_at_a_time_get_the_bits_of_one_row_at_a_time() {
+        // Nine rows (two blocks of four and one left over), five features, two actions: each
+        // coordinate must add its terms in the order of the features, as row by row does.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut normal = |n: usize| -> Vec<f64> {
+            (0..n)
+                .map(|_| rng.sample::<f64, _>(StandardNormal))
+                .collect()
+        };
+        let (rows, width, actions) = (9, 5, 2);
+        let (mean, latent) = (normal(rows * actions), normal(rows * width));
+        let (std, draws) = (normal(width * actions), normal(rows * width * actions));
+        let mut expected = mean.clone();
+        for i in 0..rows {
+            for j in 0..width {
+                for a in 0..actions {
+                    let k = j * actions + a;
+                    expected[i * actions + a] +=
+                        latent[i * width + j] * std[k] * draws[i * width * actions + k];
+                }
+            }
+        }
+        assert_eq!(
+            state_dependent_sample(&mean, &latent, &std, &draws, actions),
+            expected
+        );
     }
 
     #[test]

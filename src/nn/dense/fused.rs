@@ -75,6 +75,12 @@ pub(super) trait Element: Scalar {
     fn tanh(self) -> Self;
     /// `exp(self)`.
     fn exp(self) -> Self;
+    /// candle's relu and its slope: `(self, 1)` where `self >= 0`, else `(0, 0)` (NaN too).
+    ///
+    /// Written with a bit mask rather than a branch or a select, which the compiler turns into
+    /// a branch per element: on a layer's pre-activations that branch mispredicts about every
+    /// other time, and it was a fifth of an A2C update; the mask vectorises.
+    fn relu(self) -> (Self, Self);
 }
 
 impl Element for f32 {
@@ -85,6 +91,14 @@ impl Element for f32 {
     fn exp(self) -> Self {
         f32::exp(self)
     }
+
+    fn relu(self) -> (Self, Self) {
+        let mask = u32::from(self >= 0.0).wrapping_neg();
+        (
+            f32::from_bits(self.to_bits() & mask),
+            f32::from_bits(1f32.to_bits() & mask),
+        )
+    }
 }
 
 impl Element for f64 {
@@ -94,6 +108,14 @@ impl Element for f64 {
 
     fn exp(self) -> Self {
         f64::exp(self)
+    }
+
+    fn relu(self) -> (Self, Self) {
+        let mask = u64::from(self >= 0.0).wrapping_neg();
+        (
+            f64::from_bits(self.to_bits() & mask),
+            f64::from_bits(1f64.to_bits() & mask),
+        )
     }
 }
 
@@ -127,15 +149,9 @@ fn forward<T: Element>(
         Activation::Relu => Some(
             y.iter_mut()
                 .map(|z| {
-                    let active = *z >= T::zero();
-                    if !active {
-                        *z = T::zero();
-                    }
-                    if active {
-                        T::one()
-                    } else {
-                        T::zero()
-                    }
+                    let (output, slope) = z.relu();
+                    *z = output;
+                    slope
                 })
                 .collect(),
         ),
@@ -310,6 +326,20 @@ mod tests {
         Activation::Tanh,
         Activation::Softplus,
     ];
+
+    #[test]
+    fn relu_masks_give_candles_outputs_and_slopes() {
+        // candle's relu is max(z, 0) (so NaN gives 0), its gradient passes where z >= 0.
+        for (z, expected) in [(2.5, (2.5, 1.0)), (-3.0, (0.0, 0.0)), (0.0, (0.0, 1.0))] {
+            assert_eq!(Element::relu(z), expected);
+            assert_eq!(
+                Element::relu(z as f32),
+                (expected.0 as f32, expected.1 as f32)
+            );
+        }
+        assert_eq!(Element::relu(f64::NAN), (0.0, 0.0));
+        assert_eq!(Element::relu(f32::NAN), (0.0, 0.0));
+    }
 
     /// A layer of `dtype` with random weights and biases, and a random input `x` that is a
     /// variable (so that its gradient is computed too); one input row is all zeros.
