@@ -150,3 +150,77 @@ pub(crate) fn matmul<T: Scalar>(
         );
     }
 }
+
+/// `lhs @ rhs` in a new row-major buffer: what [`matmul`] writes into a zeroed one without
+/// accumulating, but `gemm` writes the fresh memory directly, with no zeroing pass first (for
+/// the fused dense layer's batches that pass was a twentieth of an A2C update).
+pub(crate) fn product<T: Scalar>(lhs: View<'_, T>, rhs: View<'_, T>) -> Vec<T> {
+    assert!(
+        lhs.cols == rhs.rows,
+        "matmul shapes {}x{} @ {}x{}",
+        lhs.rows,
+        lhs.cols,
+        rhs.rows,
+        rhs.cols
+    );
+    let (rows, cols) = (lhs.rows, rhs.cols);
+    let mut out = Vec::with_capacity(rows * cols);
+    // SAFETY: as in `matmul` for the operands, which were checked when built. The destination
+    // is the buffer's capacity, `rows * cols` elements in row-major order, borrowed by no one.
+    // With `read_dst` false gemm ignores alpha and reads nothing there; it writes every
+    // element, `beta * lhs @ rhs` (zero when the inner dimension is 0), so the first
+    // `rows * cols` elements are initialised when `set_len` marks them so.
+    unsafe {
+        gemm::gemm(
+            rows,
+            cols,
+            lhs.cols,
+            out.as_mut_ptr(),
+            1,
+            cols as isize,
+            false,
+            lhs.data.as_ptr(),
+            lhs.col_stride as isize,
+            lhs.row_stride as isize,
+            rhs.data.as_ptr(),
+            rhs.col_stride as isize,
+            rhs.row_stride as isize,
+            T::zero(),
+            T::one(),
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+        out.set_len(rows * cols);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_new_product_has_the_bits_of_one_written_into_zeros() {
+        // Shapes across gemm's kernels (tiles of 16 x 6, a remainder, one row, no inner
+        // dimension), with a transposed operand as the fused layers read them.
+        let values = |n: usize, seed: f32| -> Vec<f32> {
+            (0..n).map(|i| ((i as f32 + seed) * 0.61).sin()).collect()
+        };
+        for (rows, inner, cols) in [(160, 64, 64), (1, 3, 64), (37, 5, 7), (4, 0, 3)] {
+            let lhs_t = values(inner * rows, 0.5);
+            let rhs = values(inner * cols, 1.5);
+            let lhs = View::transposed(&lhs_t, rows, inner, rows);
+            let rhs = View::rows(&rhs, inner, cols, cols);
+            let mut zeroed = vec![0.0f32; rows * cols];
+            matmul(
+                ViewMut::rows(&mut zeroed, rows, cols, cols),
+                lhs,
+                rhs,
+                false,
+            );
+            assert_eq!(product(lhs, rhs), zeroed, "{rows}x{inner}x{cols}");
+        }
+    }
+}

@@ -21,7 +21,7 @@
 
 use super::Activation;
 use crate::nn::cpu::{cpu_slice, storage_slice};
-use crate::nn::matmul::{matmul, Scalar, View, ViewMut};
+use crate::nn::matmul::{product, Scalar, View};
 use candle_core::{CpuStorage, CustomOp3, Error, Layout, Result, Shape, Tensor};
 use std::sync::Mutex;
 
@@ -129,12 +129,9 @@ fn forward<T: Element>(
     bias: &[T],
 ) -> (Vec<T>, Option<Vec<T>>) {
     // z = x W + 1 b: the product, then the bias, as the composed layer adds them.
-    let mut y = vec![T::zero(); d.rows * d.outputs];
-    matmul(
-        ViewMut::rows(&mut y, d.rows, d.outputs, d.outputs),
+    let mut y = product(
         View::rows(x, d.rows, d.inputs, d.inputs),
         View::rows(weight, d.inputs, d.outputs, d.outputs),
-        false,
     );
     for row in y.chunks_exact_mut(d.outputs) {
         for (z, &b) in row.iter_mut().zip(bias) {
@@ -207,12 +204,9 @@ fn backward<T: Element>(
         None if scale != T::one() => grad.iter().map(|&g| g * scale).collect(),
         None => grad.to_vec(),
     };
-    let mut d_weight = vec![T::zero(); d.inputs * d.outputs];
-    matmul(
-        ViewMut::rows(&mut d_weight, d.inputs, d.outputs, d.outputs),
+    let d_weight = product(
         View::transposed(x, d.inputs, d.rows, d.inputs),
         View::rows(&dz, d.rows, d.outputs, d.outputs),
-        false,
     );
     // One row: the bias's gradient is dz itself. More: the composed layer adds the bias as
     // `ones (rows, 1) . b`, whose gradient is the product `ones^T dz`.
@@ -220,24 +214,16 @@ fn backward<T: Element>(
         dz.clone()
     } else {
         let ones = vec![T::one(); d.rows];
-        let mut d_bias = vec![T::zero(); d.outputs];
-        matmul(
-            ViewMut::rows(&mut d_bias, 1, d.outputs, d.outputs),
+        product(
             View::transposed(&ones, 1, d.rows, 1),
             View::rows(&dz, d.rows, d.outputs, d.outputs),
-            false,
-        );
-        d_bias
+        )
     };
     let dx = want_x.then(|| {
-        let mut dx = vec![T::zero(); d.rows * d.inputs];
-        matmul(
-            ViewMut::rows(&mut dx, d.rows, d.inputs, d.inputs),
+        product(
             View::rows(&dz, d.rows, d.outputs, d.outputs),
             View::transposed(weight, d.outputs, d.inputs, d.outputs),
-            false,
-        );
-        dx
+        )
     });
     (dx, d_weight, d_bias)
 }
