@@ -8,6 +8,11 @@ mod bridge;
 
 use pyo3::prelude::*;
 
+/// The allocator the `a2c` command line uses (see its `main.rs`): candle's many small tensors
+/// are cheaper to allocate with mimalloc than with the system's malloc.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// The module `a2c._native`.
 #[pymodule]
 fn _native(module: &Bound<'_, PyModule>) -> PyResult<()> {
