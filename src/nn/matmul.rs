@@ -118,22 +118,47 @@ pub(crate) fn matmul<T: Scalar>(
         rhs.rows,
         rhs.cols
     );
+    // SAFETY: the three views were checked against their slices when built, so every element
+    // gemm reads or writes is in bounds; `dst` is borrowed mutably, so it overlaps neither
+    // operand, and its elements are distinct (row stride >= columns).
+    unsafe {
+        gemm_into(
+            dst.data.as_mut_ptr(),
+            (dst.row_stride, dst.col_stride),
+            lhs,
+            rhs,
+            accumulate,
+        )
+    };
+}
+
+/// `dst = lhs @ rhs`, or `dst += lhs @ rhs` when `accumulate`, through `gemm` on one thread;
+/// `dst` is a `lhs.rows x rhs.cols` matrix with the given (row, column) strides.
+///
+/// # Safety
+///
+/// Every element of `dst` at those strides must be valid for writes (and, when
+/// `accumulate`, initialised), distinct from the others, and outside both operands.
+unsafe fn gemm_into<T: Scalar>(
+    dst: *mut T,
+    (row_stride, col_stride): (usize, usize),
+    lhs: View<'_, T>,
+    rhs: View<'_, T>,
+    accumulate: bool,
+) {
     // `gemm` computes dst := alpha * dst + beta * lhs @ rhs, reading dst only when asked.
     // Without accumulation alpha is zero, as candle's own product passes it.
     let alpha = if accumulate { T::one() } else { T::zero() };
-    let beta = T::one();
-    // SAFETY: the three views were checked against their slices when built, so every element
-    // gemm reads or writes is in bounds; `dst` is borrowed mutably, so it overlaps neither
-    // operand, and its elements are distinct (row stride >= columns). `T` is a `Scalar`, so f32 or
-    // f64, which gemm supports, and it runs on this thread only.
+    // SAFETY: the caller vouches for `dst`; the operands are checked views. `T` is a
+    // `Scalar`, so f32 or f64, which gemm supports, and it runs on this thread only.
     unsafe {
         gemm::gemm(
-            dst.rows,
-            dst.cols,
+            lhs.rows,
+            rhs.cols,
             lhs.cols,
-            dst.data.as_mut_ptr(),
-            dst.col_stride as isize,
-            dst.row_stride as isize,
+            dst,
+            col_stride as isize,
+            row_stride as isize,
             accumulate,
             lhs.data.as_ptr(),
             lhs.col_stride as isize,
@@ -142,7 +167,7 @@ pub(crate) fn matmul<T: Scalar>(
             rhs.col_stride as isize,
             rhs.row_stride as isize,
             alpha,
-            beta,
+            T::one(),
             false,
             false,
             false,
@@ -165,33 +190,12 @@ pub(crate) fn product<T: Scalar>(lhs: View<'_, T>, rhs: View<'_, T>) -> Vec<T> {
     );
     let (rows, cols) = (lhs.rows, rhs.cols);
     let mut out = Vec::with_capacity(rows * cols);
-    // SAFETY: as in `matmul` for the operands, which were checked when built. The destination
-    // is the buffer's capacity, `rows * cols` elements in row-major order, borrowed by no one.
-    // With `read_dst` false gemm ignores alpha and reads nothing there; it writes every
-    // element, `beta * lhs @ rhs` (zero when the inner dimension is 0), so the first
+    // SAFETY: the destination is the buffer's capacity, `rows * cols` elements in row-major
+    // order, borrowed by no one. Without accumulation gemm reads nothing there and writes
+    // every element, `lhs @ rhs` (zero when the inner dimension is 0), so the first
     // `rows * cols` elements are initialised when `set_len` marks them so.
     unsafe {
-        gemm::gemm(
-            rows,
-            cols,
-            lhs.cols,
-            out.as_mut_ptr(),
-            1,
-            cols as isize,
-            false,
-            lhs.data.as_ptr(),
-            lhs.col_stride as isize,
-            lhs.row_stride as isize,
-            rhs.data.as_ptr(),
-            rhs.col_stride as isize,
-            rhs.row_stride as isize,
-            T::zero(),
-            T::one(),
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        );
+        gemm_into(out.as_mut_ptr(), (cols, 1), lhs, rhs, false);
         out.set_len(rows * cols);
     }
     out
