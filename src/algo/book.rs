@@ -19,9 +19,13 @@
 //! update.
 
 use crate::algo::shared::{
-    finite_value, Losses, NetworkOptimizers, OptimizationSettings, TrunkUpdates,
+    finite_number, finite_value, Gradients, Losses, NetworkOptimizers, OptimizationSettings,
+    TrunkUpdates,
 };
-use crate::policy::{actor_loss, critic_loss, values_of, ActorCritic, LogDensity, MlpActorCritic};
+use crate::policy::gaussian::{actor_loss_and_derivatives, critic_mse, critic_mse_gradient};
+use crate::policy::{
+    actor_loss, critic_loss, values_of, ActorCritic, LogDensity, MlpActorCritic, Tape,
+};
 use candle_core::{Result, Tensor};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -138,6 +142,10 @@ pub struct BookLearner<M = MlpActorCritic> {
     pub optimizers: NetworkOptimizers,
     /// The replay deque.
     pub replay: ReplayBuffer,
+    /// Whether an update runs on the model's [`Tape`] where it has one (the default), rather
+    /// than through candle's graph; both give the same numbers (benchmarks and tests compare
+    /// them).
+    pub use_tape: bool,
     settings: BookSettings,
 }
 
@@ -147,6 +155,7 @@ impl<M: ActorCritic> BookLearner<M> {
         Self {
             optimizers: NetworkOptimizers::new(&model, optimization, TrunkUpdates::Both),
             replay: ReplayBuffer::new(settings.replay_capacity),
+            use_tape: true,
             settings,
             model,
         }
@@ -174,7 +183,20 @@ impl<M: ActorCritic> BookLearner<M> {
         // States s and s' stacked, so the critic sees both in one forward pass.
         let states = batch.iter().map(|t| &t.observation);
         let next_states = batch.iter().map(|t| &t.next_observation);
-        let states = model.input_tensor(&stacked(states.chain(next_states)))?;
+        let rows = stacked(states.chain(next_states));
+        if self.use_tape {
+            if let Some(tape) = model.tape(&rows, n)? {
+                let (gradients, actor, critic) = self.tape_gradients(batch, &tape)?;
+                let grad_norm = self.optimizers.apply(&gradients)?;
+                return Ok(Losses {
+                    actor,
+                    critic,
+                    entropy: None,
+                    grad_norm,
+                });
+            }
+        }
+        let states = model.input_tensor(&rows)?;
         let values = model.value(&states)?;
         let v = values_of(&values)?;
         let (targets, advantages) = self.targets(batch, &v[..n], &v[n..]);
@@ -194,6 +216,48 @@ impl<M: ActorCritic> BookLearner<M> {
             entropy: None,
             grad_norm,
         })
+    }
+
+    /// The gradients of [`train_on`](Self::train_on)'s losses from the model's `tape` of the
+    /// policy at the batch's states and the values at its states and next states, and the
+    /// actor's and the critic's losses, as the graph computes them (in the model's f32).
+    fn tape_gradients(&self, batch: &[Transition], tape: &Tape) -> Result<(Gradients, f64, f64)> {
+        let n = batch.len();
+        let f64s = |xs: &[f32]| -> Vec<f64> { xs.iter().map(|&x| f64::from(x)).collect() };
+        let v = f64s(tape.values());
+        let (targets, advantages) = self.targets(batch, &v[..n], &v[n..]);
+        let rounded = |loss: f64| f64::from(loss as f32);
+        let critic = finite_number(rounded(critic_mse(&v, &targets)), "critic loss")?;
+        let actions: Vec<f64> = batch
+            .iter()
+            .flat_map(|t| t.action.iter().copied())
+            .collect();
+        let (mean, variance) = (f64s(tape.mean()), f64s(tape.variance()));
+        if actions.len() != mean.len() {
+            return Err(candle_core::Error::Msg(format!(
+                "actor loss: {} actions for {} means",
+                actions.len(),
+                mean.len()
+            )));
+        }
+        let (loss, d_mean, d_variance) = actor_loss_and_derivatives(
+            &mean,
+            &variance,
+            &actions,
+            &advantages,
+            self.settings.entropy_coef,
+            self.settings.log_density,
+        );
+        let actor = finite_number(rounded(loss), "actor loss")?;
+        // The loss is the sum of the two: each part's gradient is 1.
+        let d_values = critic_mse_gradient(&v, &targets, 1.0);
+        let gradients = tape.gradients(&d_mean, &d_variance, &d_values)?;
+        let some = |gs: Vec<Tensor>| gs.into_iter().map(Some).collect();
+        let gradients = Gradients {
+            actor: some(gradients.actor),
+            critic: some(gradients.critic),
+        };
+        Ok((gradients, actor, critic))
     }
 
     /// [`train_on`](Self::train_on) for a model whose actor and critic share a trunk: the
@@ -381,27 +445,39 @@ mod tests {
     }
 
     #[test]
-    fn fused_and_composed_dense_layers_train_the_book_agent_identically() {
+    fn the_tape_and_the_fused_and_composed_graphs_train_the_book_agent_identically() {
         use crate::env::Env;
-        // The same learner twice, one with candle's composed dense layers, fed the same
-        // Pendulum transitions for 200 updates: the weights stay the same to the bit.
+        // The same learner three times, fed the same Pendulum transitions for 200 updates: on
+        // the model's tape, through candle's graph of fused layers, and through candle's own
+        // composed operations. The losses and the weights stay the same to the bit.
         let config = Config::preset("book").unwrap();
         let spec = crate::run::EnvSpec::pendulum_from(&config);
-        let learner = |fused: bool| {
+        let learner = |tape: bool, fused: bool| {
             let mut model = crate::run::new_model(&spec.make(), &config).unwrap();
             model.set_fused(fused);
-            BookLearner::new(model, config.book_settings(), &config.optimization())
+            let mut learner =
+                BookLearner::new(model, config.book_settings(), &config.optimization());
+            learner.use_tape = tape;
+            learner
         };
-        let (mut fused, mut composed) = (learner(true), learner(false));
+        let mut learners = [
+            learner(true, true),
+            learner(false, true),
+            learner(false, false),
+        ];
+        let rows = learners[0]
+            .model
+            .tape(&[0.0; 6], 1)
+            .unwrap()
+            .map(|t| t.values().len());
+        assert_eq!(rows, Some(2), "the book's model has a tape");
+        assert!(learners[2].model.tape(&[0.0; 6], 1).unwrap().is_none());
         let mut env = spec.make();
         let mut observation = env.reset(Some(3));
-        let (mut rng, mut rng_fused, mut rng_composed) = (
-            ChaCha8Rng::seed_from_u64(1),
-            ChaCha8Rng::seed_from_u64(2),
-            ChaCha8Rng::seed_from_u64(2),
-        );
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut rngs = [2, 2, 2].map(ChaCha8Rng::seed_from_u64);
         for _ in 0..200 {
-            let (_, action) = fused.model.sample(&observation, &mut rng).unwrap();
+            let (_, action) = learners[0].model.sample(&observation, &mut rng).unwrap();
             let step = env.step(&action);
             let t = Transition {
                 observation,
@@ -410,24 +486,34 @@ mod tests {
                 next_observation: step.observation.clone(),
                 done: step.done(),
             };
-            fused.observe_and_train(t.clone(), &mut rng_fused).unwrap();
-            composed.observe_and_train(t, &mut rng_composed).unwrap();
+            let losses: Vec<Losses> = learners
+                .iter_mut()
+                .zip(&mut rngs)
+                .map(|(learner, rng)| learner.observe_and_train(t.clone(), rng).unwrap())
+                .collect();
+            assert_eq!(losses[0], losses[1], "tape and graph losses");
+            assert_eq!(losses[0], losses[2], "tape and composed losses");
             observation = if step.done() {
                 env.reset(None)
             } else {
                 step.observation
             };
         }
-        let (a, b) = (
-            snapshot(&fused.model.named_vars()),
-            snapshot(&composed.model.named_vars()),
+        let bits = |learner: &BookLearner| -> Vec<Vec<u64>> {
+            snapshot(&learner.model.named_vars())
+                .iter()
+                .map(|v| v.iter().map(|x| x.to_bits()).collect())
+                .collect()
+        };
+        let [tape, graph, composed] = learners.each_ref().map(bits);
+        assert_eq!(tape, graph, "tape and graph weights after 200 updates");
+        assert_eq!(
+            tape, composed,
+            "tape and composed weights after 200 updates"
         );
-        assert_eq!(a, b, "fused and composed weights after 200 updates");
-        assert_ne!(
-            a,
-            snapshot(&learner(true).model.named_vars()),
-            "the weights moved"
-        );
+        let moments = |learner: &BookLearner| learner.optimizers.states();
+        assert_eq!(moments(&learners[0]), moments(&learners[1]));
+        assert_ne!(tape, bits(&learner(true, true)), "the weights moved");
     }
 
     #[test]

@@ -55,7 +55,11 @@ pub(crate) fn mean_entropy(variances: &[f64], per_row: usize) -> f64 {
 
 /// The value of the scalar `loss`, or a [`NonFinite`] error if it is NaN or infinite.
 pub(crate) fn finite_value(loss: &Tensor, what: &str) -> Result<f64> {
-    let value = loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
+    finite_number(loss.to_dtype(DType::F64)?.to_scalar::<f64>()?, what)
+}
+
+/// `value`, or a [`NonFinite`] error naming `what` if it is NaN or infinite.
+pub(crate) fn finite_number(value: f64, what: &str) -> Result<f64> {
     if value.is_finite() {
         Ok(value)
     } else {

@@ -155,25 +155,30 @@ pub fn filled_book_learner() -> Result<(BookLearner, Vec<f64>)> {
     Ok((learner, observation))
 }
 
-/// The book learner's training step and act call on Pendulum, with a full replay deque; each
-/// also with the dense layers composed of candle's operations, timed alternately.
+/// The book learner's training step and act call on Pendulum, with a full replay deque. The
+/// step runs on the model's tape (the default), through candle's graph of fused layers, and
+/// through candle's own composed operations; act with fused and composed layers. The variants
+/// are timed alternately.
 pub fn book_step_and_act() -> Result<Vec<BenchResult>> {
     let (mut fused, observation) = filled_book_learner()?;
+    let (mut graph, _) = filled_book_learner()?;
+    graph.use_tape = false;
     let (mut composed, _) = filled_book_learner()?;
     composed.model.set_fused(false);
     let (train_work, act_work) = (work::book_step(&fused.model), work::act(&fused.model));
-    let (mut rng_a, mut rng_b) = (ChaCha8Rng::seed_from_u64(1), ChaCha8Rng::seed_from_u64(1));
+    let [mut rng_a, mut rng_b, mut rng_c] = [1, 1, 1].map(ChaCha8Rng::seed_from_u64);
     let sample = fused.replay.get(7).clone();
     let train = |learner: &mut BookLearner, rng: &mut ChaCha8Rng| -> Result<()> {
         learner.observe_and_train(sample.clone(), rng)?;
         Ok(())
     };
-    let [train_fused, train_composed] = time_alternately(
+    let [train_tape, train_graph, train_composed] = time_alternately(
         20,
         200,
         [
             Box::new(|| train(&mut fused, &mut rng_a)) as Variant,
-            Box::new(|| train(&mut composed, &mut rng_b)),
+            Box::new(|| train(&mut graph, &mut rng_b)),
+            Box::new(|| train(&mut composed, &mut rng_c)),
         ],
     )?;
     let act = |learner: &BookLearner, rng: &mut ChaCha8Rng| -> Result<()> {
@@ -190,7 +195,8 @@ pub fn book_step_and_act() -> Result<Vec<BenchResult>> {
         ],
     )?;
     Ok(vec![
-        BenchResult::call("book_train_step", train_fused, train_work),
+        BenchResult::call("book_train_step", train_tape, train_work),
+        BenchResult::call("book_train_step_graph", train_graph, train_work),
         BenchResult::call("book_train_step_composed", train_composed, train_work),
         BenchResult::call("act", act_fused, act_work),
         BenchResult::call("act_composed", act_composed, act_work),

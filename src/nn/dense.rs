@@ -9,6 +9,7 @@
 
 mod fused;
 
+use crate::nn::cpu::storage_slice;
 use candle_core::{
     backend::BackendStorage, CpuStorage, CustomOp1, DType, Device, Error, Layout, Result, Shape,
     Tensor, Var,
@@ -96,6 +97,30 @@ impl CustomOp1 for Softplus {
         let sigmoid = candle_nn::ops::sigmoid(&arg.detach())?;
         Ok(Some(grad_res.mul(&sigmoid)?))
     }
+}
+
+/// A layer's forward pass outside candle's graph ([`Dense::forward_recorded`]): its outputs,
+/// and what its backward pass needs.
+#[derive(Debug, Clone)]
+pub struct DensePass {
+    /// The outputs, `rows x outputs` values row after row.
+    pub outputs: Vec<f32>,
+    rows: usize,
+    scale: f64,
+    /// The activation's slopes at the pre-activations (none for a linear layer).
+    slopes: Option<Vec<f32>>,
+}
+
+/// The gradients of a layer's backward pass outside candle's graph
+/// ([`Dense::backward_recorded`]), each laid out as the values it is the gradient of.
+#[derive(Debug, Clone)]
+pub struct DenseGradients {
+    /// Of the input rows, where asked for.
+    pub input: Option<Vec<f32>>,
+    /// Of the weight matrix.
+    pub weight: Vec<f32>,
+    /// Of the bias vector.
+    pub bias: Vec<f32>,
 }
 
 /// A fully connected layer `activation(x W + b)`, with `W` of shape `(inputs, outputs)` as in
@@ -265,6 +290,99 @@ impl Dense {
         } else {
             y.affine(scale, shift)
         }
+    }
+
+    /// [`forward_scaled`](Self::forward_scaled) of `rows` rows of plain f32 values, outside
+    /// candle's graph, keeping what [`backward_recorded`](Self::backward_recorded) needs. The
+    /// kernels are the fused operation's, so the outputs are its outputs to the bit.
+    pub fn forward_recorded(
+        &self,
+        x: &[f32],
+        rows: usize,
+        scale: f64,
+        shift: f64,
+    ) -> Result<DensePass> {
+        let dims = self.recorded_dims(x, rows)?;
+        let (weight, weight_layout) = self.weight.as_tensor().storage_and_layout();
+        let weight = storage_slice::<f32>(
+            &weight,
+            weight_layout,
+            dims.inputs * dims.outputs,
+            &self.name,
+            "weight",
+        )?;
+        let (bias, bias_layout) = self.bias.as_tensor().storage_and_layout();
+        let bias = storage_slice::<f32>(&bias, bias_layout, dims.outputs, &self.name, "bias")?;
+        let (outputs, slopes) =
+            fused::forward(dims, (self.activation, scale, shift), x, weight, bias);
+        Ok(DensePass {
+            outputs,
+            rows,
+            scale,
+            slopes,
+        })
+    }
+
+    /// The gradients of a pass of [`forward_recorded`](Self::forward_recorded) on `x`, given
+    /// `grad`, the gradient of its outputs; the input's gradient only when `want_input`. The
+    /// fused operation's backward kernels, so its gradients to the bit, for weights that have
+    /// not moved since the pass.
+    pub fn backward_recorded(
+        &self,
+        pass: &DensePass,
+        x: &[f32],
+        grad: &[f32],
+        want_input: bool,
+    ) -> Result<DenseGradients> {
+        let dims = self.recorded_dims(x, pass.rows)?;
+        if grad.len() != dims.rows * dims.outputs {
+            return Err(Error::Msg(format!(
+                "dense {}: {} output gradients for {} rows of {}",
+                self.name,
+                grad.len(),
+                dims.rows,
+                dims.outputs
+            )));
+        }
+        let (weight, weight_layout) = self.weight.as_tensor().storage_and_layout();
+        let weight = storage_slice::<f32>(
+            &weight,
+            weight_layout,
+            dims.inputs * dims.outputs,
+            &self.name,
+            "weight",
+        )?;
+        let (input, weight, bias) = fused::backward(
+            dims,
+            pass.slopes.as_deref(),
+            pass.scale,
+            x,
+            weight,
+            grad,
+            want_input,
+        );
+        Ok(DenseGradients {
+            input,
+            weight,
+            bias,
+        })
+    }
+
+    /// The sizes of a recorded pass over `rows` rows `x`, checked against the layer.
+    fn recorded_dims(&self, x: &[f32], rows: usize) -> Result<Dims> {
+        let (inputs, outputs) = (self.inputs(), self.outputs());
+        if x.len() != rows * inputs {
+            return Err(Error::Msg(format!(
+                "dense {}: {} input values for {rows} rows of {inputs}",
+                self.name,
+                x.len()
+            )));
+        }
+        Ok(Dims {
+            rows,
+            inputs,
+            outputs,
+        })
     }
 
     /// A copy with variables of its own.

@@ -21,7 +21,7 @@ pub mod normalize;
 pub mod optim;
 pub mod summary;
 
-pub use dense::{Activation, Dense};
+pub use dense::{Activation, Dense, DenseGradients, DensePass};
 pub use lstm::{Lstm, LstmOutput};
 pub use normalize::{RewardScaler, RunningMeanStd};
 pub use optim::{

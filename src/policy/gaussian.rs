@@ -116,20 +116,40 @@ impl MeanVarianceLoss for ActorLoss {
     const NAME: &'static str = "gaussian-actor-loss";
 
     fn evaluate(&self, mean: &[f64], variance: &[f64]) -> (f64, Vec<f64>, Vec<f64>) {
-        let per_row = mean.len() / self.advantages.len();
-        let mut loss = 0.0;
-        let mut d_mean = Vec::with_capacity(mean.len());
-        let mut d_variance = Vec::with_capacity(mean.len());
-        for (k, ((a, m), v)) in self.actions.iter().zip(mean).zip(variance).enumerate() {
-            let adv = self.advantages[k / per_row];
-            let (lp, lp_m, lp_v) = log_density(*a, *m, *v, self.kind);
-            let (ent, ent_v) = entropy(*v);
-            loss -= lp * adv + self.entropy_coef * ent;
-            d_mean.push(-adv * lp_m);
-            d_variance.push(-(adv * lp_v + self.entropy_coef * ent_v));
-        }
-        (loss, d_mean, d_variance)
+        actor_loss_and_derivatives(
+            mean,
+            variance,
+            &self.actions,
+            &self.advantages,
+            self.entropy_coef,
+            self.kind,
+        )
     }
+}
+
+/// The loss of [`actor_loss`] on plain values (`mean`, `variance` and `actions` row after row,
+/// one advantage per row), and its derivatives with respect to each mean and each variance.
+pub(crate) fn actor_loss_and_derivatives(
+    mean: &[f64],
+    variance: &[f64],
+    actions: &[f64],
+    advantages: &[f64],
+    entropy_coef: f64,
+    kind: LogDensity,
+) -> (f64, Vec<f64>, Vec<f64>) {
+    let per_row = mean.len() / advantages.len();
+    let mut loss = 0.0;
+    let mut d_mean = Vec::with_capacity(mean.len());
+    let mut d_variance = Vec::with_capacity(mean.len());
+    for (k, ((a, m), v)) in actions.iter().zip(mean).zip(variance).enumerate() {
+        let adv = advantages[k / per_row];
+        let (lp, lp_m, lp_v) = log_density(*a, *m, *v, kind);
+        let (ent, ent_v) = entropy(*v);
+        loss -= lp * adv + entropy_coef * ent;
+        d_mean.push(-adv * lp_m);
+        d_variance.push(-(adv * lp_v + entropy_coef * ent_v));
+    }
+    (loss, d_mean, d_variance)
 }
 
 /// A scalar loss of the policy's mean and variance with closed-form derivatives, which
@@ -227,26 +247,38 @@ impl CustomOp1 for CriticLoss {
 
     fn cpu_fwd(&self, storage_in: &CpuStorage, layout: &Layout) -> Result<(CpuStorage, Shape)> {
         let v = values(storage_in, layout, self.name())?;
-        let n = self.targets.len() as f64;
-        let loss = v
-            .iter()
-            .zip(&self.targets)
-            .map(|(v, t)| (v - t) * (v - t))
-            .sum::<f64>()
-            / n;
+        let loss = critic_mse(&v, &self.targets);
         Ok((storage(storage_in.dtype(), vec![loss])?, Shape::from(())))
     }
 
     fn bwd(&self, values: &Tensor, _loss: &Tensor, grad_loss: &Tensor) -> Result<Option<Tensor>> {
         let g = scalar_of(grad_loss)?;
-        let v = values_of(values)?;
-        let n = self.targets.len() as f64;
-        let mut grad = vec![0.0; v.len()];
-        for (i, t) in self.targets.iter().enumerate() {
-            grad[i] = g * 2.0 * (v[i] - t) / n;
-        }
+        let grad = critic_mse_gradient(&values_of(values)?, &self.targets, g);
         Ok(Some(tensor_like(values, grad)?))
     }
+}
+
+/// The loss of [`critic_loss`] on plain values: `mean_i (values_i - targets_i)^2` over the
+/// first `targets.len()` values.
+pub(crate) fn critic_mse(values: &[f64], targets: &[f64]) -> f64 {
+    let n = targets.len() as f64;
+    values
+        .iter()
+        .zip(targets)
+        .map(|(v, t)| (v - t) * (v - t))
+        .sum::<f64>()
+        / n
+}
+
+/// `g` times the gradient of [`critic_mse`] with respect to every value (zero past the
+/// targets).
+pub(crate) fn critic_mse_gradient(values: &[f64], targets: &[f64], g: f64) -> Vec<f64> {
+    let n = targets.len() as f64;
+    let mut grad = vec![0.0; values.len()];
+    for (i, t) in targets.iter().enumerate() {
+        grad[i] = g * 2.0 * (values[i] - t) / n;
+    }
+    grad
 }
 
 /// The critic's loss `mean_i (V_i - target_i)^2` over the first `targets.len()` entries of

@@ -3,6 +3,10 @@
 //! deviation, see [`Spread`]), a critic of its own relu hidden layers under a value head, and
 //! optional running statistics that normalise the observations both see.
 
+mod tape;
+
+pub use tape::{Tape, TapeGradients};
+
 use super::layers::{named_vars_of, MIN_VARIANCE, SDE_MIN_VARIANCE};
 use super::model::{ActorCritic, Basis};
 use super::tensors::rows_tensor;
@@ -370,6 +374,12 @@ impl ActorCritic for MlpActorCritic {
 
     fn shares_weights(&self) -> bool {
         false
+    }
+
+    /// A tape where every layer is fused, the weights are f32 on the CPU and the spread is a
+    /// variance head (the book's networks).
+    fn tape(&self, rows: &[f64], actor_rows: usize) -> Result<Option<Tape<'_>>> {
+        Tape::record(self, rows, actor_rows)
     }
 
     fn observation_normalizer(&self) -> Option<&RunningMeanStd> {

@@ -121,9 +121,9 @@ impl Element for f64 {
 
 /// The forward pass: the outputs `y` and the slopes `activation'(z)` (see the module
 /// documentation), or no slopes for a linear layer, whose slope is 1 everywhere.
-fn forward<T: Element>(
+pub(super) fn forward<T: Element>(
     d: Dims,
-    op: &DenseOp<T>,
+    (activation, scale, shift): (Activation, f64, f64),
     x: &[T],
     weight: &[T],
     bias: &[T],
@@ -140,7 +140,7 @@ fn forward<T: Element>(
     }
     // Each activation and its slope as candle computes them, in the layer's dtype, except
     // softplus, which the composed layer's own operation evaluates in f64.
-    let slopes = match op.activation {
+    let slopes = match activation {
         Activation::Linear => None,
         // candle's relu passes the gradient where z >= 0.
         Activation::Relu => Some(
@@ -172,8 +172,8 @@ fn forward<T: Element>(
                 .collect(),
         ),
     };
-    if op.scale != 1.0 || op.shift != 0.0 {
-        let (scale, shift) = (T::from_f64(op.scale), T::from_f64(op.shift));
+    if scale != 1.0 || shift != 0.0 {
+        let (scale, shift) = (T::from_f64(scale), T::from_f64(shift));
         y.iter_mut().for_each(|y| *y = *y * scale + shift);
     }
     (y, slopes)
@@ -183,7 +183,7 @@ fn forward<T: Element>(
 /// slopes (`None`: 1 everywhere); `dx` only when `want_x`. Every product and sum is the one
 /// candle's backward pass of the composed layer computes, in the same order.
 #[allow(clippy::too_many_arguments)]
-fn backward<T: Element>(
+pub(super) fn backward<T: Element>(
     d: Dims,
     slopes: Option<&[T]>,
     scale: f64,
@@ -246,7 +246,8 @@ impl<T: Element> CustomOp3 for DenseOp<T> {
         let x = cpu_slice::<T>(x, x_layout, d.rows * d.inputs, OP, "input")?;
         let weight = cpu_slice::<T>(weight, weight_layout, d.inputs * d.outputs, OP, "weight")?;
         let bias = cpu_slice::<T>(bias, bias_layout, d.outputs, OP, "bias")?;
-        let (y, slopes) = forward(d, self, x, weight, bias);
+        let affine = (self.activation, self.scale, self.shift);
+        let (y, slopes) = forward(d, affine, x, weight, bias);
         *self
             .slopes
             .lock()

@@ -1,0 +1,326 @@
+//! The MLP actor-critic's forward and backward passes outside candle's graph ([`Tape`]).
+//!
+//! For the book's networks (30 units, a batch of one) the arithmetic of a training step is a
+//! few thousand multiply-adds, while candle's graph (a node per layer, a hash map of
+//! gradients, a zero tensor for each gradient to be added to, the topological sort) cost
+//! several times that. The tape keeps what the backward pass needs in plain vectors instead,
+//! and runs the fused dense layer's own kernels ([`Dense::forward_recorded`]), so its outputs
+//! and gradients are the graph's to the bit: it adds the gradients of a value read twice in
+//! the order candle does, each onto a zero as candle's gradient store does (which turns a
+//! negative zero into a positive one).
+
+use super::{MlpActorCritic, SpreadParams};
+use crate::nn::{Activation, Dense, DensePass};
+use crate::policy::layers::MIN_VARIANCE;
+use candle_core::{DType, Result, Tensor};
+
+/// The forward passes of an [`MlpActorCritic`] recorded outside candle's graph: the actor's
+/// over the first rows of an input, the critic's over all of them (see
+/// [`ActorCritic::tape`](crate::policy::ActorCritic::tape)).
+#[derive(Debug)]
+pub struct Tape<'m> {
+    model: &'m MlpActorCritic,
+    /// The input rows in f32, row after row.
+    input: Vec<f32>,
+    actor_rows: usize,
+    /// The actor's hidden layers, input side first, then the mean head, then the variance head.
+    actor: Vec<DensePass>,
+    /// The critic's hidden layers, input side first, then the value head.
+    critic: Vec<DensePass>,
+}
+
+/// The gradients a [`Tape`]'s backward pass gives, each as a tensor shaped like its variable:
+/// the actor's in the order of `actor_named_vars`, the critic's in that of
+/// `critic_named_vars`.
+#[derive(Debug, Clone)]
+pub struct TapeGradients {
+    /// The actor's variables' gradients.
+    pub actor: Vec<Tensor>,
+    /// The critic's variables' gradients.
+    pub critic: Vec<Tensor>,
+}
+
+/// `rows` rows through `layers` (hidden layers: `activation(x W + b)`), each pass recorded.
+fn through(layers: &[Dense], input: &[f32], rows: usize) -> Result<Vec<DensePass>> {
+    let mut passes: Vec<DensePass> = Vec::with_capacity(layers.len() + 2);
+    for layer in layers {
+        let x = passes.last().map_or(input, |p| &p.outputs[..]);
+        let pass = layer.forward_recorded(x, rows, 1.0, 0.0)?;
+        passes.push(pass);
+    }
+    Ok(passes)
+}
+
+/// What candle's gradient store holds for a value whose gradient is `gradient`: a zero plus
+/// the gradient (a negative zero becomes a positive one).
+fn onto_zero(mut gradient: Vec<f32>) -> Vec<f32> {
+    gradient.iter_mut().for_each(|g| *g += 0.0);
+    gradient
+}
+
+impl<'m> Tape<'m> {
+    /// The passes for `rows` (prepared observations row after row), or `None` where the model
+    /// has no such passes: its weights are not f32 on the CPU, a layer is not fused, or the
+    /// spread is not a variance head.
+    pub(super) fn record(
+        model: &'m MlpActorCritic,
+        rows: &[f64],
+        actor_rows: usize,
+    ) -> Result<Option<Self>> {
+        let fused = model.actor.layers().iter().all(|l| l.fused)
+            && model.critic.layers().iter().all(|l| l.fused);
+        let SpreadParams::Head(variance_head) = &model.actor.spread else {
+            return Ok(None);
+        };
+        if !fused || model.dtype() != DType::F32 || !model.device().is_cpu() {
+            return Ok(None);
+        }
+        let input: Vec<f32> = rows.iter().map(|&x| x as f32).collect();
+        let critic_rows = rows.len() / model.shape.observation_size;
+        if actor_rows > critic_rows {
+            return Err(candle_core::Error::Msg(format!(
+                "tape: {actor_rows} actor rows of {critic_rows}"
+            )));
+        }
+        let actor_input = &input[..actor_rows * model.shape.observation_size];
+        let mut actor = through(&model.actor.hidden, actor_input, actor_rows)?;
+        let features = actor.last().map_or(actor_input, |p| &p.outputs[..]);
+        let mean_head = &model.actor.mean;
+        let mean_scale = match mean_head.activation {
+            Activation::Tanh => model.actor.action_bound,
+            _ => 1.0,
+        };
+        let mean = mean_head.forward_recorded(features, actor_rows, mean_scale, 0.0)?;
+        let variance = variance_head.forward_recorded(features, actor_rows, 1.0, MIN_VARIANCE)?;
+        actor.extend([mean, variance]);
+        let mut critic = through(&model.critic.hidden, &input, critic_rows)?;
+        let features = critic.last().map_or(&input[..], |p| &p.outputs[..]);
+        let value = model
+            .critic
+            .value
+            .forward_recorded(features, critic_rows, 1.0, 0.0)?;
+        critic.push(value);
+        Ok(Some(Self {
+            model,
+            input,
+            actor_rows,
+            actor,
+            critic,
+        }))
+    }
+
+    /// The policy's means, `actor_rows x action_size` row after row.
+    pub fn mean(&self) -> &[f32] {
+        &self.actor[self.actor.len() - 2].outputs
+    }
+
+    /// The policy's variances, laid out as the means.
+    pub fn variance(&self) -> &[f32] {
+        &self.actor[self.actor.len() - 1].outputs
+    }
+
+    /// The state values, one per input row.
+    pub fn values(&self) -> &[f32] {
+        &self.critic[self.critic.len() - 1].outputs
+    }
+
+    /// The gradients of a loss whose derivatives with respect to the means, the variances and
+    /// the values are `d_mean`, `d_variance` and `d_values` (laid out as those), rounded to
+    /// f32 as candle rounds a loss operation's gradients.
+    pub fn gradients(
+        &self,
+        d_mean: &[f64],
+        d_variance: &[f64],
+        d_values: &[f64],
+    ) -> Result<TapeGradients> {
+        let f32s = |xs: &[f64]| -> Vec<f32> { xs.iter().map(|&x| x as f32).collect() };
+        let model = self.model;
+        let obs = model.shape.observation_size;
+
+        // The actor: both heads read the last hidden features, whose gradient is the sum of
+        // what each head sends back.
+        let hidden = &model.actor.hidden;
+        let actor_input = &self.input[..self.actor_rows * obs];
+        let features = self.actor[..hidden.len()]
+            .last()
+            .map_or(actor_input, |p| &p.outputs[..]);
+        let want = !hidden.is_empty();
+        let (mean_pass, variance_pass) = (&self.actor[hidden.len()], &self.actor[hidden.len() + 1]);
+        let SpreadParams::Head(variance_head) = &model.actor.spread else {
+            return Err(candle_core::Error::Msg("tape: no variance head".into()));
+        };
+        let mean_head = &model.actor.mean;
+        let mean =
+            mean_head.backward_recorded(mean_pass, features, &onto_zero(f32s(d_mean)), want)?;
+        let variance = variance_head.backward_recorded(
+            variance_pass,
+            features,
+            &onto_zero(f32s(d_variance)),
+            want,
+        )?;
+        let heads = [
+            (mean_head, mean.weight, mean.bias),
+            (variance_head, variance.weight, variance.bias),
+        ];
+        // Two heads read the features: a zero, plus one head's gradient, plus the other's.
+        let grad_features = match (mean.input, variance.input) {
+            (Some(m), Some(v)) => {
+                let mut sum = onto_zero(m);
+                sum.iter_mut().zip(&v).for_each(|(s, v)| *s += v);
+                Some(sum)
+            }
+            _ => None,
+        };
+        let mut actor = hidden_gradients(hidden, &self.actor, actor_input, grad_features)?;
+        for (layer, weight, bias) in heads {
+            actor.extend(variable_gradients(layer, weight, bias)?);
+        }
+
+        // The critic: one head.
+        let hidden = &model.critic.hidden;
+        let features = self.critic[..hidden.len()]
+            .last()
+            .map_or(&self.input[..], |p| &p.outputs[..]);
+        let value_head = &model.critic.value;
+        let value = value_head.backward_recorded(
+            &self.critic[hidden.len()],
+            features,
+            &onto_zero(f32s(d_values)),
+            !hidden.is_empty(),
+        )?;
+        let grad_features = value.input.map(onto_zero);
+        let mut critic = hidden_gradients(hidden, &self.critic, &self.input, grad_features)?;
+        critic.extend(variable_gradients(value_head, value.weight, value.bias)?);
+        Ok(TapeGradients { actor, critic })
+    }
+}
+
+/// The gradients of the variables of the hidden layers `layers` (recorded in `passes`, on
+/// `input`), input side first, given the gradient of their last layer's outputs.
+fn hidden_gradients(
+    layers: &[Dense],
+    passes: &[DensePass],
+    input: &[f32],
+    mut grad: Option<Vec<f32>>,
+) -> Result<Vec<Tensor>> {
+    let mut gradients = Vec::with_capacity(2 * layers.len());
+    for (i, layer) in layers.iter().enumerate().rev() {
+        let x = if i == 0 {
+            input
+        } else {
+            &passes[i - 1].outputs[..]
+        };
+        let output_grad = grad.take().ok_or_else(|| {
+            candle_core::Error::Msg(format!("tape: no gradient reaches {}", layer.name))
+        })?;
+        let g = layer.backward_recorded(&passes[i], x, &output_grad, i > 0)?;
+        grad = g.input.map(onto_zero);
+        gradients.push(variable_gradients(layer, g.weight, g.bias)?);
+    }
+    Ok(gradients.into_iter().rev().flatten().collect())
+}
+
+/// A layer's weight and bias gradients as tensors shaped like them, each as candle's gradient
+/// store holds it (added onto a zero).
+fn variable_gradients(layer: &Dense, weight: Vec<f32>, bias: Vec<f32>) -> Result<[Tensor; 2]> {
+    let device = layer.weight.device();
+    Ok([
+        Tensor::from_vec(onto_zero(weight), layer.weight.shape(), device)?,
+        Tensor::from_vec(onto_zero(bias), layer.bias.shape(), device)?,
+    ])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::{ActorCritic, MlpShape, Spread};
+    use candle_core::Device;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn model(spread: Spread, hidden_layers: Vec<usize>, dtype: DType) -> MlpActorCritic {
+        let shape = MlpShape {
+            observation_size: 3,
+            action_size: 2,
+            hidden_layers,
+            action_bound: 2.0,
+            spread,
+            log_std_init: 0.0,
+            mean_init_scale: 1.0,
+            squash_mean: true,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        MlpActorCritic::new(shape, &mut rng, dtype, &Device::Cpu).unwrap()
+    }
+
+    fn bits(t: &Tensor) -> Vec<u32> {
+        let values: Vec<f32> = t.flatten_all().unwrap().to_vec1().unwrap();
+        values.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn the_tape_gives_the_graphs_outputs_and_gradients_to_the_bit() {
+        // Two hidden layers, three actor rows of six; the loss sum(c_m * mean) +
+        // sum(c_v * variance) + sum(c_v' * values) has the derivatives c, which both get.
+        for hidden in [vec![16, 8], vec![]] {
+            let m = model(Spread::VarianceHead, hidden, DType::F32);
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            let mut draws =
+                |n: usize| -> Vec<f64> { (0..n).map(|_| rng.random_range(-2.0..2.0)).collect() };
+            let rows = draws(18);
+            let (d_mean, d_variance, d_values) = (draws(6), draws(6), draws(6));
+            let tape = m.tape(&rows, 3).unwrap().expect("a tape");
+
+            let input = m.input_tensor(&rows).unwrap();
+            let (mean, variance) = m.policy(&input.narrow(0, 0, 3).unwrap()).unwrap();
+            let values = m.value(&input).unwrap();
+            let as_bits = |xs: &[f32]| xs.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(as_bits(tape.mean()), bits(&mean));
+            assert_eq!(as_bits(tape.variance()), bits(&variance));
+            assert_eq!(as_bits(tape.values()), bits(&values));
+
+            let weigh = |t: &Tensor, c: &[f64]| {
+                let c = Tensor::from_vec(c.to_vec(), t.shape(), &Device::Cpu).unwrap();
+                (t * c.to_dtype(DType::F32).unwrap())
+                    .unwrap()
+                    .sum_all()
+                    .unwrap()
+            };
+            let loss = (weigh(&mean, &d_mean) + weigh(&variance, &d_variance)).unwrap();
+            let grads = (loss + weigh(&values, &d_values))
+                .unwrap()
+                .backward()
+                .unwrap();
+            let taped = tape.gradients(&d_mean, &d_variance, &d_values).unwrap();
+            let sides = [
+                (m.actor_named_vars(), taped.actor),
+                (m.critic_named_vars(), taped.critic),
+            ];
+            for (vars, gradients) in sides {
+                assert_eq!(vars.len(), gradients.len());
+                for ((name, var), gradient) in vars.iter().zip(&gradients) {
+                    let graph = grads.get(var.as_tensor()).expect("a gradient");
+                    assert_eq!(gradient.dims(), var.dims(), "{name}");
+                    assert_eq!(bits(gradient), bits(graph), "{name}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn only_fused_f32_models_with_a_variance_head_have_a_tape() {
+        let rows = [0.1, -0.2, 0.3];
+        let book = model(Spread::VarianceHead, vec![4], DType::F32);
+        assert!(book.tape(&rows, 1).unwrap().is_some());
+        assert!(book.tape(&rows, 2).is_err(), "more actor rows than rows");
+        for spread in [Spread::LogStd, Spread::StateDependent] {
+            let m = model(spread, vec![4], DType::F32);
+            assert!(m.tape(&rows, 1).unwrap().is_none(), "{spread:?}");
+        }
+        let f64_model = model(Spread::VarianceHead, vec![4], DType::F64);
+        assert!(f64_model.tape(&rows, 1).unwrap().is_none());
+        let mut composed = model(Spread::VarianceHead, vec![4], DType::F32);
+        composed.set_fused(false);
+        assert!(composed.tape(&rows, 1).unwrap().is_none());
+    }
+}
