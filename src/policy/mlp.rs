@@ -3,12 +3,9 @@
 //! deviation, see [`Spread`]), a critic of its own relu hidden layers under a value head, and
 //! optional running statistics that normalise the observations both see.
 
-mod tape;
-
-pub use tape::{Tape, TapeGradients};
-
 use super::layers::{named_vars_of, MIN_VARIANCE, SDE_MIN_VARIANCE};
 use super::model::{ActorCritic, Basis};
+use super::tape::{Tape, TapeLayers};
 use super::tensors::rows_tensor;
 use crate::nn::{summary, Activation, Dense, RunningMeanStd, SummaryRow};
 use candle_core::{DType, Device, Result, Tensor, Var};
@@ -102,10 +99,9 @@ pub struct MlpActorCritic {
     shape: MlpShape,
 }
 
+/// `x` through the `layers` in turn.
 fn through(layers: &[Dense], x: &Tensor) -> Result<Tensor> {
-    layers
-        .iter()
-        .try_fold(x.clone(), |h, layer| layer.forward(&h))
+    layers.iter().try_fold(x.clone(), |h, l| l.forward(&h))
 }
 
 impl MlpActor {
@@ -118,10 +114,7 @@ impl MlpActor {
     /// [`forward`](Self::forward), and the last hidden layer's features `(batch, latent)`.
     fn forward_with_features(&self, observations: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
         let h = through(&self.hidden, observations)?;
-        let mean = match self.mean.activation {
-            Activation::Tanh => self.mean.forward_scaled(&h, self.action_bound, 0.0)?,
-            _ => self.mean.forward(&h)?,
-        };
+        let mean = self.mean.forward_scaled(&h, self.mean_scale(), 0.0)?;
         let variance = match &self.spread {
             SpreadParams::Head(head) => head.forward_scaled(&h, 1.0, MIN_VARIANCE)?,
             SpreadParams::LogStd(log_std) => log_std
@@ -138,6 +131,14 @@ impl MlpActor {
             }
         };
         Ok((mean, variance, h))
+    }
+
+    /// The factor on the mean head's activation: the action bound where it is tanh.
+    fn mean_scale(&self) -> f64 {
+        match self.mean.activation {
+            Activation::Tanh => self.action_bound,
+            _ => 1.0,
+        }
     }
 
     /// Mean, variance and, for [`Spread::StateDependent`], the exploration basis: the features
@@ -376,10 +377,20 @@ impl ActorCritic for MlpActorCritic {
         false
     }
 
-    /// A tape where every layer is fused, the weights are f32 on the CPU and the spread is a
-    /// variance head (the book's networks).
+    /// A tape for the book's networks: fused f32 layers on the CPU, a variance head.
     fn tape(&self, rows: &[f64], actor_rows: usize) -> Result<Option<Tape<'_>>> {
-        Tape::record(self, rows, actor_rows)
+        let SpreadParams::Head(variance) = &self.actor.spread else {
+            return Ok(None);
+        };
+        let layers = TapeLayers {
+            actor_hidden: &self.actor.hidden,
+            mean: &self.actor.mean,
+            mean_scale: self.actor.mean_scale(),
+            variance,
+            critic_hidden: &self.critic.hidden,
+            value: &self.critic.value,
+        };
+        Tape::record(layers, rows, actor_rows)
     }
 
     fn observation_normalizer(&self) -> Option<&RunningMeanStd> {

@@ -7,6 +7,8 @@
 //! - [`model`]: the [`ActorCritic`] trait, what the learners need of an actor-critic;
 //! - [`mlp`]: the actor-critic of two separate MLPs, [`MlpActorCritic`];
 //! - [`lstm`]: the trading agent's actor-critic on a shared LSTM trunk, [`LstmActorCritic`];
+//! - [`tape`]: the MLP's forward and backward passes outside candle's graph (the book's
+//!   update);
 //! - [`gaussian`]: the normal distribution's log-density and entropy, and the losses;
 //! - [`clipped`]: PPO's clipped surrogate and clipped value losses;
 //! - [`tensors`]: conversions between rows of values and tensors;
@@ -18,12 +20,14 @@ pub mod layers;
 pub mod lstm;
 pub mod mlp;
 pub mod model;
+pub mod tape;
 pub mod tensors;
 
 pub use clipped::{clipped_surrogate_loss, clipped_value_loss, log_probs, Surrogate};
 pub use gaussian::{actor_loss, critic_loss, entropy, log_density, LogDensity};
 pub use layers::MIN_VARIANCE;
 pub use lstm::{LstmActorCritic, LstmShape};
-pub use mlp::{MlpActor, MlpActorCritic, MlpCritic, MlpShape, Spread, Tape, TapeGradients};
+pub use mlp::{MlpActor, MlpActorCritic, MlpCritic, MlpShape, Spread};
 pub use model::{sample_gaussian, state_dependent_sample, ActorCritic, Basis};
+pub use tape::{Tape, TapeGradients, TapeLayers};
 pub use tensors::{rows_tensor, values_of};

@@ -1,4 +1,4 @@
-//! The MLP actor-critic's forward and backward passes outside candle's graph ([`Tape`]).
+//! The forward and backward passes of an MLP actor-critic outside candle's graph ([`Tape`]).
 //!
 //! For the book's networks (30 units, a batch of one) the arithmetic of a training step is a
 //! few thousand multiply-adds, while candle's graph (a node per layer, a hash map of
@@ -9,17 +9,50 @@
 //! the order candle does, each onto a zero as candle's gradient store does (which turns a
 //! negative zero into a positive one).
 
-use super::{MlpActorCritic, SpreadParams};
-use crate::nn::{Activation, Dense, DensePass};
-use crate::policy::layers::MIN_VARIANCE;
+use super::layers::MIN_VARIANCE;
+use crate::nn::{Dense, DensePass};
 use candle_core::{DType, Result, Tensor};
 
-/// The forward passes of an [`MlpActorCritic`] recorded outside candle's graph: the actor's
-/// over the first rows of an input, the critic's over all of them (see
+/// The layers of an MLP actor-critic (the Gaussian MLP of docs/reference.md section 1, its
+/// spread a variance head) that a [`Tape`] runs through.
+#[derive(Debug, Clone, Copy)]
+pub struct TapeLayers<'m> {
+    /// The actor's relu hidden layers, input side first.
+    pub actor_hidden: &'m [Dense],
+    /// The mean head.
+    pub mean: &'m Dense,
+    /// The factor on the mean head's activation (the action bound where it is tanh).
+    pub mean_scale: f64,
+    /// The softplus variance head (its output plus [`MIN_VARIANCE`]).
+    pub variance: &'m Dense,
+    /// The critic's relu hidden layers, input side first.
+    pub critic_hidden: &'m [Dense],
+    /// The value head.
+    pub value: &'m Dense,
+}
+
+impl TapeLayers<'_> {
+    /// Every layer.
+    fn all(&self) -> impl Iterator<Item = &Dense> {
+        let heads = [self.mean, self.variance, self.value];
+        self.actor_hidden
+            .iter()
+            .chain(self.critic_hidden)
+            .chain(heads)
+    }
+
+    /// Inputs per row.
+    fn observation_size(&self) -> usize {
+        self.critic_hidden.first().unwrap_or(self.value).inputs()
+    }
+}
+
+/// The forward passes of an MLP actor-critic recorded outside candle's graph: the actor's over
+/// the first rows of an input, the critic's over all of them (see
 /// [`ActorCritic::tape`](crate::policy::ActorCritic::tape)).
 #[derive(Debug)]
 pub struct Tape<'m> {
-    model: &'m MlpActorCritic,
+    layers: TapeLayers<'m>,
     /// The input rows in f32, row after row.
     input: Vec<f32>,
     actor_rows: usize,
@@ -59,49 +92,41 @@ fn onto_zero(mut gradient: Vec<f32>) -> Vec<f32> {
 }
 
 impl<'m> Tape<'m> {
-    /// The passes for `rows` (prepared observations row after row), or `None` where the model
-    /// has no such passes: its weights are not f32 on the CPU, a layer is not fused, or the
-    /// spread is not a variance head.
-    pub(super) fn record(
-        model: &'m MlpActorCritic,
-        rows: &[f64],
-        actor_rows: usize,
-    ) -> Result<Option<Self>> {
-        let fused = model.actor.layers().iter().all(|l| l.fused)
-            && model.critic.layers().iter().all(|l| l.fused);
-        let SpreadParams::Head(variance_head) = &model.actor.spread else {
-            return Ok(None);
-        };
-        if !fused || model.dtype() != DType::F32 || !model.device().is_cpu() {
+    /// The passes of `layers` for `rows` (prepared observations row after row), or `None`
+    /// where a layer is not fused or its weights are not f32 on the CPU.
+    pub fn record(layers: TapeLayers<'m>, rows: &[f64], actor_rows: usize) -> Result<Option<Self>> {
+        let usable = layers
+            .all()
+            .all(|l| l.fused && l.weight.dtype() == DType::F32 && l.weight.device().is_cpu());
+        if !usable {
             return Ok(None);
         }
         let input: Vec<f32> = rows.iter().map(|&x| x as f32).collect();
-        let critic_rows = rows.len() / model.shape.observation_size;
+        let observation_size = layers.observation_size();
+        let critic_rows = rows.len() / observation_size;
         if actor_rows > critic_rows {
             return Err(candle_core::Error::Msg(format!(
                 "tape: {actor_rows} actor rows of {critic_rows}"
             )));
         }
-        let actor_input = &input[..actor_rows * model.shape.observation_size];
-        let mut actor = through(&model.actor.hidden, actor_input, actor_rows)?;
+        let actor_input = &input[..actor_rows * observation_size];
+        let mut actor = through(layers.actor_hidden, actor_input, actor_rows)?;
         let features = actor.last().map_or(actor_input, |p| &p.outputs[..]);
-        let mean_head = &model.actor.mean;
-        let mean_scale = match mean_head.activation {
-            Activation::Tanh => model.actor.action_bound,
-            _ => 1.0,
-        };
-        let mean = mean_head.forward_recorded(features, actor_rows, mean_scale, 0.0)?;
-        let variance = variance_head.forward_recorded(features, actor_rows, 1.0, MIN_VARIANCE)?;
+        let mean = layers
+            .mean
+            .forward_recorded(features, actor_rows, layers.mean_scale, 0.0)?;
+        let variance = layers
+            .variance
+            .forward_recorded(features, actor_rows, 1.0, MIN_VARIANCE)?;
         actor.extend([mean, variance]);
-        let mut critic = through(&model.critic.hidden, &input, critic_rows)?;
+        let mut critic = through(layers.critic_hidden, &input, critic_rows)?;
         let features = critic.last().map_or(&input[..], |p| &p.outputs[..]);
-        let value = model
-            .critic
+        let value = layers
             .value
             .forward_recorded(features, critic_rows, 1.0, 0.0)?;
         critic.push(value);
         Ok(Some(Self {
-            model,
+            layers,
             input,
             actor_rows,
             actor,
@@ -134,22 +159,18 @@ impl<'m> Tape<'m> {
         d_values: &[f64],
     ) -> Result<TapeGradients> {
         let f32s = |xs: &[f64]| -> Vec<f32> { xs.iter().map(|&x| x as f32).collect() };
-        let model = self.model;
-        let obs = model.shape.observation_size;
+        let layers = self.layers;
 
         // The actor: both heads read the last hidden features, whose gradient is the sum of
         // what each head sends back.
-        let hidden = &model.actor.hidden;
-        let actor_input = &self.input[..self.actor_rows * obs];
+        let hidden = layers.actor_hidden;
+        let actor_input = &self.input[..self.actor_rows * layers.observation_size()];
         let features = self.actor[..hidden.len()]
             .last()
             .map_or(actor_input, |p| &p.outputs[..]);
         let want = !hidden.is_empty();
         let (mean_pass, variance_pass) = (&self.actor[hidden.len()], &self.actor[hidden.len() + 1]);
-        let SpreadParams::Head(variance_head) = &model.actor.spread else {
-            return Err(candle_core::Error::Msg("tape: no variance head".into()));
-        };
-        let mean_head = &model.actor.mean;
+        let (mean_head, variance_head) = (layers.mean, layers.variance);
         let mean =
             mean_head.backward_recorded(mean_pass, features, &onto_zero(f32s(d_mean)), want)?;
         let variance = variance_head.backward_recorded(
@@ -177,11 +198,11 @@ impl<'m> Tape<'m> {
         }
 
         // The critic: one head.
-        let hidden = &model.critic.hidden;
+        let hidden = layers.critic_hidden;
         let features = self.critic[..hidden.len()]
             .last()
             .map_or(&self.input[..], |p| &p.outputs[..]);
-        let value_head = &model.critic.value;
+        let value_head = layers.value;
         let value = value_head.backward_recorded(
             &self.critic[hidden.len()],
             features,
@@ -233,7 +254,7 @@ fn variable_gradients(layer: &Dense, weight: Vec<f32>, bias: Vec<f32>) -> Result
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::{ActorCritic, MlpShape, Spread};
+    use crate::policy::{ActorCritic, MlpActorCritic, MlpShape, Spread};
     use candle_core::Device;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
