@@ -14,7 +14,10 @@
 //! - `dh = dz R^T` takes 8 rows of `R` at a time, each against the same 8 lanes of `dz`, in
 //!   eight accumulators summed horizontally at the end.
 //!
-//! Several independent accumulators hide the latency of the multiply-adds. (16-lane AVX-512
+//! Several independent accumulators hide the latency of the multiply-adds; more do not help
+//! (twelve, two blocks at a time forward or twelve rows back, timed against these in one
+//! process for 120 x 480: 3.94 against 3.99 µs forward, 5.58 against 4.63 µs back): both
+//! kernels stream `R` at about 57 GB/s, the L2 cache's bandwidth. (16-lane AVX-512
 //! versions of both kernels ran 0.76 times as long in isolation on this project's Skylake-SP
 //! Xeon, but the whole training step took 1.01 to 1.16 times as long with them, alternating
 //! the two in one process; the likely cause is that this core lowers its clock while it runs
@@ -292,6 +295,54 @@ unsafe fn vec_mat_t_avx2(dh: &mut [f32], dz: &[f32], r: &[f32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn the_kernels_sum_in_the_documented_order_to_the_bit() {
+        // Written out one lane at a time: `z += h R` as one multiply-add chain per column over
+        // the rows of R (where the columns come in whole 8-lane blocks), and `dh = dz R^T` as
+        // eight lane sums over the columns, added pairwise, plus the tail. However many
+        // blocks or rows a kernel takes at once, every output is this sum.
+        for (n, g) in [(120, 480), (100, 400), (13, 96), (25, 200), (7, 36)] {
+            let (h, r, dz) = (data(n, 0.37), data(n * g, 0.11), data(g, 0.7));
+            let Some(packed) = PackedColumns::new(&r, n, g) else {
+                return;
+            };
+            if g % 8 == 0 {
+                let mut z = data(g, 0.05);
+                let mut expected = z.clone();
+                for (c, e) in expected.iter_mut().enumerate() {
+                    for k in 0..n {
+                        *e = h[k].mul_add(r[k * g + c], *e);
+                    }
+                }
+                add_vec_mat(&mut z, &h, &packed);
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&z), bits(&expected), "{n}x{g}");
+            }
+            let mut dh = vec![0.0; n];
+            assert!(vec_mat_t(&mut dh, &dz, &r));
+            for (k, got) in dh.iter().enumerate() {
+                let row = &r[k * g..(k + 1) * g];
+                let whole = g / 8 * 8;
+                let mut lanes = [0.0f32; 8];
+                for j in (0..whole).step_by(8) {
+                    for (l, lane) in lanes.iter_mut().enumerate() {
+                        *lane = dz[j + l].mul_add(row[j + l], *lane);
+                    }
+                }
+                let halves: Vec<f32> = (0..4).map(|l| lanes[l] + lanes[l + 4]).collect();
+                let pairs = [halves[0] + halves[2], halves[1] + halves[3]];
+                let tail: f32 = dz[whole..]
+                    .iter()
+                    .zip(&row[whole..])
+                    .map(|(d, r)| d * r)
+                    .sum();
+                let want = (pairs[0] + pairs[1]) + tail;
+                assert_eq!(got.to_bits(), want.to_bits(), "{n}x{g} row {k}");
+            }
+        }
+    }
 
     fn data(len: usize, seed: f32) -> Vec<f32> {
         (0..len).map(|i| (i as f32 * seed).sin()).collect()
