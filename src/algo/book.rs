@@ -142,10 +142,6 @@ pub struct BookLearner<M = MlpActorCritic> {
     pub optimizers: NetworkOptimizers,
     /// The replay deque.
     pub replay: ReplayBuffer,
-    /// Whether an update runs on the model's [`Tape`] where it has one (the default), rather
-    /// than through candle's graph; both give the same numbers (benchmarks and tests compare
-    /// them).
-    pub use_tape: bool,
     settings: BookSettings,
 }
 
@@ -155,7 +151,6 @@ impl<M: ActorCritic> BookLearner<M> {
         Self {
             optimizers: NetworkOptimizers::new(&model, optimization, TrunkUpdates::Both),
             replay: ReplayBuffer::new(settings.replay_capacity),
-            use_tape: true,
             settings,
             model,
         }
@@ -184,17 +179,16 @@ impl<M: ActorCritic> BookLearner<M> {
         let states = batch.iter().map(|t| &t.observation);
         let next_states = batch.iter().map(|t| &t.next_observation);
         let rows = stacked(states.chain(next_states));
-        if self.use_tape {
-            if let Some(tape) = model.tape(&rows, n)? {
-                let (gradients, actor, critic) = self.tape_gradients(batch, &tape)?;
-                let grad_norm = self.optimizers.apply(&gradients)?;
-                return Ok(Losses {
-                    actor,
-                    critic,
-                    entropy: None,
-                    grad_norm,
-                });
-            }
+        // On the model's tape where it has one, through candle's graph otherwise.
+        if let Some(tape) = model.tape(&rows, n)? {
+            let (gradients, actor, critic) = self.tape_gradients(batch, &tape)?;
+            let grad_norm = self.optimizers.apply(&gradients)?;
+            return Ok(Losses {
+                actor,
+                critic,
+                entropy: None,
+                grad_norm,
+            });
         }
         let states = model.input_tensor(&rows)?;
         let values = model.value(&states)?;
@@ -455,10 +449,8 @@ mod tests {
         let learner = |tape: bool, fused: bool| {
             let mut model = crate::run::new_model(&spec.make(), &config).unwrap();
             model.set_fused(fused);
-            let mut learner =
-                BookLearner::new(model, config.book_settings(), &config.optimization());
-            learner.use_tape = tape;
-            learner
+            model.use_tape = tape;
+            BookLearner::new(model, config.book_settings(), &config.optimization())
         };
         let mut learners = [
             learner(true, true),

@@ -155,14 +155,13 @@ pub fn filled_book_learner() -> Result<(BookLearner, Vec<f64>)> {
     Ok((learner, observation))
 }
 
-/// The book learner's training step and act call on Pendulum, with a full replay deque. The
-/// step runs on the model's tape (the default), through candle's graph of fused layers, and
-/// through candle's own composed operations; act with fused and composed layers. The variants
-/// are timed alternately.
+/// The book learner's training step and act call on Pendulum, with a full replay deque, each
+/// on the model's tape (the default), through candle's graph of fused layers, and through
+/// candle's own composed operations, the three timed alternately.
 pub fn book_step_and_act() -> Result<Vec<BenchResult>> {
     let (mut fused, observation) = filled_book_learner()?;
     let (mut graph, _) = filled_book_learner()?;
-    graph.use_tape = false;
+    graph.model.use_tape = false;
     let (mut composed, _) = filled_book_learner()?;
     composed.model.set_fused(false);
     let (train_work, act_work) = (work::book_step(&fused.model), work::act(&fused.model));
@@ -185,20 +184,22 @@ pub fn book_step_and_act() -> Result<Vec<BenchResult>> {
         learner.model.sample(&observation, rng)?;
         Ok(())
     };
-    let (mut rng_a, mut rng_b) = (ChaCha8Rng::seed_from_u64(2), ChaCha8Rng::seed_from_u64(2));
-    let [act_fused, act_composed] = time_alternately(
+    let [mut rng_a, mut rng_b, mut rng_c] = [2, 2, 2].map(ChaCha8Rng::seed_from_u64);
+    let [act_tape, act_graph, act_composed] = time_alternately(
         20,
         1000,
         [
             Box::new(|| act(&fused, &mut rng_a)) as Variant,
-            Box::new(|| act(&composed, &mut rng_b)),
+            Box::new(|| act(&graph, &mut rng_b)),
+            Box::new(|| act(&composed, &mut rng_c)),
         ],
     )?;
     Ok(vec![
         BenchResult::call("book_train_step", train_tape, train_work),
         BenchResult::call("book_train_step_graph", train_graph, train_work),
         BenchResult::call("book_train_step_composed", train_composed, train_work),
-        BenchResult::call("act", act_fused, act_work),
+        BenchResult::call("act", act_tape, act_work),
+        BenchResult::call("act_graph", act_graph, act_work),
         BenchResult::call("act_composed", act_composed, act_work),
     ])
 }

@@ -3,11 +3,13 @@
 //! deviation, see [`Spread`]), a critic of its own relu hidden layers under a value head, and
 //! optional running statistics that normalise the observations both see.
 
+mod summary;
+
 use super::layers::{named_vars_of, MIN_VARIANCE, SDE_MIN_VARIANCE};
 use super::model::{ActorCritic, Basis};
-use super::tape::{Tape, TapeLayers};
-use super::tensors::rows_tensor;
-use crate::nn::{summary, Activation, Dense, RunningMeanStd, SummaryRow};
+use super::tape::{self, Tape, TapeLayers};
+use super::tensors::{rows_tensor, values_of};
+use crate::nn::{Activation, Dense, RunningMeanStd};
 use candle_core::{DType, Device, Result, Tensor, Var};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -96,6 +98,10 @@ pub struct MlpActorCritic {
     pub observation_normalizer: Option<RunningMeanStd>,
     /// Bound of normalised observations.
     pub observation_clip: f64,
+    /// Whether the book's update and acting run on the [`Tape`]'s kernels outside candle's
+    /// graph where the layers allow (the default); both ways give the same numbers, which
+    /// tests and benchmarks compare.
+    pub use_tape: bool,
     shape: MlpShape,
 }
 
@@ -271,7 +277,23 @@ impl MlpActorCritic {
             critic,
             observation_normalizer: None,
             observation_clip: 10.0,
+            use_tape: true,
             shape,
+        })
+    }
+
+    /// The layers a [`Tape`] runs through, where it is on and the spread is a variance head.
+    pub(crate) fn tape_layers(&self) -> Option<TapeLayers<'_>> {
+        let SpreadParams::Head(variance) = &self.actor.spread else {
+            return None;
+        };
+        self.use_tape.then_some(TapeLayers {
+            actor_hidden: &self.actor.hidden,
+            mean: &self.actor.mean,
+            mean_scale: self.actor.mean_scale(),
+            variance,
+            critic_hidden: &self.critic.hidden,
+            value: &self.critic.value,
         })
     }
 
@@ -379,18 +401,22 @@ impl ActorCritic for MlpActorCritic {
 
     /// A tape for the book's networks: fused f32 layers on the CPU, a variance head.
     fn tape(&self, rows: &[f64], actor_rows: usize) -> Result<Option<Tape<'_>>> {
-        let SpreadParams::Head(variance) = &self.actor.spread else {
-            return Ok(None);
-        };
-        let layers = TapeLayers {
-            actor_hidden: &self.actor.hidden,
-            mean: &self.actor.mean,
-            mean_scale: self.actor.mean_scale(),
-            variance,
-            critic_hidden: &self.critic.hidden,
-            value: &self.critic.value,
-        };
-        Tape::record(layers, rows, actor_rows)
+        match self.tape_layers() {
+            Some(layers) => Tape::record(layers, rows, actor_rows),
+            None => Ok(None),
+        }
+    }
+
+    /// On the tape's kernels where it has them (see [`tape::policy`]).
+    fn distribution(&self, observation: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+        let rows = self.normalized(observation);
+        if let Some(layers) = self.tape_layers() {
+            if let Some(policy) = tape::policy(layers, &rows)? {
+                return Ok(policy);
+            }
+        }
+        let (mean, variance) = self.policy(&self.input_tensor(&rows)?)?;
+        Ok((values_of(&mean)?, values_of(&variance)?))
     }
 
     fn observation_normalizer(&self) -> Option<&RunningMeanStd> {
@@ -446,55 +472,13 @@ impl ActorCritic for MlpActorCritic {
             },
             observation_normalizer: self.observation_normalizer.clone(),
             observation_clip: self.observation_clip,
+            use_tape: self.use_tape,
             shape: self.shape.clone(),
         })
     }
 
     fn summary(&self) -> String {
-        let row = |d: &Dense| {
-            let note = match d.activation {
-                Activation::Tanh => format!(", x {}", self.shape.action_bound),
-                Activation::Softplus => format!(", + {MIN_VARIANCE:e}"),
-                _ => String::new(),
-            };
-            SummaryRow {
-                layer: format!("{} (Dense, {}{note})", d.name, d.activation.name()),
-                output_shape: format!("(batch, {})", d.outputs()),
-                parameters: d.parameter_count(),
-            }
-        };
-        let input = SummaryRow {
-            layer: match self.observation_normalizer {
-                Some(_) => "input (normalised)".into(),
-                None => "input".into(),
-            },
-            output_shape: format!("(batch, {})", self.shape.observation_size),
-            parameters: 0,
-        };
-        let mut actor: Vec<SummaryRow> = std::iter::once(input.clone())
-            .chain(self.actor.layers().into_iter().map(row))
-            .collect();
-        match &self.actor.spread {
-            SpreadParams::LogStd(log_std) => actor.push(SummaryRow {
-                layer: "actor.log_std (state-independent)".into(),
-                output_shape: format!("({})", self.shape.action_size),
-                parameters: log_std.elem_count(),
-            }),
-            SpreadParams::StateDependent(log_std) => actor.push(SummaryRow {
-                layer: "actor.sde_log_std (gSDE exploration matrix)".into(),
-                output_shape: format!("{:?}", log_std.dims()),
-                parameters: log_std.elem_count(),
-            }),
-            SpreadParams::Head(_) => {}
-        }
-        let critic: Vec<SummaryRow> = std::iter::once(input)
-            .chain(self.critic.layers().into_iter().map(row))
-            .collect();
-        format!(
-            "{}\n{}",
-            summary("actor", &actor),
-            summary("critic", &critic)
-        )
+        summary::of(self)
     }
 }
 

@@ -32,6 +32,27 @@ pub struct TapeLayers<'m> {
 }
 
 impl TapeLayers<'_> {
+    /// Whether a tape runs these layers: every one fused, with f32 weights on the CPU.
+    fn usable(&self) -> bool {
+        self.all()
+            .all(|l| l.fused && l.weight.dtype() == DType::F32 && l.weight.device().is_cpu())
+    }
+
+    /// The actor's passes over `rows` rows of `input`: its hidden layers, then the mean head,
+    /// then the variance head.
+    fn actor_passes(&self, input: &[f32], rows: usize) -> Result<Vec<DensePass>> {
+        let mut passes = through(self.actor_hidden, input, rows)?;
+        let features = passes.last().map_or(input, |p| &p.outputs[..]);
+        let mean = self
+            .mean
+            .forward_recorded(features, rows, self.mean_scale, 0.0)?;
+        let variance = self
+            .variance
+            .forward_recorded(features, rows, 1.0, MIN_VARIANCE)?;
+        passes.extend([mean, variance]);
+        Ok(passes)
+    }
+
     /// Every layer.
     fn all(&self) -> impl Iterator<Item = &Dense> {
         let heads = [self.mean, self.variance, self.value];
@@ -73,6 +94,22 @@ pub struct TapeGradients {
     pub critic: Vec<Tensor>,
 }
 
+/// The policy's means and variances (row after row) at `rows` (prepared observations row
+/// after row) from the actor's forward pass on the tape's kernels, the graph's numbers to the
+/// bit without its bookkeeping (acting needs no backward pass); `None` where a layer is not
+/// fused or its weights are not f32 on the CPU.
+pub fn policy(layers: TapeLayers<'_>, rows: &[f64]) -> Result<Option<(Vec<f64>, Vec<f64>)>> {
+    if !layers.usable() {
+        return Ok(None);
+    }
+    let input: Vec<f32> = rows.iter().map(|&x| x as f32).collect();
+    let count = rows.len() / layers.observation_size();
+    let passes = layers.actor_passes(&input, count)?;
+    let f64s = |pass: &DensePass| pass.outputs.iter().map(|&x| f64::from(x)).collect();
+    let (mean, variance) = (&passes[passes.len() - 2], &passes[passes.len() - 1]);
+    Ok(Some((f64s(mean), f64s(variance))))
+}
+
 /// `rows` rows through `layers` (hidden layers: `activation(x W + b)`), each pass recorded.
 fn through(layers: &[Dense], input: &[f32], rows: usize) -> Result<Vec<DensePass>> {
     let mut passes: Vec<DensePass> = Vec::with_capacity(layers.len() + 2);
@@ -95,10 +132,7 @@ impl<'m> Tape<'m> {
     /// The passes of `layers` for `rows` (prepared observations row after row), or `None`
     /// where a layer is not fused or its weights are not f32 on the CPU.
     pub fn record(layers: TapeLayers<'m>, rows: &[f64], actor_rows: usize) -> Result<Option<Self>> {
-        let usable = layers
-            .all()
-            .all(|l| l.fused && l.weight.dtype() == DType::F32 && l.weight.device().is_cpu());
-        if !usable {
+        if !layers.usable() {
             return Ok(None);
         }
         let input: Vec<f32> = rows.iter().map(|&x| x as f32).collect();
@@ -109,16 +143,7 @@ impl<'m> Tape<'m> {
                 "tape: {actor_rows} actor rows of {critic_rows}"
             )));
         }
-        let actor_input = &input[..actor_rows * observation_size];
-        let mut actor = through(layers.actor_hidden, actor_input, actor_rows)?;
-        let features = actor.last().map_or(actor_input, |p| &p.outputs[..]);
-        let mean = layers
-            .mean
-            .forward_recorded(features, actor_rows, layers.mean_scale, 0.0)?;
-        let variance = layers
-            .variance
-            .forward_recorded(features, actor_rows, 1.0, MIN_VARIANCE)?;
-        actor.extend([mean, variance]);
+        let actor = layers.actor_passes(&input[..actor_rows * observation_size], actor_rows)?;
         let mut critic = through(layers.critic_hidden, &input, critic_rows)?;
         let features = critic.last().map_or(&input[..], |p| &p.outputs[..]);
         let value = layers
@@ -326,6 +351,36 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn acting_on_the_tape_gives_the_graphs_distribution_to_the_bit() {
+        let mut m = model(Spread::VarianceHead, vec![16, 8], DType::F32);
+        let mut stats = crate::nn::RunningMeanStd::new(3);
+        stats.update(&[0.5, -1.0, 3.0, 1.5, 0.0, -2.0]);
+        for normalizer in [None, Some(stats)] {
+            m.observation_normalizer = normalizer;
+            for observation in [[0.3, -0.9, 1.5], [8.0, 0.0, -20.0]] {
+                m.use_tape = true;
+                let taped = m.distribution(&observation).unwrap();
+                m.use_tape = false;
+                let graph = m.distribution(&observation).unwrap();
+                let bits = |(mean, variance): &(Vec<f64>, Vec<f64>)| -> Vec<u64> {
+                    mean.iter().chain(variance).map(|x| x.to_bits()).collect()
+                };
+                assert_eq!(bits(&taped), bits(&graph), "{observation:?}");
+            }
+        }
+        let rows = [0.1, -0.2, 0.3, 0.0, 0.5, 1.0];
+        let layers = m.tape_layers();
+        assert!(layers.is_none(), "the tape is off");
+        m.use_tape = true;
+        let (mean, variance) = policy(m.tape_layers().unwrap(), &rows).unwrap().unwrap();
+        assert_eq!(
+            (mean.len(), variance.len()),
+            (4, 4),
+            "two rows of two actions"
+        );
     }
 
     #[test]
