@@ -222,10 +222,7 @@ impl<M: ActorCritic> BookLearner<M> {
         let (targets, advantages) = self.targets(batch, &v[..n], &v[n..]);
         let rounded = |loss: f64| f64::from(loss as f32);
         let critic = finite_number(rounded(critic_mse(&v, &targets)), "critic loss")?;
-        let actions: Vec<f64> = batch
-            .iter()
-            .flat_map(|t| t.action.iter().copied())
-            .collect();
+        let actions = stacked(batch.iter().map(|t| &t.action));
         let (mean, variance) = (f64s(tape.mean()), f64s(tape.variance()));
         if actions.len() != mean.len() {
             return Err(candle_core::Error::Msg(format!(
@@ -298,10 +295,7 @@ impl<M: ActorCritic> BookLearner<M> {
         variance: &Tensor,
         advantages: &[f64],
     ) -> Result<Tensor> {
-        let actions: Vec<f64> = batch
-            .iter()
-            .flat_map(|t| t.action.iter().copied())
-            .collect();
+        let actions = stacked(batch.iter().map(|t| &t.action));
         actor_loss(
             mean,
             variance,
@@ -313,9 +307,9 @@ impl<M: ActorCritic> BookLearner<M> {
     }
 }
 
-/// The given observations, one after the other.
-fn stacked<'a>(observations: impl Iterator<Item = &'a Vec<f64>>) -> Vec<f64> {
-    observations.flatten().copied().collect()
+/// The given rows (observations or actions), one after the other.
+fn stacked<'a>(rows: impl Iterator<Item = &'a Vec<f64>>) -> Vec<f64> {
+    rows.flatten().copied().collect()
 }
 
 #[cfg(test)]

@@ -303,18 +303,11 @@ impl Dense {
         shift: f64,
     ) -> Result<DensePass> {
         let dims = self.recorded_dims(x, rows)?;
-        let (weight, weight_layout) = self.weight.as_tensor().storage_and_layout();
-        let weight = storage_slice::<f32>(
-            &weight,
-            weight_layout,
-            dims.inputs * dims.outputs,
-            &self.name,
-            "weight",
-        )?;
         let (bias, bias_layout) = self.bias.as_tensor().storage_and_layout();
         let bias = storage_slice::<f32>(&bias, bias_layout, dims.outputs, &self.name, "bias")?;
-        let (outputs, slopes) =
-            fused::forward(dims, (self.activation, scale, shift), x, weight, bias);
+        let (outputs, slopes) = self.with_weight(dims, |weight| {
+            fused::forward(dims, (self.activation, scale, shift), x, weight, bias)
+        })?;
         Ok(DensePass {
             outputs,
             rows,
@@ -344,28 +337,31 @@ impl Dense {
                 dims.outputs
             )));
         }
-        let (weight, weight_layout) = self.weight.as_tensor().storage_and_layout();
-        let weight = storage_slice::<f32>(
-            &weight,
-            weight_layout,
-            dims.inputs * dims.outputs,
-            &self.name,
-            "weight",
-        )?;
-        let (input, weight, bias) = fused::backward(
-            dims,
-            pass.slopes.as_deref(),
-            pass.scale,
-            x,
-            weight,
-            grad,
-            want_input,
-        );
+        let (input, weight, bias) = self.with_weight(dims, |weight| {
+            fused::backward(
+                dims,
+                pass.slopes.as_deref(),
+                pass.scale,
+                x,
+                weight,
+                grad,
+                want_input,
+            )
+        })?;
         Ok(DenseGradients {
             input,
             weight,
             bias,
         })
+    }
+
+    /// `f` of the weight matrix's f32 values (`dims.inputs x dims.outputs`), read in place.
+    fn with_weight<R>(&self, dims: Dims, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
+        let (weight, layout) = self.weight.as_tensor().storage_and_layout();
+        let count = dims.inputs * dims.outputs;
+        Ok(f(storage_slice::<f32>(
+            &weight, layout, count, &self.name, "weight",
+        )?))
     }
 
     /// The sizes of a recorded pass over `rows` rows `x`, checked against the layer.
