@@ -167,6 +167,17 @@ fn a2c_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
 }
 
 #[test]
+fn a_run_killed_as_its_first_resume_point_appears_leaves_every_file() {
+    // The resume file is a checkpoint's last write: once it exists, the rest of the folder
+    // does too, however soon the process is killed after.
+    let tmp = tempfile::tempdir().unwrap();
+    let mut child = start_until_checkpoint(tmp.path(), &A2C_RUN);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert_folder_complete(tmp.path(), true);
+}
+
+#[test]
 fn gsde_killed_at_a_random_moment_resumes_to_the_uninterrupted_result() {
     // Exploration matrices drawn every 5 steps in rollouts of 8: a checkpoint falls inside a
     // matrix's span, so the draws must come back from the resume file.

@@ -240,15 +240,10 @@ fn run<G: Game>(
         if snapshot.kind == SnapshotKind::BestEvaluation {
             return checkpoint::save(dir, checkpoint::BEST, snapshot.model, &metadata);
         }
-        // The resume file first: it is the point a restart continues from; the files a person
-        // reads follow it.
-        if let Some(state) = &snapshot.resume {
-            let state = ResumeState {
-                run_id: Some(run_id.to_string()),
-                ..state.clone()
-            };
-            resume::save(&dir.join(resume::RESUME_FILE), snapshot.model, &state)?;
-        }
+        // The files a person reads first, the resume file last: once a resume file exists,
+        // the folder holds every file of a checkpoint. A process killed between the two
+        // leaves files one checkpoint ahead of the resume point; resuming retrains those
+        // steps to the same bits and rewrites them.
         checkpoint::save(dir, checkpoint::LATEST, snapshot.model, &metadata)?;
         if config.keep_checkpoints {
             let kept = kept_checkpoint_dir(dir, snapshot.steps);
@@ -259,7 +254,15 @@ fn run<G: Game>(
             log.flush()?;
         }
         let scores = scores_csv(&snapshot.board.records);
-        write_atomic(&dir.join("scores.csv"), scores.as_bytes())
+        write_atomic(&dir.join("scores.csv"), scores.as_bytes())?;
+        if let Some(state) = &snapshot.resume {
+            let state = ResumeState {
+                run_id: Some(run_id.to_string()),
+                ..state.clone()
+            };
+            resume::save(&dir.join(resume::RESUME_FILE), snapshot.model, &state)?;
+        }
+        Ok(())
     };
     let resume_error = |e: String| Error::bad_file(&dir.join(resume::RESUME_FILE), e);
     let make_env = || game.make_env();
