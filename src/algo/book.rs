@@ -24,7 +24,7 @@ use crate::algo::shared::{
 };
 use crate::policy::gaussian::{actor_loss_and_derivatives, critic_mse, critic_mse_gradient};
 use crate::policy::{
-    actor_loss, critic_loss, values_of, ActorCritic, LogDensity, MlpActorCritic, Tape,
+    actor_loss, critic_loss, values_of, ActorCritic, Heads, LogDensity, MlpActorCritic, Tape,
 };
 use candle_core::{Result, Tensor};
 use rand::Rng;
@@ -217,29 +217,11 @@ impl<M: ActorCritic> BookLearner<M> {
     /// actor's and the critic's losses, as the graph computes them (in the model's f32).
     fn tape_gradients(&self, batch: &[Transition], tape: &Tape) -> Result<(Gradients, f64, f64)> {
         let n = batch.len();
-        let f64s = |xs: &[f32]| -> Vec<f64> { xs.iter().map(|&x| f64::from(x)).collect() };
         let v = f64s(tape.values());
         let (targets, advantages) = self.targets(batch, &v[..n], &v[n..]);
-        let rounded = |loss: f64| f64::from(loss as f32);
         let critic = finite_number(rounded(critic_mse(&v, &targets)), "critic loss")?;
-        let actions = stacked(batch.iter().map(|t| &t.action));
-        let (mean, variance) = (f64s(tape.mean()), f64s(tape.variance()));
-        if actions.len() != mean.len() {
-            return Err(candle_core::Error::Msg(format!(
-                "actor loss: {} actions for {} means",
-                actions.len(),
-                mean.len()
-            )));
-        }
-        let (loss, d_mean, d_variance) = actor_loss_and_derivatives(
-            &mean,
-            &variance,
-            &actions,
-            &advantages,
-            self.settings.entropy_coef,
-            self.settings.log_density,
-        );
-        let actor = finite_number(rounded(loss), "actor loss")?;
+        let (actor, d_mean, d_variance) =
+            self.actor_derivatives(batch, tape.mean(), tape.variance(), &advantages)?;
         // The loss is the sum of the two: each part's gradient is 1.
         let d_values = critic_mse_gradient(&v, &targets, 1.0);
         let gradients = tape.gradients(&d_mean, &d_variance, &d_values)?;
@@ -254,14 +236,19 @@ impl<M: ActorCritic> BookLearner<M> {
     /// [`train_on`](Self::train_on) for a model whose actor and critic share a trunk: the
     /// targets, the actor's step, then the critic's step on the trunk the actor has moved.
     fn train_shared_on(&mut self, batch: &[Transition]) -> Result<Losses> {
-        let model = &self.model;
         let n = batch.len();
         // States s and s' stacked: one pass of the trunk, which reads its weights once per
         // step for both, gives the policy at s, V(s) and V(s'). No loss reads the s' rows of
         // the policy, so their gradient is zero and the trunk's backward pass skips them.
         let states = batch.iter().map(|t| &t.observation);
         let next_states = batch.iter().map(|t| &t.next_observation);
-        let stacked_states = model.input_tensor(&stacked(states.chain(next_states)))?;
+        let rows = stacked(states.chain(next_states));
+        // On the model's tape where it has one, through candle's graph otherwise.
+        if let Some(losses) = self.train_shared_on_tape(batch, &rows)? {
+            return Ok(losses);
+        }
+        let model = &self.model;
+        let stacked_states = model.input_tensor(&rows)?;
         let (mean, variance, values) = model.policy_and_value(&stacked_states)?;
         let v = values_of(&values)?;
         let (targets, advantages) = self.targets(batch, &v[..n], &v[n..]);
@@ -278,6 +265,83 @@ impl<M: ActorCritic> BookLearner<M> {
             critic: critic_value,
             ..Losses::default()
         })
+    }
+
+    /// [`train_shared_on`](Self::train_shared_on) on the model's tape of the trunk and both
+    /// heads over `rows` (the batch's states, then its next states): the same steps, the
+    /// graph's numbers to the bit; `None` where the model has no tape.
+    fn train_shared_on_tape(
+        &mut self,
+        batch: &[Transition],
+        rows: &[f64],
+    ) -> Result<Option<Losses>> {
+        let Some(tape) = self.model.lstm_tape(rows, Heads::Both)? else {
+            return Ok(None);
+        };
+        let n = batch.len();
+        let v = f64s(tape.values());
+        let (targets, advantages) = self.targets(batch, &v[..n], &v[n..]);
+        let per_row = tape.mean().len() / (2 * n);
+        let (mean, variance) = (&tape.mean()[..n * per_row], &tape.variance()[..n * per_row]);
+        let (actor, mut d_mean, mut d_variance) =
+            self.actor_derivatives(batch, mean, variance, &advantages)?;
+        // The s' rows' policy is read by no loss: a zero gradient, as the graph's padding.
+        d_mean.resize(2 * n * per_row, 0.0);
+        d_variance.resize(2 * n * per_row, 0.0);
+        let step = tape.gradients(Some((&d_mean, &d_variance)), None)?;
+        drop(tape);
+        let some = |gs: Vec<Tensor>| -> Vec<Option<Tensor>> { gs.into_iter().map(Some).collect() };
+        let mut gradients = some(step.trunk);
+        gradients.extend(some(step.actor));
+        self.optimizers.apply_actor_gradients(&gradients)?;
+
+        // The critic's step, on the trunk the actor has moved.
+        let observations = &rows[..rows.len() / 2];
+        let tape = self
+            .model
+            .lstm_tape(observations, Heads::Critic)?
+            .ok_or_else(|| candle_core::Error::Msg("lstm tape: none after the actor's step".into()))?;
+        let values = f64s(tape.values());
+        let critic = finite_number(rounded(critic_mse(&values, &targets)), "critic loss")?;
+        let d_values = critic_mse_gradient(&values, &targets, 1.0);
+        let step = tape.gradients(None, Some(&d_values))?;
+        let mut gradients = some(step.trunk);
+        gradients.extend(some(step.critic));
+        self.optimizers.apply_critic_gradients(&gradients)?;
+        Ok(Some(Losses {
+            actor,
+            critic,
+            ..Losses::default()
+        }))
+    }
+
+    /// The actor's loss on `batch` for the policy's `mean` and `variance` at its states (row
+    /// after row, in the model's f32) as the graph computes it, and its derivatives with
+    /// respect to both.
+    fn actor_derivatives(
+        &self,
+        batch: &[Transition],
+        mean: &[f32],
+        variance: &[f32],
+        advantages: &[f64],
+    ) -> Result<(f64, Vec<f64>, Vec<f64>)> {
+        let actions = stacked(batch.iter().map(|t| &t.action));
+        if actions.len() != mean.len() {
+            return Err(candle_core::Error::Msg(format!(
+                "actor loss: {} actions for {} means",
+                actions.len(),
+                mean.len()
+            )));
+        }
+        let (loss, d_mean, d_variance) = actor_loss_and_derivatives(
+            &f64s(mean),
+            &f64s(variance),
+            &actions,
+            advantages,
+            self.settings.entropy_coef,
+            self.settings.log_density,
+        );
+        Ok((finite_number(rounded(loss), "actor loss")?, d_mean, d_variance))
     }
 
     /// One-step targets and advantages of `batch` from the values of its states.
@@ -305,6 +369,16 @@ impl<M: ActorCritic> BookLearner<M> {
             self.settings.log_density,
         )
     }
+}
+
+/// The values of a tape, in f64.
+fn f64s(xs: &[f32]) -> Vec<f64> {
+    xs.iter().map(|&x| f64::from(x)).collect()
+}
+
+/// A loss computed in f64 as the graph rounds it: to the model's f32.
+fn rounded(loss: f64) -> f64 {
+    f64::from(loss as f32)
 }
 
 /// The given rows (observations or actions), one after the other.
@@ -500,6 +574,67 @@ mod tests {
         let moments = |learner: &BookLearner| learner.optimizers.states();
         assert_eq!(moments(&learners[0]), moments(&learners[1]));
         assert_ne!(tape, bits(&learner(true, true)), "the weights moved");
+    }
+
+    #[test]
+    fn the_tape_and_the_graph_train_the_trading_agent_identically() {
+        use crate::policy::{LstmActorCritic, LstmShape};
+        // A small trading agent twice, on its tape and through candle's graph, fed the same
+        // transitions for 40 updates from the replay deque: the losses at every step, the
+        // weights and the optimisers' moments stay the same to the bit.
+        let config = Config::preset("trade-book").unwrap();
+        let learner = |tape: bool| {
+            let shape = LstmShape {
+                stocks: 3,
+                lookback: 5,
+                lstm_units: vec![6, 4],
+                actor_hidden: 5,
+                critic_hidden: 3,
+                mean_init_scale: 1.0,
+                initial_variance: None,
+                input_scale: 10.0,
+            };
+            let mut rng = ChaCha8Rng::seed_from_u64(8);
+            let mut model =
+                LstmActorCritic::new(shape, &mut rng, candle_core::DType::F32, &candle_core::Device::Cpu)
+                    .unwrap();
+            model.use_tape = tape;
+            BookLearner::new(model, config.book_settings(), &config.optimization())
+        };
+        let mut learners = [learner(true), learner(false)];
+        assert!(learners[0].model.lstm_tape(&[0.0; 15], Heads::Both).unwrap().is_some());
+        assert!(learners[1].model.lstm_tape(&[0.0; 15], Heads::Both).unwrap().is_none());
+        let mut draws = ChaCha8Rng::seed_from_u64(5);
+        let mut window = || -> Vec<f64> { (0..15).map(|_| draws.random_range(-0.05..0.05)).collect() };
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut rngs = [2, 2].map(ChaCha8Rng::seed_from_u64);
+        for day in 0..40 {
+            let observation = window();
+            let (_, action) = learners[0].model.sample(&observation, &mut rng).unwrap();
+            let t = Transition {
+                observation,
+                action,
+                reward: 0.01 * (day % 7) as f64 - 0.03,
+                next_observation: window(),
+                done: day % 13 == 12,
+            };
+            let [tape, graph] = [0, 1].map(|i| {
+                learners[i]
+                    .observe_and_train(t.clone(), &mut rngs[i])
+                    .unwrap()
+            });
+            assert_eq!(tape, graph, "day {day}");
+        }
+        let bits = |learner: &BookLearner<LstmActorCritic>| -> Vec<Vec<u64>> {
+            snapshot(&learner.model.named_vars())
+                .iter()
+                .map(|v| v.iter().map(|x| x.to_bits()).collect())
+                .collect()
+        };
+        assert_eq!(bits(&learners[0]), bits(&learners[1]));
+        assert_ne!(bits(&learners[0]), bits(&learner(true)), "the weights moved");
+        let moments = |l: &BookLearner<LstmActorCritic>| l.optimizers.states();
+        assert_eq!(moments(&learners[0]), moments(&learners[1]));
     }
 
     #[test]

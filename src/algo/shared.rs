@@ -216,16 +216,28 @@ impl NetworkOptimizers {
     /// the norm limit when one is set.
     pub fn apply_actor(&mut self, grads: &GradStore) -> Result<()> {
         let gradients = self.actor.gradients(grads);
-        let (scale, _) = self.clip_scale(&gradients)?;
-        self.actor.apply(&gradients, scale)
+        self.apply_actor_gradients(&gradients)
+    }
+
+    /// [`apply_actor`](Self::apply_actor) of gradients given in the order of the actor's
+    /// variables (the trunk's first; [`Gradients::actor`]).
+    pub fn apply_actor_gradients(&mut self, gradients: &[Option<Tensor>]) -> Result<()> {
+        let (scale, _) = self.clip_scale(gradients)?;
+        self.actor.apply(gradients, scale)
     }
 
     /// Applies the critic's gradients in `grads` to the critic's variables only, scaled down
     /// to the norm limit when one is set.
     pub fn apply_critic(&mut self, grads: &GradStore) -> Result<()> {
         let gradients = self.critic.gradients(grads);
-        let (scale, _) = self.clip_scale(&gradients)?;
-        self.critic.apply(&gradients, scale)
+        self.apply_critic_gradients(&gradients)
+    }
+
+    /// [`apply_critic`](Self::apply_critic) of gradients given in the order of the critic's
+    /// variables (the trunk's first where the critic updates it; [`Gradients::critic`]).
+    pub fn apply_critic_gradients(&mut self, gradients: &[Option<Tensor>]) -> Result<()> {
+        let (scale, _) = self.clip_scale(gradients)?;
+        self.critic.apply(gradients, scale)
     }
 
     /// The factor that brings `gradients` down to the global norm limit (1 when within it, or

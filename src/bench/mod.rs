@@ -17,14 +17,15 @@
 
 pub mod work;
 
-use crate::algo::{BookLearner, NetworkOptimizers, Transition, TrunkUpdates};
+use crate::algo::{BookLearner, Gradients, NetworkOptimizers, Transition, TrunkUpdates};
 use crate::config::Config;
 use crate::env::portfolio::LOOKBACK;
 use crate::env::Env;
 use crate::error::Result;
 use crate::nn::matmul::{matmul, View, ViewMut};
 use crate::policy::ActorCritic;
-use crate::policy::{actor_loss, critic_loss, values_of, LstmActorCritic};
+use crate::policy::gaussian::{actor_loss_and_derivatives, critic_mse_gradient};
+use crate::policy::{actor_loss, critic_loss, Heads, LstmActorCritic};
 use crate::run::{self, EnvSpec};
 use rand::Rng;
 use rand::SeedableRng;
@@ -227,97 +228,102 @@ fn lstm_agent(stocks: usize) -> Result<(Config, LstmActorCritic, Transition)> {
 
 /// One training step of the trading agent as PyTorch's reference step does it (batch of one
 /// window, `LOOKBACK` days x `stocks` stocks): the forward pass of the trunk and both heads,
-/// one backward pass of actor loss + critic loss, one Adam update of every weight.
-pub fn lstm_train_step(stocks: usize) -> Result<BenchResult> {
+/// one backward pass of actor loss + critic loss, one Adam update of every weight. On the
+/// model's tape, and alternately through candle's graph (the `_graph` row).
+pub fn lstm_train_step(stocks: usize) -> Result<Vec<BenchResult>> {
     let (config, model, transition) = lstm_agent(stocks)?;
-    let mut optimizers =
-        NetworkOptimizers::new(&model, &config.optimization(), TrunkUpdates::ActorOnly);
-    let input = model.prepare(&transition.observation)?;
-    let us = time_calls(10, 20, || {
-        let (mean, variance, value) = model.policy_and_value(&input)?;
-        let actor = actor_loss(
-            &mean,
-            &variance,
-            &transition.action,
-            &[0.3],
-            config.entropy_coef,
-            config.log_density,
-        )?;
-        let critic = critic_loss(&value, &[transition.reward])?;
-        let grads = (&actor + &critic)?.backward()?;
-        optimizers.apply(&optimizers.gradients(&grads))?;
-        Ok(())
-    })?;
-    let name = format!("lstm_train_step_n{stocks}_b1");
-    Ok(BenchResult::call(&name, us, work::lstm_step(&model)))
-}
-
-/// The book learner's whole update of the trading agent on one replayed window (the critic's
-/// targets, the actor's step, then the critic's step on the moved trunk): the cost of one
-/// day of a book training episode, bar the game itself. Alternately, the same update with
-/// V(s) and V(s') from two passes of the trunk, as it was before the stacked pass.
-pub fn lstm_book_update(stocks: usize) -> Result<Vec<BenchResult>> {
-    let (config, model, transition) = lstm_agent(stocks)?;
-    let (_, baseline_model, _) = lstm_agent(stocks)?;
-    let multiply_adds = work::lstm_book_update(&model);
-    let new_learner =
-        |model| BookLearner::new(model, config.book_settings(), &config.optimization());
-    let (mut stacked, mut two_passes) = (new_learner(model), new_learner(baseline_model));
-    let batch = [transition];
-    let [us, baseline_us] = time_alternately(
+    let (_, graph_model, _) = lstm_agent(stocks)?;
+    let new_optimizers = |model: &LstmActorCritic| {
+        NetworkOptimizers::new(model, &config.optimization(), TrunkUpdates::ActorOnly)
+    };
+    let (mut tape_optimizers, mut graph_optimizers) =
+        (new_optimizers(&model), new_optimizers(&graph_model));
+    let input = graph_model.prepare(&transition.observation)?;
+    let t = &transition;
+    let [tape_us, graph_us] = time_alternately(
         10,
         20,
         [
             Box::new(|| {
-                stacked.train_on(&batch)?;
+                let tape = model
+                    .record_tape(&t.observation, Heads::Both)?
+                    .ok_or_else(|| candle_core::Error::Msg("the agent has no tape".into()))?;
+                let f64s = |xs: &[f32]| -> Vec<f64> { xs.iter().map(|&x| f64::from(x)).collect() };
+                let (_, d_mean, d_variance) = actor_loss_and_derivatives(
+                    &f64s(tape.mean()),
+                    &f64s(tape.variance()),
+                    &t.action,
+                    &[0.3],
+                    config.entropy_coef,
+                    config.log_density,
+                );
+                let d_values = critic_mse_gradient(&f64s(tape.values()), &[t.reward], 1.0);
+                let step = tape.gradients(Some((&d_mean, &d_variance)), Some(&d_values))?;
+                let some = |gs: Vec<candle_core::Tensor>| gs.into_iter().map(Some);
+                let gradients = Gradients {
+                    actor: some(step.trunk).chain(some(step.actor)).collect(),
+                    critic: some(step.critic).collect(),
+                };
+                tape_optimizers.apply(&gradients)?;
                 Ok(())
             }) as Variant,
-            Box::new(|| book_update_in_two_passes(&mut two_passes, &batch[0], &config)),
+            Box::new(|| {
+                let (mean, variance, value) = graph_model.policy_and_value(&input)?;
+                let actor = actor_loss(
+                    &mean,
+                    &variance,
+                    &t.action,
+                    &[0.3],
+                    config.entropy_coef,
+                    config.log_density,
+                )?;
+                let critic = critic_loss(&value, &[t.reward])?;
+                let grads = (&actor + &critic)?.backward()?;
+                graph_optimizers.apply(&graph_optimizers.gradients(&grads))?;
+                Ok(())
+            }),
         ],
     )?;
+    let name = format!("lstm_train_step_n{stocks}_b1");
+    let multiply_adds = work::lstm_step(&model);
     Ok(vec![
-        BenchResult::call(&format!("lstm_book_update_n{stocks}"), us, multiply_adds),
-        // The same trunk products (the stacked pass adds the actor head on the s' row, a
-        // fraction of a percent), done the old way.
-        BenchResult::call(
-            &format!("lstm_book_update_n{stocks}_two_passes"),
-            baseline_us,
-            multiply_adds,
-        ),
+        BenchResult::call(&name, tape_us, multiply_adds),
+        BenchResult::call(&format!("{name}_graph"), graph_us, multiply_adds),
     ])
 }
 
-/// The book's update of a shared-trunk model as it was computed before the stacked pass:
-/// the policy and V(s) from one pass of the trunk, V(s') from another, then the actor's and
-/// the critic's steps as [`BookLearner::train_on`] takes them.
-fn book_update_in_two_passes(
-    learner: &mut BookLearner<LstmActorCritic>,
-    t: &Transition,
-    config: &Config,
-) -> Result<()> {
-    let model = &learner.model;
-    let observation = model.prepare(&t.observation)?;
-    let (mean, variance, value) = model.policy_and_value(&observation)?;
-    let next_value = values_of(&model.value(&model.prepare(&t.next_observation)?)?)?;
-    let (targets, advantages) = crate::algo::book::one_step_targets(
-        &[t.reward],
-        &[t.done],
-        &values_of(&value)?,
-        &next_value,
-        config.gamma,
-    );
-    let actor = actor_loss(
-        &mean,
-        &variance,
-        &t.action,
-        &advantages,
-        config.entropy_coef,
-        config.log_density,
+/// The book learner's whole update of the trading agent on one replayed window (the critic's
+/// targets, the actor's step, then the critic's step on the moved trunk): the cost of one
+/// day of a book training episode, bar the game itself. On the model's tape, and alternately
+/// through candle's graph (the `_graph` row).
+pub fn lstm_book_update(stocks: usize) -> Result<Vec<BenchResult>> {
+    let (config, model, transition) = lstm_agent(stocks)?;
+    let (_, mut graph_model, _) = lstm_agent(stocks)?;
+    graph_model.use_tape = false;
+    let multiply_adds = work::lstm_book_update(&model);
+    let new_learner =
+        |model| BookLearner::new(model, config.book_settings(), &config.optimization());
+    let (mut tape, mut graph) = (new_learner(model), new_learner(graph_model));
+    let batch = [transition];
+    let [tape_us, graph_us] = time_alternately(
+        10,
+        20,
+        [
+            Box::new(|| {
+                tape.train_on(&batch)?;
+                Ok(())
+            }) as Variant,
+            Box::new(|| {
+                graph.train_on(&batch)?;
+                Ok(())
+            }),
+        ],
     )?;
-    learner.optimizers.apply_actor(&actor.backward()?)?;
-    let critic = critic_loss(&learner.model.value(&observation)?, &targets)?;
-    learner.optimizers.apply_critic(&critic.backward()?)?;
-    Ok(())
+    let name = format!("lstm_book_update_n{stocks}");
+    Ok(vec![
+        BenchResult::call(&name, tape_us, multiply_adds),
+        BenchResult::call(&format!("{name}_graph"), graph_us, multiply_adds),
+    ])
 }
 
 /// Training throughput of `preset` (`a2c` or `a3c`) on Pendulum with the given overrides,
@@ -398,7 +404,7 @@ pub fn run_all(
     };
     for stocks in [100, 20] {
         if wanted(&format!("lstm_train_step_n{stocks}_b1")) {
-            rows.push(lstm_train_step(stocks)?);
+            rows.extend(lstm_train_step(stocks)?);
         }
     }
     if wanted("lstm_book_update_n20") {

@@ -17,8 +17,10 @@ mod element;
 mod gemv;
 mod op;
 mod output;
+mod recorded;
 
 pub use output::LstmOutput;
+pub use recorded::{LstmGradients, LstmPass};
 
 use candle_core::{DType, Device, Error, Result, Tensor, Var};
 use op::{Dims, LstmOp};

@@ -22,7 +22,7 @@ pub mod optim;
 pub mod summary;
 
 pub use dense::{Activation, Dense, DenseGradients, DensePass};
-pub use lstm::{Lstm, LstmOutput};
+pub use lstm::{Lstm, LstmGradients, LstmOutput, LstmPass};
 pub use normalize::{RewardScaler, RunningMeanStd};
 pub use optim::{
     global_norm, NonFinite, Optimizer, OptimizerKind, OptimizerSettings, OptimizerState, UpdateRule,

@@ -12,9 +12,13 @@
 //! glorot_uniform. Both heads read the trunk's features, so both losses shape the LSTM layers
 //! (see [`ActorCritic`] for which optimiser updates them).
 
+mod tape;
+
+pub use tape::{Heads, LstmTape, LstmTapeGradients};
+
 use super::layers::{named_vars_of, MIN_VARIANCE};
 use super::model::ActorCritic;
-use super::tensors::rows_tensor;
+use super::tensors::{rows_tensor, values_of};
 use crate::nn::{summary, Activation, Dense, Lstm, LstmOutput, SummaryRow};
 use candle_core::{DType, Device, Result, Tensor, Var};
 use rand::Rng;
@@ -55,6 +59,10 @@ pub struct LstmActorCritic {
     critic_hidden: Dense,
     value: Dense,
     shape: LstmShape,
+    /// Whether the book's update and acting run on the [`LstmTape`]'s kernels outside
+    /// candle's graph where the layers allow (the default); both ways give the same numbers,
+    /// which tests and benchmarks compare.
+    pub use_tape: bool,
 }
 
 impl LstmActorCritic {
@@ -127,6 +135,7 @@ impl LstmActorCritic {
             critic_hidden,
             value,
             shape,
+            use_tape: true,
         })
     }
 
@@ -240,6 +249,20 @@ impl ActorCritic for LstmActorCritic {
         Ok((mean, variance, self.head_value(&features)?))
     }
 
+    fn lstm_tape(&self, rows: &[f64], heads: Heads) -> Result<Option<LstmTape<'_>>> {
+        self.record_tape(rows, heads)
+    }
+
+    /// On the tape's kernels where the model has a tape (the graph's numbers to the bit).
+    fn distribution(&self, observation: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+        let Some(tape) = self.record_tape(observation, Heads::Actor)? else {
+            let (mean, variance) = self.policy(&self.prepare(observation)?)?;
+            return Ok((values_of(&mean)?, values_of(&variance)?));
+        };
+        let f64s = |xs: &[f32]| xs.iter().map(|&x| f64::from(x)).collect();
+        Ok((f64s(tape.mean()), f64s(tape.variance())))
+    }
+
     fn trunk_named_vars(&self) -> Vec<(String, Var)> {
         self.trunk.iter().flat_map(Lstm::named_vars).collect()
     }
@@ -265,6 +288,7 @@ impl ActorCritic for LstmActorCritic {
             critic_hidden: self.critic_hidden.deep_copy()?,
             value: self.value.deep_copy()?,
             shape: self.shape.clone(),
+            use_tape: self.use_tape,
         })
     }
 

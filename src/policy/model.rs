@@ -1,5 +1,6 @@
 //! What the learners need of an actor-critic, whatever its networks: the [`ActorCritic`] trait.
 
+use super::lstm::{Heads, LstmTape};
 use super::tape::Tape;
 use super::tensors::values_of;
 use crate::nn::RunningMeanStd;
@@ -82,6 +83,13 @@ pub trait ActorCritic: Send {
     /// critic's over all of them. With `None` a learner goes through candle's graph; the tape
     /// gives the same numbers to the bit, for a fraction of the bookkeeping on small batches.
     fn tape(&self, _rows: &[f64], _actor_rows: usize) -> Result<Option<Tape<'_>>> {
+        Ok(None)
+    }
+
+    /// The trunk's and `heads`' forward passes over `rows` (as for [`tape`](Self::tape))
+    /// recorded outside candle's graph, where this model is the trading agent and has them
+    /// (see [`LstmTape`]; the default has none).
+    fn lstm_tape(&self, _rows: &[f64], _heads: Heads) -> Result<Option<LstmTape<'_>>> {
         Ok(None)
     }
 

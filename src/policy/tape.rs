@@ -123,7 +123,7 @@ fn through(layers: &[Dense], input: &[f32], rows: usize) -> Result<Vec<DensePass
 
 /// What candle's gradient store holds for a value whose gradient is `gradient`: a zero plus
 /// the gradient (a negative zero becomes a positive one).
-fn onto_zero(mut gradient: Vec<f32>) -> Vec<f32> {
+pub(crate) fn onto_zero(mut gradient: Vec<f32>) -> Vec<f32> {
     gradient.iter_mut().for_each(|g| *g += 0.0);
     gradient
 }
@@ -268,7 +268,7 @@ fn hidden_gradients(
 
 /// A layer's weight and bias gradients as tensors shaped like them, each as candle's gradient
 /// store holds it (added onto a zero).
-fn variable_gradients(layer: &Dense, weight: Vec<f32>, bias: Vec<f32>) -> Result<[Tensor; 2]> {
+pub(crate) fn variable_gradients(layer: &Dense, weight: Vec<f32>, bias: Vec<f32>) -> Result<[Tensor; 2]> {
     let device = layer.weight.device();
     Ok([
         Tensor::from_vec(onto_zero(weight), layer.weight.shape(), device)?,

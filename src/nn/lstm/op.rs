@@ -74,12 +74,12 @@ pub(super) struct Dims {
 
 impl Dims {
     /// Gate columns `G = 4n`.
-    fn gates(self) -> usize {
+    pub(super) fn gates(self) -> usize {
         4 * self.units
     }
 
     /// Rows of the per-step buffers, `B * T`.
-    fn rows(self) -> usize {
+    pub(super) fn rows(self) -> usize {
         self.batch * self.time
     }
 }
@@ -87,7 +87,7 @@ impl Dims {
 /// What the forward pass keeps for the backward pass; row `b * T + t` of each buffer belongs
 /// to batch row `b` at step `t`.
 #[derive(Debug)]
-struct Trajectory<T> {
+pub(super) struct Trajectory<T> {
     /// `(B*T, G)`: the activated gates `[i | f | g | o]`.
     gates: Vec<T>,
     /// `(B*T, n)`: the cell states `c_t`.
@@ -123,10 +123,15 @@ impl<T> LstmOp<T> {
 }
 
 /// The forward pass over all steps (see the module documentation).
-fn forward<T: Element>(d: Dims, x: &[T], kernel_and_bias: &[T], recurrent: &[T]) -> Trajectory<T> {
+pub(super) fn forward<T: Element>(
+    d: Dims,
+    x: &[T],
+    kernel: &[T],
+    bias: &[T],
+    recurrent: &[T],
+) -> Trajectory<T> {
     let packed = Recurrent::new(recurrent, d.units, d.gates(), d.batch <= 2);
     let (n, g4, rows) = (d.units, d.gates(), d.rows());
-    let (kernel, bias) = kernel_and_bias.split_at(d.input * g4);
 
     // Z = X W + 1 b: start every row at the bias, then add the product of all steps at once.
     let mut gates = Vec::with_capacity(rows * g4);
@@ -218,12 +223,12 @@ fn rows_with_gradient<T: Element>(d: Dims, output: LstmOutput, grad_out: &[T]) -
 /// The gradients `(dX, d[W; b], dR)` of the loss, given its gradient `grad_out` on the
 /// op's output; `dX` only when `want_x`.
 #[allow(clippy::too_many_arguments)]
-fn backward<T: Element>(
+pub(super) fn backward<T: Element>(
     d: Dims,
     output: LstmOutput,
     saved: &Trajectory<T>,
     x: &[T],
-    kernel_and_bias: &[T],
+    kernel: &[T],
     recurrent: &[T],
     grad_out: &[T],
     want_x: bool,
@@ -299,7 +304,6 @@ fn backward<T: Element>(
     };
 
     // [dW; db] = [X 1]^T dZ: one product per block, then the column sums of dZ.
-    let (kernel, _) = kernel_and_bias.split_at(d.input * g4);
     let mut d_kernel_and_bias = vec![T::zero(); (d.input + 1) * g4];
     let (d_kernel, d_bias) = d_kernel_and_bias.split_at_mut(d.input * g4);
     for (i, &(first, count)) in blocks.iter().enumerate() {
@@ -346,7 +350,7 @@ fn backward<T: Element>(
 }
 
 /// The op's output from the trajectory: every `h_t`, or each batch row's last one.
-fn output_of<T: Element>(d: Dims, output: LstmOutput, saved: &Trajectory<T>) -> (Vec<T>, Shape) {
+pub(super) fn output_of<T: Element>(d: Dims, output: LstmOutput, saved: &Trajectory<T>) -> (Vec<T>, Shape) {
     let n = d.units;
     match output {
         LstmOutput::Sequence => (saved.hidden.clone(), Shape::from((d.batch, d.time, n))),
@@ -389,7 +393,8 @@ impl<T: Element> CustomOp3 for LstmOp<T> {
             "kernel",
         )?;
         let recurrent = cpu_slice::<T>(recurrent, recurrent_layout, d.units * g4, OP, "recurrent")?;
-        let saved = forward(d, x, kernel_and_bias, recurrent);
+        let (kernel, bias) = kernel_and_bias.split_at(d.input * g4);
+        let saved = forward(d, x, kernel, bias, recurrent);
         let (out, shape) = output_of(d, self.output, &saved);
         *self
             .saved
@@ -429,8 +434,9 @@ impl<T: Element> CustomOp3 for LstmOp<T> {
         let saved = cache
             .as_ref()
             .ok_or_else(|| Error::Msg("fused lstm: backward before forward".into()))?;
+        let kernel = &kb[..d.input * g4];
         let (dx, d_kernel_and_bias, d_recurrent) =
-            backward(d, self.output, saved, xs, kb, rs, grad, x.track_op());
+            backward(d, self.output, saved, xs, kernel, rs, grad, x.track_op());
         let device = x.device();
         let dx = dx
             .map(|dx| Tensor::from_vec(dx, x.shape(), device))

@@ -1,0 +1,370 @@
+//! The trading agent's forward and backward passes outside candle's graph ([`LstmTape`]).
+//!
+//! The LSTM layers' arithmetic dominates a training step, but candle's graph adds to it a
+//! zero tensor and an addition for every gradient it stores, a copy of each layer's kernel
+//! stacked on its bias, and the narrowing and padding of the book's stacked pass. The tape
+//! runs the fused layers' own kernels ([`Lstm::forward_recorded`],
+//! [`Dense::forward_recorded`]) on plain vectors instead, so its outputs and gradients are the
+//! graph's to the bit (each gradient added onto a zero, as candle's gradient store does).
+
+use super::LstmActorCritic;
+use crate::policy::ActorCritic;
+use crate::nn::{DensePass, LstmOutput, LstmPass};
+use crate::policy::layers::MIN_VARIANCE;
+use crate::policy::tape::{onto_zero, variable_gradients};
+use candle_core::{DType, Result, Tensor};
+
+/// Which heads an [`LstmTape`] runs over the trunk's features.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Heads {
+    /// The actor's: the policy.
+    Actor,
+    /// The critic's: the values.
+    Critic,
+    /// Both.
+    Both,
+}
+
+/// The forward passes of the trading agent over a batch of observations, recorded outside
+/// candle's graph: the trunk, then the heads asked for.
+#[derive(Debug)]
+pub struct LstmTape<'m> {
+    model: &'m LstmActorCritic,
+    /// The trunk's input, `(batch, lookback, stocks)` in f32.
+    input: Vec<f32>,
+    /// The LSTM layers' passes, input side first.
+    trunk: Vec<LstmPass>,
+    /// The actor head's passes: the relu layer, the mean, the variance.
+    actor: Option<[DensePass; 3]>,
+    /// The critic head's passes: the relu layer, the value.
+    critic: Option<[DensePass; 2]>,
+}
+
+/// The gradients of an [`LstmTape`]'s backward pass, each as a tensor shaped like its
+/// variable, in the orders of `trunk_named_vars`, `actor_named_vars` and
+/// `critic_named_vars`; a head that the loss does not read has none.
+#[derive(Debug, Clone)]
+pub struct LstmTapeGradients {
+    /// The trunk's variables' gradients.
+    pub trunk: Vec<Tensor>,
+    /// The actor head's.
+    pub actor: Vec<Tensor>,
+    /// The critic head's.
+    pub critic: Vec<Tensor>,
+}
+
+impl LstmActorCritic {
+    /// The passes of the trunk and of `heads` over `rows` (observations as
+    /// [`input_tensor`](crate::policy::ActorCritic::input_tensor) takes them, row after row),
+    /// or `None` where the model has no tape: [`use_tape`](LstmActorCritic::use_tape) off, a
+    /// dense layer not fused, or weights that are not f32 on the CPU.
+    pub fn record_tape(&self, rows: &[f64], heads: Heads) -> Result<Option<LstmTape<'_>>> {
+        let dense = [
+            &self.actor_hidden,
+            &self.mean,
+            &self.variance,
+            &self.critic_hidden,
+            &self.value,
+        ];
+        let usable = self.use_tape
+            && dense.iter().all(|l| l.fused)
+            && self.named_vars().iter().all(|(_, v)| {
+                v.dtype() == DType::F32 && v.device().is_cpu()
+            });
+        if !usable {
+            return Ok(None);
+        }
+        let row = self.shape.lookback * self.shape.stocks;
+        if rows.is_empty() || rows.len() % row != 0 {
+            return Err(candle_core::Error::Msg(format!(
+                "lstm tape: {} values are not whole observations of {row}",
+                rows.len()
+            )));
+        }
+        let batch = rows.len() / row;
+        let scale = self.shape.input_scale;
+        // As `input_tensor` computes it: the scaled value in f64, then rounded.
+        let input: Vec<f32> = rows.iter().map(|&x| (x * scale) as f32).collect();
+        let last = self.trunk.len() - 1;
+        let mut trunk: Vec<LstmPass> = Vec::with_capacity(self.trunk.len());
+        for (i, layer) in self.trunk.iter().enumerate() {
+            let output = match i == last {
+                true => LstmOutput::Last,
+                false => LstmOutput::Sequence,
+            };
+            let x = trunk.last().map_or(&input[..], |p| &p.outputs[..]);
+            let pass = layer.forward_recorded(x, batch, output)?;
+            trunk.push(pass);
+        }
+        let features = &trunk[last].outputs;
+        let actor = match heads {
+            Heads::Critic => None,
+            _ => {
+                let hidden = self.actor_hidden.forward_recorded(features, batch, 1.0, 0.0)?;
+                let mean = self.mean.forward_recorded(&hidden.outputs, batch, 1.0, 0.0)?;
+                let variance =
+                    self.variance
+                        .forward_recorded(&hidden.outputs, batch, 1.0, MIN_VARIANCE)?;
+                Some([hidden, mean, variance])
+            }
+        };
+        let critic = match heads {
+            Heads::Actor => None,
+            _ => {
+                let hidden = self
+                    .critic_hidden
+                    .forward_recorded(features, batch, 1.0, 0.0)?;
+                let value = self.value.forward_recorded(&hidden.outputs, batch, 1.0, 0.0)?;
+                Some([hidden, value])
+            }
+        };
+        Ok(Some(LstmTape {
+            model: self,
+            input,
+            trunk,
+            actor,
+            critic,
+        }))
+    }
+}
+
+impl LstmTape<'_> {
+    /// The policy's means, `batch x stocks` row after row (empty without the actor head).
+    pub fn mean(&self) -> &[f32] {
+        self.actor.as_ref().map_or(&[], |[_, mean, _]| &mean.outputs)
+    }
+
+    /// The policy's variances, laid out as the means.
+    pub fn variance(&self) -> &[f32] {
+        self.actor.as_ref().map_or(&[], |[_, _, v]| &v.outputs)
+    }
+
+    /// The state values, one per row (empty without the critic head).
+    pub fn values(&self) -> &[f32] {
+        self.critic.as_ref().map_or(&[], |[_, value]| &value.outputs)
+    }
+
+    /// The gradients of a loss whose derivatives with respect to the means and the variances
+    /// (`policy`, laid out as those) and to the values are given, rounded to f32 as candle
+    /// rounds a loss operation's gradients. A head given no derivatives gets no gradients
+    /// (and must have been recorded where it is given some).
+    pub fn gradients(
+        &self,
+        policy: Option<(&[f64], &[f64])>,
+        values: Option<&[f64]>,
+    ) -> Result<LstmTapeGradients> {
+        let f32s = |xs: &[f64]| -> Vec<f32> { xs.iter().map(|&x| x as f32).collect() };
+        let model = self.model;
+        let features = &self.trunk[self.trunk.len() - 1].outputs;
+        let missing = |head: &str| {
+            candle_core::Error::Msg(format!("lstm tape: the {head} head was not recorded"))
+        };
+        // Each head's gradients, and what it sends back to the features.
+        let mut actor = Vec::new();
+        let mut from_actor = None;
+        if let Some((d_mean, d_variance)) = policy {
+            let [hidden, mean, variance] = self.actor.as_ref().ok_or_else(|| missing("actor"))?;
+            let h = &hidden.outputs;
+            let m = model
+                .mean
+                .backward_recorded(mean, h, &onto_zero(f32s(d_mean)), true)?;
+            let v = model
+                .variance
+                .backward_recorded(variance, h, &onto_zero(f32s(d_variance)), true)?;
+            // Both heads read h: a zero, plus one head's gradient, plus the other's.
+            let mut grad_h = onto_zero(m.input.unwrap_or_default());
+            grad_h
+                .iter_mut()
+                .zip(v.input.unwrap_or_default())
+                .for_each(|(s, v)| *s += v);
+            let g = model
+                .actor_hidden
+                .backward_recorded(hidden, features, &grad_h, true)?;
+            from_actor = g.input;
+            actor.extend(variable_gradients(&model.actor_hidden, g.weight, g.bias)?);
+            actor.extend(variable_gradients(&model.mean, m.weight, m.bias)?);
+            actor.extend(variable_gradients(&model.variance, v.weight, v.bias)?);
+        }
+        let mut critic = Vec::new();
+        let mut from_critic = None;
+        if let Some(d_values) = values {
+            let [hidden, value] = self.critic.as_ref().ok_or_else(|| missing("critic"))?;
+            let h = &hidden.outputs;
+            let out = model
+                .value
+                .backward_recorded(value, h, &onto_zero(f32s(d_values)), true)?;
+            let grad_h = onto_zero(out.input.unwrap_or_default());
+            let g = model
+                .critic_hidden
+                .backward_recorded(hidden, features, &grad_h, true)?;
+            from_critic = g.input;
+            critic.extend(variable_gradients(&model.critic_hidden, g.weight, g.bias)?);
+            critic.extend(variable_gradients(&model.value, out.weight, out.bias)?);
+        }
+        // The features' gradient: a zero plus each head's (two terms add the same in either
+        // order).
+        let mut grad = match (from_actor, from_critic) {
+            (Some(a), Some(c)) => {
+                let mut sum = onto_zero(a);
+                sum.iter_mut().zip(&c).for_each(|(s, c)| *s += c);
+                sum
+            }
+            (Some(g), None) | (None, Some(g)) => onto_zero(g),
+            (None, None) => return Err(candle_core::Error::Msg("lstm tape: no loss".into())),
+        };
+        // Back through the trunk, last layer first.
+        let mut trunk = Vec::with_capacity(3 * model.trunk.len());
+        for (i, layer) in model.trunk.iter().enumerate().rev() {
+            let x = match i {
+                0 => &self.input[..],
+                _ => &self.trunk[i - 1].outputs[..],
+            };
+            let g = layer.backward_recorded(&self.trunk[i], x, &grad, i > 0)?;
+            let device = layer.kernel.device();
+            let tensor = |values: Vec<f32>, like: &Tensor| {
+                Tensor::from_vec(onto_zero(values), like.shape(), device)
+            };
+            trunk.push([
+                tensor(g.kernel, layer.kernel.as_tensor())?,
+                tensor(g.recurrent_kernel, layer.recurrent_kernel.as_tensor())?,
+                tensor(g.bias, layer.bias.as_tensor())?,
+            ]);
+            grad = onto_zero(g.input.unwrap_or_default());
+        }
+        Ok(LstmTapeGradients {
+            trunk: trunk.into_iter().rev().flatten().collect(),
+            actor,
+            critic,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::LstmShape;
+    use candle_core::Device;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A small trading agent: 3 stocks, 4 days, two LSTM layers.
+    fn model(dtype: DType) -> LstmActorCritic {
+        let shape = LstmShape {
+            stocks: 3,
+            lookback: 4,
+            lstm_units: vec![6, 5],
+            actor_hidden: 7,
+            critic_hidden: 4,
+            mean_init_scale: 1.0,
+            initial_variance: None,
+            input_scale: 10.0,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        LstmActorCritic::new(shape, &mut rng, dtype, &Device::Cpu).unwrap()
+    }
+
+    fn bits(t: &Tensor) -> Vec<u32> {
+        let values: Vec<f32> = t.flatten_all().unwrap().to_vec1().unwrap();
+        values.iter().map(|x| x.to_bits()).collect()
+    }
+
+    fn f32_bits(xs: &[f32]) -> Vec<u32> {
+        xs.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// `sum(c * t)`, whose derivative with respect to `t` is `c`.
+    fn weigh(t: &Tensor, c: &[f64]) -> Tensor {
+        let c = Tensor::from_vec(c.to_vec(), t.shape(), &Device::Cpu).unwrap();
+        (t * c.to_dtype(DType::F32).unwrap())
+            .unwrap()
+            .sum_all()
+            .unwrap()
+    }
+
+    #[test]
+    fn the_tape_gives_the_graphs_outputs_and_gradients_to_the_bit() {
+        let m = model(DType::F32);
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let mut draws =
+            |n: usize| -> Vec<f64> { (0..n).map(|_| rng.random_range(-0.1..0.1)).collect() };
+        let rows = draws(3 * 12);
+        let input = m.input_tensor(&rows).unwrap();
+        let (mean, variance, values) = m.policy_and_value(&input).unwrap();
+        let tape = m.record_tape(&rows, Heads::Both).unwrap().expect("a tape");
+        assert_eq!(f32_bits(tape.mean()), bits(&mean));
+        assert_eq!(f32_bits(tape.variance()), bits(&variance));
+        assert_eq!(f32_bits(tape.values()), bits(&values));
+
+        // Both heads' losses (the summed loss of an A2C-style step), then the actor's alone
+        // with the last row's gradient zero (the book's stacked pass), then the critic's.
+        let (d_mean, d_variance, d_values) = (draws(9), draws(9), draws(3));
+        let mut padded = (d_mean.clone(), d_variance.clone());
+        padded.0[6..].iter_mut().for_each(|d| *d = 0.0);
+        padded.1[6..].iter_mut().for_each(|d| *d = 0.0);
+        let cases: [(Option<(&[f64], &[f64])>, Option<&[f64]>); 3] = [
+            (Some((&d_mean, &d_variance)), Some(&d_values)),
+            (Some((&padded.0, &padded.1)), None),
+            (None, Some(&d_values)),
+        ];
+        for (policy, critic) in cases {
+            let mut loss = Tensor::zeros((), DType::F32, &Device::Cpu).unwrap();
+            if let Some((dm, dv)) = policy {
+                loss = (loss + weigh(&mean, dm) + weigh(&variance, dv)).unwrap();
+            }
+            if let Some(dv) = critic {
+                loss = (loss + weigh(&values, dv)).unwrap();
+            }
+            let grads = loss.backward().unwrap();
+            let taped = tape.gradients(policy, critic).unwrap();
+            let sides = [
+                (m.trunk_named_vars(), taped.trunk),
+                (m.actor_named_vars(), taped.actor),
+                (m.critic_named_vars(), taped.critic),
+            ];
+            for (vars, gradients) in sides {
+                let reached: Vec<_> = vars
+                    .iter()
+                    .filter_map(|(name, v)| grads.get(v.as_tensor()).map(|g| (name, g)))
+                    .collect();
+                assert_eq!(reached.len(), gradients.len());
+                for ((name, graph), gradient) in reached.into_iter().zip(&gradients) {
+                    assert_eq!(bits(gradient), bits(graph), "{name}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn acting_on_the_tape_gives_the_graphs_distribution_to_the_bit() {
+        let mut m = model(DType::F32);
+        let observation: Vec<f64> = (0..12).map(|k| 0.01 * (k as f64 - 5.0)).collect();
+        let taped = m.distribution(&observation).unwrap();
+        m.use_tape = false;
+        let graph = m.distribution(&observation).unwrap();
+        let bits = |(mean, variance): &(Vec<f64>, Vec<f64>)| -> Vec<u64> {
+            mean.iter().chain(variance).map(|x| x.to_bits()).collect()
+        };
+        assert_eq!(bits(&taped), bits(&graph));
+    }
+
+    #[test]
+    fn only_fused_f32_models_have_a_tape_and_it_takes_whole_observations() {
+        let rows = vec![0.01; 12];
+        let mut m = model(DType::F32);
+        assert!(m.record_tape(&rows, Heads::Actor).unwrap().is_some());
+        let e = m.record_tape(&rows[..7], Heads::Actor).unwrap_err();
+        assert!(e.to_string().contains("7 values"), "{e}");
+        let actor_only = m.record_tape(&rows, Heads::Actor).unwrap().unwrap();
+        assert!(actor_only.values().is_empty());
+        assert!(actor_only.gradients(None, Some(&[1.0])).is_err());
+        m.set_fused(false);
+        assert!(m.record_tape(&rows, Heads::Both).unwrap().is_none());
+        m.set_fused(true);
+        m.use_tape = false;
+        assert!(m.record_tape(&rows, Heads::Both).unwrap().is_none());
+        assert!(model(DType::F64)
+            .record_tape(&rows, Heads::Both)
+            .unwrap()
+            .is_none());
+    }
+}
