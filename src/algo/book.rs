@@ -300,7 +300,9 @@ impl<M: ActorCritic> BookLearner<M> {
         let tape = self
             .model
             .lstm_tape(observations, Heads::Critic)?
-            .ok_or_else(|| candle_core::Error::Msg("lstm tape: none after the actor's step".into()))?;
+            .ok_or_else(|| {
+                candle_core::Error::Msg("lstm tape: none after the actor's step".into())
+            })?;
         let values = f64s(tape.values());
         let critic = finite_number(rounded(critic_mse(&values, &targets)), "critic loss")?;
         let d_values = critic_mse_gradient(&values, &targets, 1.0);
@@ -341,7 +343,11 @@ impl<M: ActorCritic> BookLearner<M> {
             self.settings.entropy_coef,
             self.settings.log_density,
         );
-        Ok((finite_number(rounded(loss), "actor loss")?, d_mean, d_variance))
+        Ok((
+            finite_number(rounded(loss), "actor loss")?,
+            d_mean,
+            d_variance,
+        ))
     }
 
     /// One-step targets and advantages of `batch` from the values of its states.
@@ -595,17 +601,30 @@ mod tests {
                 input_scale: 10.0,
             };
             let mut rng = ChaCha8Rng::seed_from_u64(8);
-            let mut model =
-                LstmActorCritic::new(shape, &mut rng, candle_core::DType::F32, &candle_core::Device::Cpu)
-                    .unwrap();
+            let mut model = LstmActorCritic::new(
+                shape,
+                &mut rng,
+                candle_core::DType::F32,
+                &candle_core::Device::Cpu,
+            )
+            .unwrap();
             model.use_tape = tape;
             BookLearner::new(model, config.book_settings(), &config.optimization())
         };
         let mut learners = [learner(true), learner(false)];
-        assert!(learners[0].model.lstm_tape(&[0.0; 15], Heads::Both).unwrap().is_some());
-        assert!(learners[1].model.lstm_tape(&[0.0; 15], Heads::Both).unwrap().is_none());
+        assert!(learners[0]
+            .model
+            .lstm_tape(&[0.0; 15], Heads::Both)
+            .unwrap()
+            .is_some());
+        assert!(learners[1]
+            .model
+            .lstm_tape(&[0.0; 15], Heads::Both)
+            .unwrap()
+            .is_none());
         let mut draws = ChaCha8Rng::seed_from_u64(5);
-        let mut window = || -> Vec<f64> { (0..15).map(|_| draws.random_range(-0.05..0.05)).collect() };
+        let mut window =
+            || -> Vec<f64> { (0..15).map(|_| draws.random_range(-0.05..0.05)).collect() };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut rngs = [2, 2].map(ChaCha8Rng::seed_from_u64);
         for day in 0..40 {
@@ -632,7 +651,11 @@ mod tests {
                 .collect()
         };
         assert_eq!(bits(&learners[0]), bits(&learners[1]));
-        assert_ne!(bits(&learners[0]), bits(&learner(true)), "the weights moved");
+        assert_ne!(
+            bits(&learners[0]),
+            bits(&learner(true)),
+            "the weights moved"
+        );
         let moments = |l: &BookLearner<LstmActorCritic>| l.optimizers.states();
         assert_eq!(moments(&learners[0]), moments(&learners[1]));
     }

@@ -23,8 +23,8 @@ use crate::env::portfolio::LOOKBACK;
 use crate::env::Env;
 use crate::error::Result;
 use crate::nn::matmul::{matmul, View, ViewMut};
-use crate::policy::ActorCritic;
 use crate::policy::gaussian::{actor_loss_and_derivatives, critic_mse_gradient};
+use crate::policy::ActorCritic;
 use crate::policy::{actor_loss, critic_loss, Heads, LstmActorCritic};
 use crate::run::{self, EnvSpec};
 use rand::Rng;
@@ -246,7 +246,7 @@ pub fn lstm_train_step(stocks: usize) -> Result<Vec<BenchResult>> {
         [
             Box::new(|| {
                 let tape = model
-                    .record_tape(&t.observation, Heads::Both)?
+                    .lstm_tape(&t.observation, Heads::Both)?
                     .ok_or_else(|| candle_core::Error::Msg("the agent has no tape".into()))?;
                 let f64s = |xs: &[f32]| -> Vec<f64> { xs.iter().map(|&x| f64::from(x)).collect() };
                 let (_, d_mean, d_variance) = actor_loss_and_derivatives(

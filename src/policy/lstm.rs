@@ -12,12 +12,9 @@
 //! glorot_uniform. Both heads read the trunk's features, so both losses shape the LSTM layers
 //! (see [`ActorCritic`] for which optimiser updates them).
 
-mod tape;
-
-pub use tape::{Heads, LstmTape, LstmTapeGradients};
-
 use super::layers::{named_vars_of, MIN_VARIANCE};
 use super::model::ActorCritic;
+use super::tape::{Heads, LstmTape, LstmTapeLayers};
 use super::tensors::{rows_tensor, values_of};
 use crate::nn::{summary, Activation, Dense, Lstm, LstmOutput, SummaryRow};
 use candle_core::{DType, Device, Result, Tensor, Var};
@@ -174,6 +171,20 @@ impl LstmActorCritic {
         }
     }
 
+    /// The layers for an [`LstmTape`], unless [`use_tape`](Self::use_tape) is off.
+    pub fn tape_layers(&self) -> Option<LstmTapeLayers<'_>> {
+        self.use_tape.then_some(LstmTapeLayers {
+            trunk: &self.trunk,
+            actor_hidden: &self.actor_hidden,
+            mean: &self.mean,
+            variance: &self.variance,
+            critic_hidden: &self.critic_hidden,
+            value: &self.value,
+            observation_size: self.shape.lookback * self.shape.stocks,
+            input_scale: self.shape.input_scale,
+        })
+    }
+
     /// The trunk's features `(batch, last units)` for an input `(batch, lookback, stocks)`.
     fn features(&self, input: &Tensor) -> Result<Tensor> {
         let last = self.trunk.len() - 1;
@@ -250,12 +261,15 @@ impl ActorCritic for LstmActorCritic {
     }
 
     fn lstm_tape(&self, rows: &[f64], heads: Heads) -> Result<Option<LstmTape<'_>>> {
-        self.record_tape(rows, heads)
+        match self.tape_layers() {
+            Some(layers) => LstmTape::record(layers, rows, heads),
+            None => Ok(None),
+        }
     }
 
     /// On the tape's kernels where the model has a tape (the graph's numbers to the bit).
     fn distribution(&self, observation: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
-        let Some(tape) = self.record_tape(observation, Heads::Actor)? else {
+        let Some(tape) = self.lstm_tape(observation, Heads::Actor)? else {
             let (mean, variance) = self.policy(&self.prepare(observation)?)?;
             return Ok((values_of(&mean)?, values_of(&variance)?));
         };

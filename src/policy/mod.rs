@@ -26,8 +26,10 @@ pub mod tensors;
 pub use clipped::{clipped_surrogate_loss, clipped_value_loss, log_probs, Surrogate};
 pub use gaussian::{actor_loss, critic_loss, entropy, log_density, LogDensity};
 pub use layers::MIN_VARIANCE;
-pub use lstm::{Heads, LstmActorCritic, LstmShape, LstmTape, LstmTapeGradients};
+pub use lstm::{LstmActorCritic, LstmShape};
 pub use mlp::{MlpActor, MlpActorCritic, MlpCritic, MlpShape, Spread};
 pub use model::{sample_gaussian, state_dependent_sample, ActorCritic, Basis};
-pub use tape::{Tape, TapeGradients, TapeLayers};
+pub use tape::{
+    Heads, LstmTape, LstmTapeGradients, LstmTapeLayers, Tape, TapeGradients, TapeLayers,
+};
 pub use tensors::{rows_tensor, values_of};

@@ -1,7 +1,6 @@
 //! What the learners need of an actor-critic, whatever its networks: the [`ActorCritic`] trait.
 
-use super::lstm::{Heads, LstmTape};
-use super::tape::Tape;
+use super::tape::{Heads, LstmTape, Tape};
 use super::tensors::values_of;
 use crate::nn::RunningMeanStd;
 use candle_core::{Result, Tensor, Var};

@@ -1,4 +1,5 @@
-//! The forward and backward passes of an MLP actor-critic outside candle's graph ([`Tape`]).
+//! The forward and backward passes of an MLP actor-critic outside candle's graph ([`Tape`]),
+//! and of the trading agent ([`LstmTape`], in `tape/lstm.rs`).
 //!
 //! For the book's networks (30 units, a batch of one) the arithmetic of a training step is a
 //! few thousand multiply-adds, while candle's graph (a node per layer, a hash map of
@@ -8,6 +9,10 @@
 //! and gradients are the graph's to the bit: it adds the gradients of a value read twice in
 //! the order candle does, each onto a zero as candle's gradient store does (which turns a
 //! negative zero into a positive one).
+
+mod lstm;
+
+pub use lstm::{Heads, LstmTape, LstmTapeGradients, LstmTapeLayers};
 
 use super::layers::MIN_VARIANCE;
 use crate::nn::{Dense, DensePass};
@@ -268,7 +273,11 @@ fn hidden_gradients(
 
 /// A layer's weight and bias gradients as tensors shaped like them, each as candle's gradient
 /// store holds it (added onto a zero).
-pub(crate) fn variable_gradients(layer: &Dense, weight: Vec<f32>, bias: Vec<f32>) -> Result<[Tensor; 2]> {
+pub(crate) fn variable_gradients(
+    layer: &Dense,
+    weight: Vec<f32>,
+    bias: Vec<f32>,
+) -> Result<[Tensor; 2]> {
     let device = layer.weight.device();
     Ok([
         Tensor::from_vec(onto_zero(weight), layer.weight.shape(), device)?,

@@ -350,7 +350,11 @@ pub(super) fn backward<T: Element>(
 }
 
 /// The op's output from the trajectory: every `h_t`, or each batch row's last one.
-pub(super) fn output_of<T: Element>(d: Dims, output: LstmOutput, saved: &Trajectory<T>) -> (Vec<T>, Shape) {
+pub(super) fn output_of<T: Element>(
+    d: Dims,
+    output: LstmOutput,
+    saved: &Trajectory<T>,
+) -> (Vec<T>, Shape) {
     let n = d.units;
     match output {
         LstmOutput::Sequence => (saved.hidden.clone(), Shape::from((d.batch, d.time, n))),

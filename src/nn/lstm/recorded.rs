@@ -105,7 +105,7 @@ impl Lstm {
         let (input, units) =
             check_weights(&self.name, &self.kernel, &self.recurrent_kernel, &self.bias)?;
         let per_step = batch * input;
-        if per_step == 0 || x.is_empty() || x.len() % per_step != 0 {
+        if per_step == 0 || x.is_empty() || !x.len().is_multiple_of(per_step) {
             return Err(Error::Msg(format!(
                 "lstm {}: {} input values for {batch} sequences of steps of {input}",
                 self.name,
@@ -121,7 +121,11 @@ impl Lstm {
     }
 
     /// `f` of the kernel, the recurrent kernel and the bias, read in place as f32.
-    fn with_weights<R>(&self, dims: Dims, f: impl FnOnce(&[f32], &[f32], &[f32]) -> R) -> Result<R> {
+    fn with_weights<R>(
+        &self,
+        dims: Dims,
+        f: impl FnOnce(&[f32], &[f32], &[f32]) -> R,
+    ) -> Result<R> {
         let gates = dims.gates();
         let (kernel, kernel_layout) = self.kernel.as_tensor().storage_and_layout();
         let (recurrent, recurrent_layout) = self.recurrent_kernel.as_tensor().storage_and_layout();
@@ -139,7 +143,6 @@ impl Lstm {
         Ok(f(kernel, recurrent, bias))
     }
 }
-
 
 #[cfg(test)]
 mod tests {
@@ -160,12 +163,19 @@ mod tests {
     fn recorded_passes_give_the_graphs_outputs_and_gradients_to_the_bit() {
         let (batch, time, input, units) = (2, 6, 3, 5);
         let mut rng = ChaCha8Rng::seed_from_u64(4);
-        let layer = Lstm::keras_init("lstm", input, units, &mut rng, DType::F32, &Device::Cpu)
-            .unwrap();
-        let mut draws = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
+        let layer =
+            Lstm::keras_init("lstm", input, units, &mut rng, DType::F32, &Device::Cpu).unwrap();
+        let mut draws =
+            |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
         let x = draws(batch * time * input);
         for output in [LstmOutput::Sequence, LstmOutput::Last] {
-            let outputs = batch * units * if output == LstmOutput::Sequence { time } else { 1 };
+            let outputs = batch
+                * units
+                * if output == LstmOutput::Sequence {
+                    time
+                } else {
+                    1
+                };
             // A gradient on both rows, then on the first alone (the book's stacked pass).
             let mut weights = draws(outputs);
             for second_row in [true, false] {
@@ -181,7 +191,9 @@ mod tests {
                 let pass = layer.forward_recorded(&x, batch, output).unwrap();
                 assert_eq!(bits(&pass.outputs), tensor_bits(&y), "{output:?}");
                 for want_input in [true, false] {
-                    let g = layer.backward_recorded(&pass, &x, &weights, want_input).unwrap();
+                    let g = layer
+                        .backward_recorded(&pass, &x, &weights, want_input)
+                        .unwrap();
                     assert_eq!(g.input.is_some(), want_input);
                     if let Some(input) = &g.input {
                         assert_eq!(bits(input), graph(x_var.as_tensor()), "{output:?} dx");
@@ -200,13 +212,14 @@ mod tests {
     #[test]
     fn recorded_passes_refuse_inputs_and_gradients_that_do_not_fit() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let layer =
-            Lstm::keras_init("lstm.0", 3, 2, &mut rng, DType::F32, &Device::Cpu).unwrap();
+        let layer = Lstm::keras_init("lstm.0", 3, 2, &mut rng, DType::F32, &Device::Cpu).unwrap();
         let e = layer
             .forward_recorded(&[0.0; 7], 1, LstmOutput::Last)
             .unwrap_err();
         assert!(e.to_string().contains("lstm.0: 7 input values"), "{e}");
-        let pass = layer.forward_recorded(&[0.0; 12], 2, LstmOutput::Last).unwrap();
+        let pass = layer
+            .forward_recorded(&[0.0; 12], 2, LstmOutput::Last)
+            .unwrap();
         assert_eq!(pass.outputs.len(), 4);
         let e = layer
             .backward_recorded(&pass, &[0.0; 12], &[1.0; 3], false)

@@ -7,12 +7,53 @@
 //! [`Dense::forward_recorded`]) on plain vectors instead, so its outputs and gradients are the
 //! graph's to the bit (each gradient added onto a zero, as candle's gradient store does).
 
-use super::LstmActorCritic;
-use crate::policy::ActorCritic;
-use crate::nn::{DensePass, LstmOutput, LstmPass};
+use super::{onto_zero, variable_gradients};
+use crate::nn::{Dense, DensePass, Lstm, LstmOutput, LstmPass};
 use crate::policy::layers::MIN_VARIANCE;
-use crate::policy::tape::{onto_zero, variable_gradients};
 use candle_core::{DType, Result, Tensor};
+
+/// The layers of the trading agent (docs/reference.md section 3) that an [`LstmTape`] runs
+/// through.
+#[derive(Debug, Clone, Copy)]
+pub struct LstmTapeLayers<'m> {
+    /// The trunk's LSTM layers, input side first; the last passes on its final output only.
+    pub trunk: &'m [Lstm],
+    /// The actor head's relu layer.
+    pub actor_hidden: &'m Dense,
+    /// The tanh mean head.
+    pub mean: &'m Dense,
+    /// The softplus variance head (its output plus [`MIN_VARIANCE`]).
+    pub variance: &'m Dense,
+    /// The critic head's relu layer.
+    pub critic_hidden: &'m Dense,
+    /// The value head.
+    pub value: &'m Dense,
+    /// Values per observation (days times stocks).
+    pub observation_size: usize,
+    /// The factor on the returns before the trunk sees them.
+    pub input_scale: f64,
+}
+
+impl LstmTapeLayers<'_> {
+    /// Whether a tape runs these layers: the dense ones fused, every weight f32 on the CPU.
+    fn usable(&self) -> bool {
+        let dense = [
+            self.actor_hidden,
+            self.mean,
+            self.variance,
+            self.critic_hidden,
+            self.value,
+        ];
+        let f32_on_cpu = |v: &candle_core::Var| v.dtype() == DType::F32 && v.device().is_cpu();
+        dense
+            .iter()
+            .all(|l| l.fused && f32_on_cpu(&l.weight) && f32_on_cpu(&l.bias))
+            && self
+                .trunk
+                .iter()
+                .all(|l| l.vars().into_iter().all(f32_on_cpu))
+    }
+}
 
 /// Which heads an [`LstmTape`] runs over the trunk's features.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,7 +70,7 @@ pub enum Heads {
 /// candle's graph: the trunk, then the heads asked for.
 #[derive(Debug)]
 pub struct LstmTape<'m> {
-    model: &'m LstmActorCritic,
+    layers: LstmTapeLayers<'m>,
     /// The trunk's input, `(batch, lookback, stocks)` in f32.
     input: Vec<f32>,
     /// The LSTM layers' passes, input side first.
@@ -53,41 +94,28 @@ pub struct LstmTapeGradients {
     pub critic: Vec<Tensor>,
 }
 
-impl LstmActorCritic {
-    /// The passes of the trunk and of `heads` over `rows` (observations as
-    /// [`input_tensor`](crate::policy::ActorCritic::input_tensor) takes them, row after row),
-    /// or `None` where the model has no tape: [`use_tape`](LstmActorCritic::use_tape) off, a
-    /// dense layer not fused, or weights that are not f32 on the CPU.
-    pub fn record_tape(&self, rows: &[f64], heads: Heads) -> Result<Option<LstmTape<'_>>> {
-        let dense = [
-            &self.actor_hidden,
-            &self.mean,
-            &self.variance,
-            &self.critic_hidden,
-            &self.value,
-        ];
-        let usable = self.use_tape
-            && dense.iter().all(|l| l.fused)
-            && self.named_vars().iter().all(|(_, v)| {
-                v.dtype() == DType::F32 && v.device().is_cpu()
-            });
-        if !usable {
+impl<'m> LstmTape<'m> {
+    /// The passes of the trunk and of `heads` over `rows` (observations as the model's
+    /// `input_tensor` takes them, row after row), or `None` where a dense layer is not fused
+    /// or a weight is not f32 on the CPU.
+    pub fn record(layers: LstmTapeLayers<'m>, rows: &[f64], heads: Heads) -> Result<Option<Self>> {
+        if !layers.usable() {
             return Ok(None);
         }
-        let row = self.shape.lookback * self.shape.stocks;
-        if rows.is_empty() || rows.len() % row != 0 {
+        let row = layers.observation_size;
+        if rows.is_empty() || row == 0 || !rows.len().is_multiple_of(row) {
             return Err(candle_core::Error::Msg(format!(
                 "lstm tape: {} values are not whole observations of {row}",
                 rows.len()
             )));
         }
         let batch = rows.len() / row;
-        let scale = self.shape.input_scale;
+        let scale = layers.input_scale;
         // As `input_tensor` computes it: the scaled value in f64, then rounded.
         let input: Vec<f32> = rows.iter().map(|&x| (x * scale) as f32).collect();
-        let last = self.trunk.len() - 1;
-        let mut trunk: Vec<LstmPass> = Vec::with_capacity(self.trunk.len());
-        for (i, layer) in self.trunk.iter().enumerate() {
+        let last = layers.trunk.len() - 1;
+        let mut trunk: Vec<LstmPass> = Vec::with_capacity(layers.trunk.len());
+        for (i, layer) in layers.trunk.iter().enumerate() {
             let output = match i == last {
                 true => LstmOutput::Last,
                 false => LstmOutput::Sequence,
@@ -100,38 +128,43 @@ impl LstmActorCritic {
         let actor = match heads {
             Heads::Critic => None,
             _ => {
-                let hidden = self.actor_hidden.forward_recorded(features, batch, 1.0, 0.0)?;
-                let mean = self.mean.forward_recorded(&hidden.outputs, batch, 1.0, 0.0)?;
-                let variance =
-                    self.variance
-                        .forward_recorded(&hidden.outputs, batch, 1.0, MIN_VARIANCE)?;
+                let hidden = layers
+                    .actor_hidden
+                    .forward_recorded(features, batch, 1.0, 0.0)?;
+                let h = &hidden.outputs;
+                let mean = layers.mean.forward_recorded(h, batch, 1.0, 0.0)?;
+                let variance = layers
+                    .variance
+                    .forward_recorded(h, batch, 1.0, MIN_VARIANCE)?;
                 Some([hidden, mean, variance])
             }
         };
         let critic = match heads {
             Heads::Actor => None,
             _ => {
-                let hidden = self
+                let hidden = layers
                     .critic_hidden
                     .forward_recorded(features, batch, 1.0, 0.0)?;
-                let value = self.value.forward_recorded(&hidden.outputs, batch, 1.0, 0.0)?;
+                let value = layers
+                    .value
+                    .forward_recorded(&hidden.outputs, batch, 1.0, 0.0)?;
                 Some([hidden, value])
             }
         };
-        Ok(Some(LstmTape {
-            model: self,
+        Ok(Some(Self {
+            layers,
             input,
             trunk,
             actor,
             critic,
         }))
     }
-}
 
-impl LstmTape<'_> {
     /// The policy's means, `batch x stocks` row after row (empty without the actor head).
     pub fn mean(&self) -> &[f32] {
-        self.actor.as_ref().map_or(&[], |[_, mean, _]| &mean.outputs)
+        self.actor
+            .as_ref()
+            .map_or(&[], |[_, mean, _]| &mean.outputs)
     }
 
     /// The policy's variances, laid out as the means.
@@ -141,7 +174,9 @@ impl LstmTape<'_> {
 
     /// The state values, one per row (empty without the critic head).
     pub fn values(&self) -> &[f32] {
-        self.critic.as_ref().map_or(&[], |[_, value]| &value.outputs)
+        self.critic
+            .as_ref()
+            .map_or(&[], |[_, value]| &value.outputs)
     }
 
     /// The gradients of a loss whose derivatives with respect to the means and the variances
@@ -154,7 +189,7 @@ impl LstmTape<'_> {
         values: Option<&[f64]>,
     ) -> Result<LstmTapeGradients> {
         let f32s = |xs: &[f64]| -> Vec<f32> { xs.iter().map(|&x| x as f32).collect() };
-        let model = self.model;
+        let model = self.layers;
         let features = &self.trunk[self.trunk.len() - 1].outputs;
         let missing = |head: &str| {
             candle_core::Error::Msg(format!("lstm tape: the {head} head was not recorded"))
@@ -168,9 +203,12 @@ impl LstmTape<'_> {
             let m = model
                 .mean
                 .backward_recorded(mean, h, &onto_zero(f32s(d_mean)), true)?;
-            let v = model
-                .variance
-                .backward_recorded(variance, h, &onto_zero(f32s(d_variance)), true)?;
+            let v = model.variance.backward_recorded(
+                variance,
+                h,
+                &onto_zero(f32s(d_variance)),
+                true,
+            )?;
             // Both heads read h: a zero, plus one head's gradient, plus the other's.
             let mut grad_h = onto_zero(m.input.unwrap_or_default());
             grad_h
@@ -181,9 +219,9 @@ impl LstmTape<'_> {
                 .actor_hidden
                 .backward_recorded(hidden, features, &grad_h, true)?;
             from_actor = g.input;
-            actor.extend(variable_gradients(&model.actor_hidden, g.weight, g.bias)?);
-            actor.extend(variable_gradients(&model.mean, m.weight, m.bias)?);
-            actor.extend(variable_gradients(&model.variance, v.weight, v.bias)?);
+            actor.extend(variable_gradients(model.actor_hidden, g.weight, g.bias)?);
+            actor.extend(variable_gradients(model.mean, m.weight, m.bias)?);
+            actor.extend(variable_gradients(model.variance, v.weight, v.bias)?);
         }
         let mut critic = Vec::new();
         let mut from_critic = None;
@@ -198,8 +236,8 @@ impl LstmTape<'_> {
                 .critic_hidden
                 .backward_recorded(hidden, features, &grad_h, true)?;
             from_critic = g.input;
-            critic.extend(variable_gradients(&model.critic_hidden, g.weight, g.bias)?);
-            critic.extend(variable_gradients(&model.value, out.weight, out.bias)?);
+            critic.extend(variable_gradients(model.critic_hidden, g.weight, g.bias)?);
+            critic.extend(variable_gradients(model.value, out.weight, out.bias)?);
         }
         // The features' gradient: a zero plus each head's (two terms add the same in either
         // order).
@@ -242,7 +280,7 @@ impl LstmTape<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::LstmShape;
+    use crate::policy::{ActorCritic, LstmActorCritic, LstmShape};
     use candle_core::Device;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -290,7 +328,7 @@ mod tests {
         let rows = draws(3 * 12);
         let input = m.input_tensor(&rows).unwrap();
         let (mean, variance, values) = m.policy_and_value(&input).unwrap();
-        let tape = m.record_tape(&rows, Heads::Both).unwrap().expect("a tape");
+        let tape = m.lstm_tape(&rows, Heads::Both).unwrap().expect("a tape");
         assert_eq!(f32_bits(tape.mean()), bits(&mean));
         assert_eq!(f32_bits(tape.variance()), bits(&variance));
         assert_eq!(f32_bits(tape.values()), bits(&values));
@@ -301,7 +339,9 @@ mod tests {
         let mut padded = (d_mean.clone(), d_variance.clone());
         padded.0[6..].iter_mut().for_each(|d| *d = 0.0);
         padded.1[6..].iter_mut().for_each(|d| *d = 0.0);
-        let cases: [(Option<(&[f64], &[f64])>, Option<&[f64]>); 3] = [
+        // The derivatives on the policy (means, variances) and on the values.
+        type Derivatives<'a> = (Option<(&'a [f64], &'a [f64])>, Option<&'a [f64]>);
+        let cases: [Derivatives; 3] = [
             (Some((&d_mean, &d_variance)), Some(&d_values)),
             (Some((&padded.0, &padded.1)), None),
             (None, Some(&d_values)),
@@ -351,19 +391,19 @@ mod tests {
     fn only_fused_f32_models_have_a_tape_and_it_takes_whole_observations() {
         let rows = vec![0.01; 12];
         let mut m = model(DType::F32);
-        assert!(m.record_tape(&rows, Heads::Actor).unwrap().is_some());
-        let e = m.record_tape(&rows[..7], Heads::Actor).unwrap_err();
+        assert!(m.lstm_tape(&rows, Heads::Actor).unwrap().is_some());
+        let e = m.lstm_tape(&rows[..7], Heads::Actor).unwrap_err();
         assert!(e.to_string().contains("7 values"), "{e}");
-        let actor_only = m.record_tape(&rows, Heads::Actor).unwrap().unwrap();
+        let actor_only = m.lstm_tape(&rows, Heads::Actor).unwrap().unwrap();
         assert!(actor_only.values().is_empty());
         assert!(actor_only.gradients(None, Some(&[1.0])).is_err());
         m.set_fused(false);
-        assert!(m.record_tape(&rows, Heads::Both).unwrap().is_none());
+        assert!(m.lstm_tape(&rows, Heads::Both).unwrap().is_none());
         m.set_fused(true);
         m.use_tape = false;
-        assert!(m.record_tape(&rows, Heads::Both).unwrap().is_none());
+        assert!(m.lstm_tape(&rows, Heads::Both).unwrap().is_none());
         assert!(model(DType::F64)
-            .record_tape(&rows, Heads::Both)
+            .lstm_tape(&rows, Heads::Both)
             .unwrap()
             .is_none());
     }
