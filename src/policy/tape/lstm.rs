@@ -189,7 +189,7 @@ impl<'m> LstmTape<'m> {
         values: Option<&[f64]>,
     ) -> Result<LstmTapeGradients> {
         let f32s = |xs: &[f64]| -> Vec<f32> { xs.iter().map(|&x| x as f32).collect() };
-        let model = self.layers;
+        let layers = self.layers;
         let features = &self.trunk[self.trunk.len() - 1].outputs;
         let missing = |head: &str| {
             candle_core::Error::Msg(format!("lstm tape: the {head} head was not recorded"))
@@ -200,10 +200,10 @@ impl<'m> LstmTape<'m> {
         if let Some((d_mean, d_variance)) = policy {
             let [hidden, mean, variance] = self.actor.as_ref().ok_or_else(|| missing("actor"))?;
             let h = &hidden.outputs;
-            let m = model
+            let m = layers
                 .mean
                 .backward_recorded(mean, h, &onto_zero(f32s(d_mean)), true)?;
-            let v = model.variance.backward_recorded(
+            let v = layers.variance.backward_recorded(
                 variance,
                 h,
                 &onto_zero(f32s(d_variance)),
@@ -215,29 +215,29 @@ impl<'m> LstmTape<'m> {
                 .iter_mut()
                 .zip(v.input.unwrap_or_default())
                 .for_each(|(s, v)| *s += v);
-            let g = model
+            let g = layers
                 .actor_hidden
                 .backward_recorded(hidden, features, &grad_h, true)?;
             from_actor = g.input;
-            actor.extend(variable_gradients(model.actor_hidden, g.weight, g.bias)?);
-            actor.extend(variable_gradients(model.mean, m.weight, m.bias)?);
-            actor.extend(variable_gradients(model.variance, v.weight, v.bias)?);
+            actor.extend(variable_gradients(layers.actor_hidden, g.weight, g.bias)?);
+            actor.extend(variable_gradients(layers.mean, m.weight, m.bias)?);
+            actor.extend(variable_gradients(layers.variance, v.weight, v.bias)?);
         }
         let mut critic = Vec::new();
         let mut from_critic = None;
         if let Some(d_values) = values {
             let [hidden, value] = self.critic.as_ref().ok_or_else(|| missing("critic"))?;
             let h = &hidden.outputs;
-            let out = model
+            let out = layers
                 .value
                 .backward_recorded(value, h, &onto_zero(f32s(d_values)), true)?;
             let grad_h = onto_zero(out.input.unwrap_or_default());
-            let g = model
+            let g = layers
                 .critic_hidden
                 .backward_recorded(hidden, features, &grad_h, true)?;
             from_critic = g.input;
-            critic.extend(variable_gradients(model.critic_hidden, g.weight, g.bias)?);
-            critic.extend(variable_gradients(model.value, out.weight, out.bias)?);
+            critic.extend(variable_gradients(layers.critic_hidden, g.weight, g.bias)?);
+            critic.extend(variable_gradients(layers.value, out.weight, out.bias)?);
         }
         // The features' gradient: a zero plus each head's (two terms add the same in either
         // order).
@@ -251,8 +251,8 @@ impl<'m> LstmTape<'m> {
             (None, None) => return Err(candle_core::Error::Msg("lstm tape: no loss".into())),
         };
         // Back through the trunk, last layer first.
-        let mut trunk = Vec::with_capacity(3 * model.trunk.len());
-        for (i, layer) in model.trunk.iter().enumerate().rev() {
+        let mut trunk = Vec::with_capacity(3 * layers.trunk.len());
+        for (i, layer) in layers.trunk.iter().enumerate().rev() {
             let x = match i {
                 0 => &self.input[..],
                 _ => &self.trunk[i - 1].outputs[..],
