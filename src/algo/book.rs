@@ -408,8 +408,11 @@ mod tests {
         }
     }
 
-    /// A tiny trading agent (2 stocks, 3 days) and a transition for it.
-    fn tiny_shared_model() -> (crate::policy::LstmActorCritic, Transition) {
+    /// A tiny trading agent (2 stocks, 3 days) with weights of `dtype`, and a transition for
+    /// it.
+    fn tiny_shared_model_of(
+        dtype: candle_core::DType,
+    ) -> (crate::policy::LstmActorCritic, Transition) {
         use crate::policy::{LstmActorCritic, LstmShape};
         let shape = LstmShape {
             stocks: 2,
@@ -422,13 +425,8 @@ mod tests {
             input_scale: 10.0,
         };
         let mut rng = ChaCha8Rng::seed_from_u64(4);
-        let model = LstmActorCritic::new(
-            shape,
-            &mut rng,
-            candle_core::DType::F64,
-            &candle_core::Device::Cpu,
-        )
-        .unwrap();
+        let model =
+            LstmActorCritic::new(shape, &mut rng, dtype, &candle_core::Device::Cpu).unwrap();
         let t = Transition {
             observation: vec![0.01, -0.02, 0.03, 0.0, -0.01, 0.02],
             action: vec![0.3, -0.5],
@@ -437,6 +435,11 @@ mod tests {
             done: false,
         };
         (model, t)
+    }
+
+    /// [`tiny_shared_model_of`] in f64.
+    fn tiny_shared_model() -> (crate::policy::LstmActorCritic, Transition) {
+        tiny_shared_model_of(candle_core::DType::F64)
     }
 
     fn snapshot(vars: &[(String, candle_core::Var)]) -> Vec<Vec<f64>> {
@@ -584,47 +587,30 @@ mod tests {
 
     #[test]
     fn the_tape_and_the_graph_train_the_trading_agent_identically() {
-        use crate::policy::{LstmActorCritic, LstmShape};
+        use crate::policy::LstmActorCritic;
         // A small trading agent twice, on its tape and through candle's graph, fed the same
         // transitions for 40 updates from the replay deque: the losses at every step, the
         // weights and the optimisers' moments stay the same to the bit.
         let config = Config::preset("trade-book").unwrap();
         let learner = |tape: bool| {
-            let shape = LstmShape {
-                stocks: 3,
-                lookback: 5,
-                lstm_units: vec![6, 4],
-                actor_hidden: 5,
-                critic_hidden: 3,
-                mean_init_scale: 1.0,
-                initial_variance: None,
-                input_scale: 10.0,
-            };
-            let mut rng = ChaCha8Rng::seed_from_u64(8);
-            let mut model = LstmActorCritic::new(
-                shape,
-                &mut rng,
-                candle_core::DType::F32,
-                &candle_core::Device::Cpu,
-            )
-            .unwrap();
+            let (mut model, _) = tiny_shared_model_of(candle_core::DType::F32);
             model.use_tape = tape;
             BookLearner::new(model, config.book_settings(), &config.optimization())
         };
         let mut learners = [learner(true), learner(false)];
         assert!(learners[0]
             .model
-            .lstm_tape(&[0.0; 15], Heads::Both)
+            .lstm_tape(&[0.0; 6], Heads::Both)
             .unwrap()
             .is_some());
         assert!(learners[1]
             .model
-            .lstm_tape(&[0.0; 15], Heads::Both)
+            .lstm_tape(&[0.0; 6], Heads::Both)
             .unwrap()
             .is_none());
         let mut draws = ChaCha8Rng::seed_from_u64(5);
         let mut window =
-            || -> Vec<f64> { (0..15).map(|_| draws.random_range(-0.05..0.05)).collect() };
+            || -> Vec<f64> { (0..6).map(|_| draws.random_range(-0.05..0.05)).collect() };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut rngs = [2, 2].map(ChaCha8Rng::seed_from_u64);
         for day in 0..40 {
