@@ -284,16 +284,18 @@ fn the_residual_game_at_zero_tilt_is_the_equal_weight_baseline_day_for_day() {
 /// `seed`, allocating by `allocation`, under the preset's gross-exposure limit of 1 or
 /// `limit`; with `zero_mean` its mean head is all zeros (a mean action of exactly 0).
 fn agent(seed: u64, allocation: &str, limit: Option<f64>, zero_mean: bool) -> AgentPolicy {
-    let (_, config) = Config::load_trade(Some("a2c"), None).unwrap();
-    let config = config
-        .apply_override(&format!("seed={seed}"))
-        .unwrap()
-        .apply_override("lstm_units=[8]")
-        .unwrap()
-        .apply_override(&format!("allocation={allocation}"))
-        .unwrap()
-        .apply_override(&format!("max_gross_exposure={:?}", limit.unwrap_or(1.0)))
-        .unwrap();
+    let limit = format!("max_gross_exposure={:?}", limit.unwrap_or(1.0));
+    let allocation = format!("allocation={allocation}");
+    agent_with(seed, &[&allocation, &limit], zero_mean)
+}
+
+/// [`agent`] with the settings `overrides` (`KEY=VALUE`) over the a2c trade preset.
+fn agent_with(seed: u64, overrides: &[&str], zero_mean: bool) -> AgentPolicy {
+    let (_, mut config) = Config::load_trade(Some("a2c"), None).unwrap();
+    let seed = format!("seed={seed}");
+    for assignment in [seed.as_str(), "lstm_units=[8]"].iter().chain(overrides) {
+        config = config.apply_override(assignment).unwrap();
+    }
     let model = trading::new_model(&config, 20).unwrap();
     if zero_mean {
         for (name, var) in model.named_vars() {
@@ -404,6 +406,24 @@ fn an_ensemble_of_one_agent_is_that_agent_and_of_several_their_average() {
         gap > 1e-6,
         "the limit binds, so the two averages differ: {gap}"
     );
+    // Agents with an exposure coordinate average it too: 21 coordinates for 20 stocks.
+    let exposure = ["exposure_action=true", "features=[\"market\"]"];
+    let (a, b) = (
+        agent_with(4, &exposure, false),
+        agent_with(5, &exposure, false),
+    );
+    let (ma, mb) = (
+        a.mean_action(&decision).unwrap(),
+        b.mean_action(&decision).unwrap(),
+    );
+    assert_eq!(ma.len(), 21);
+    let average: Vec<f64> = ma.iter().zip(&mb).map(|(x, y)| (x + y) / 2.0).collect();
+    let labels = vec!["run4".to_string(), "run5".to_string()];
+    let mut pair = EnsemblePolicy::new("ensemble", vec![a, b], &labels).unwrap();
+    let weights = pair.weights(&decision).unwrap();
+    let a = agent_with(4, &exposure, false);
+    assert_eq!(weights, a.allocate(&average, &[true; 20]));
+    assert_eq!(pair.last_action(), Some(average.as_slice()));
     // Members that allocate differently are refused, naming the member.
     let labels = vec!["run1".to_string(), "runs/residual".to_string()];
     let mixed = vec![

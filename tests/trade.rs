@@ -638,8 +638,8 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
     for line in &table_rows {
         let cells: Vec<&str> = line.split('|').collect();
         // `| name | 6 figures | p | p | deflated | null | R^2 | static | s.d. mean |
-        // s.d. largest | saturated |` splits into 18 pieces.
-        assert_eq!(cells.len(), 18, "{line}");
+        // s.d. largest | exposure mean | exposure s.d. | saturated |` splits into 20 pieces.
+        assert_eq!(cells.len(), 20, "{line}");
         if line.starts_with("| selected or 1/N") {
             continue;
         }
@@ -660,6 +660,12 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
                 ["1.00000", "static"],
                 "{line}"
             );
+            // Fully invested every day.
+            assert_eq!(
+                [cells[16].trim(), cells[17].trim()],
+                ["100.00%", "0.00%"],
+                "{line}"
+            );
         } else {
             probability(cells[8]);
             probability(cells[9]);
@@ -667,9 +673,11 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
         let r2 = probability(cells[12]);
         assert_eq!(cells[13].trim() == "static", r2 > 0.99, "{line}");
         assert!(percentage(cells[15]) >= percentage(cells[14]), "{line}");
+        percentage(cells[16]);
+        percentage(cells[17]);
         match baseline {
-            true => assert_eq!(cells[16].trim(), "-", "{line}"),
-            false => _ = percentage(cells[16]),
+            true => assert_eq!(cells[18].trim(), "-", "{line}"),
+            false => _ = percentage(cells[18]),
         }
     }
     assert!(
@@ -703,7 +711,8 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
     }
     assert!(
         stitched.contains(
-            "| static R^2 | static | weight s.d., mean | weight s.d., largest | saturated days |"
+            "| static R^2 | static | weight s.d., mean | weight s.d., largest | exposure, mean | \
+             exposure, s.d. | saturated days |"
         ),
         "{stitched}"
     );
@@ -734,13 +743,13 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
         csv.lines().next().unwrap().ends_with(
             ",p_vs_equal_weight,p_vs_equal_weight_bootstrap,deflated_sharpe,\
                  static_null_percentile,static_r2,static,mean_weight_sd,max_weight_sd,\
-                 saturated_share"
+                 exposure_mean,exposure_sd,saturated_share"
         ),
         "{csv}"
     );
     for line in csv.lines().skip(1) {
         let fields: Vec<&str> = line.split(',').collect();
-        assert_eq!(fields.len(), 17, "{line}");
+        assert_eq!(fields.len(), 19, "{line}");
         // Equal weight has no test against itself, nor has a row that is equal weight in
         // every fold; nor has a row without an action a saturated share.
         let may_be_empty = ["equal-weight", "selected or 1/N on validation"].contains(&fields[0]);
@@ -753,11 +762,13 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
         assert_eq!(fields[13], (r2 > 0.99).to_string(), "{line}");
         assert!(fields[14].parse::<f64>().unwrap() >= 0.0, "{line}");
         assert!(fields[15].parse::<f64>().unwrap() >= 0.0, "{line}");
+        assert!(fields[16].parse::<f64>().unwrap() >= 0.0, "{line}");
+        assert!(fields[17].parse::<f64>().unwrap() >= 0.0, "{line}");
         match fields[0] {
             "equal-weight" => assert_eq!(fields[13], "true", "{line}"),
-            "buy-and-hold" | "volatility-managed" => assert_eq!(fields[16], "", "{line}"),
-            _ if may_be_empty && fields[16].is_empty() => {}
-            _ => _ = probability(fields[16]),
+            "buy-and-hold" | "volatility-managed" => assert_eq!(fields[18], "", "{line}"),
+            _ if may_be_empty && fields[18].is_empty() => {}
+            _ => _ = probability(fields[18]),
         }
     }
     // Every run kept its checkpoints and chose one of them on 2021 alone.
@@ -772,8 +783,8 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
             fields[15],
             (fields[14].parse::<f64>().unwrap() > 0.99).to_string()
         );
-        probability(fields[18]);
-        let run = Path::new(fields[19]);
+        probability(fields[20]);
+        let run = Path::new(fields[21]);
         let kept = run
             .join("checkpoints")
             .join(format!("step-{:08}", fields[7].parse::<u64>().unwrap()));

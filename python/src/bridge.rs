@@ -279,11 +279,11 @@ impl VectorEnv for GymVectorEnv {
         self.observation_size
     }
 
-    fn reset_as_part(&mut self, seed: u64, first: usize) -> Vec<f64> {
+    fn reset_with(&mut self, seeds: &[u64]) -> Vec<f64> {
         let (n, size) = (self.n, self.observation_size);
         let reset = Python::attach(|py| -> PyResult<Vec<f64>> {
             let kwargs = pyo3::types::PyDict::new(py);
-            kwargs.set_item("seed", environment_seeds(seed, first, n))?;
+            kwargs.set_item("seed", seeds.to_vec())?;
             let result = self.env.bind(py).call_method("reset", (), Some(&kwargs))?;
             let numpy = py.import("numpy")?;
             let observations = floats(&numpy, &result.get_item(0)?, "observation")?;
@@ -417,7 +417,8 @@ impl Bridge {
 
     /// Resets as the learners do with `seed`; returns the observations, row after row.
     fn reset(&mut self, py: Python<'_>, seed: u64) -> PyResult<Vec<f64>> {
-        let observations = py.detach(|| self.0.reset_as_part(seed, 0));
+        let seeds = environment_seeds(seed, 0, self.0.len());
+        let observations = py.detach(|| self.0.reset_with(&seeds));
         self.raise()?;
         Ok(observations)
     }

@@ -10,8 +10,10 @@
 //!    bootstrapping there (unless `time_limit_is_terminal`, the book's quirk).
 //! 2. **Estimate advantages** with GAE(`gae_lambda`) from the values seen during collection
 //!    and the value of the state after the rollout; `gae_lambda = 1` gives n-step returns.
-//!    Returns are advantages plus values. With `normalize_advantage` the advantages of the
-//!    rollout are standardised.
+//!    Returns are advantages plus values. With `group_baseline` each advantage loses the
+//!    mean of the other environments' at the same step (the environments started alike:
+//!    [`crate::algo::rollout::subtract_group_baseline`]); the returns keep GAE's. With
+//!    `normalize_advantage` the advantages of the rollout are then standardised.
 //! 3. **Update** both networks with one gradient step on
 //!    `policy_loss + value_loss_coef * value_loss`, where `policy_loss = -mean(log_prob *
 //!    advantage) - entropy_coef * mean(entropy)` and `value_loss = mean((V - return)^2)`; the
@@ -20,7 +22,7 @@
 //! The gradient computation is separate from its application, so A3C's workers can compute
 //! gradients on their own copy of the model and apply them to shared parameters.
 
-use crate::algo::rollout::{gae, Rollout};
+use crate::algo::rollout::{gae, subtract_group_baseline, Rollout};
 use crate::algo::shared::{
     finite_value, mean_entropy, Gradients, Losses, NetworkOptimizers, OptimizationSettings,
     TrunkUpdates,
@@ -45,6 +47,9 @@ pub struct A2cSettings {
     pub value_loss_coef: f64,
     /// Standardise advantages per rollout.
     pub normalize_advantage: bool,
+    /// Start every environment alike and subtract from each advantage the mean of the other
+    /// environments' at the same step ([`subtract_group_baseline`]).
+    pub group_baseline: bool,
     /// How the log-density is computed.
     pub log_density: LogDensity,
     /// Factor applied to rewards.
@@ -92,6 +97,9 @@ fn backward(
     cluster: &Cluster,
 ) -> Result<(GradStore, Losses)> {
     let (mut advantages, returns) = gae(rollout, settings.gamma, settings.gae_lambda);
+    if settings.group_baseline {
+        subtract_group_baseline(&mut advantages, rollout.n_envs, cluster);
+    }
     if settings.normalize_advantage {
         standardize(&mut advantages, cluster);
     }

@@ -2,9 +2,10 @@
 //!
 //! The rollout is collected exactly as A2C's (step 1 of [`crate::algo::a2c`]: the same
 //! collector, reward scaling and truncation bootstrap) and its advantages and returns come
-//! from the same GAE. The update differs: instead of one gradient step, `ppo_epochs` passes
-//! over the rollout, each in minibatches of `minibatch_size` transitions drawn without
-//! replacement in a shuffled order, each minibatch one optimiser step on
+//! from the same GAE (the advantages, with `group_baseline`, less the same baseline). The
+//! update differs: instead of one gradient step, `ppo_epochs` passes over the rollout, each
+//! in minibatches of `minibatch_size` transitions drawn without replacement in a shuffled
+//! order, each minibatch one optimiser step on
 //! `policy_loss + value_loss_coef * value_loss`, where
 //!
 //! - `policy_loss` is the clipped surrogate of [`crate::policy::clipped`] with the
@@ -18,7 +19,7 @@
 //! `max_grad_norm`.
 
 use crate::algo::a2c::A2cSettings;
-use crate::algo::rollout::{gae, Rollout};
+use crate::algo::rollout::{gae, subtract_group_baseline, Rollout};
 use crate::algo::shared::{
     finite_value, mean_entropy, Losses, NetworkOptimizers, OptimizationSettings, TrunkUpdates,
 };
@@ -79,7 +80,10 @@ impl<M: ActorCritic> PpoLearner<M> {
     /// returns the losses of the last step.
     pub fn update(&mut self, rollout: &Rollout, rng: &mut impl Rng) -> Result<Losses> {
         let s = self.settings;
-        let (advantages, returns) = gae(rollout, s.rollout.gamma, s.rollout.gae_lambda);
+        let (mut advantages, returns) = gae(rollout, s.rollout.gamma, s.rollout.gae_lambda);
+        if s.rollout.group_baseline {
+            subtract_group_baseline(&mut advantages, rollout.n_envs, &self.cluster);
+        }
         let rows = advantages.len();
         let obs_size = rollout.observations.len() / rows;
         let act_size = rollout.actions.len() / rows;

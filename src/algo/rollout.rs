@@ -1,6 +1,8 @@
 //! Rollout storage: what A2C collects in one rollout, step-major over its environments, and
 //! the advantage estimates computed from it.
 
+use crate::cluster::Cluster;
+
 /// One rollout of `n_steps` steps of `n_envs` environments. Entries are step-major: entry
 /// `t * n_envs + i` is step `t` of environment `i`.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,6 +80,39 @@ pub fn gae(rollout: &Rollout, gamma: f64, lambda: f64) -> (Vec<f64>, Vec<f64>) {
     (advantages, returns)
 }
 
+/// Subtracts from each advantage (step-major over `n_envs` environments of this rank, as
+/// [`gae`] returns them) the mean of the other environments' advantages at the same step,
+/// over the environments of every rank in `cluster`: with `K` environments and a step's sum
+/// `S`, `A_i` becomes `A_i - (S - A_i) / (K - 1)`. Nothing changes with fewer than two
+/// environments.
+///
+/// This is the leave-one-out baseline of Kool, van Hoof and Welling ("Buy 4 REINFORCE
+/// samples, get a baseline for free!", 2019). The other environments' advantages do not
+/// depend on this environment's action, so the policy gradient stays unbiased; where the
+/// environments were started alike (the collector's `group_baseline`) and share a state,
+/// what the step's rewards have in common, such as the market's move on a day all the games
+/// play, leaves the update, and what is left is what each environment's own action changed.
+pub fn subtract_group_baseline(advantages: &mut [f64], n_envs: usize, cluster: &Cluster) {
+    let steps = advantages.len() / n_envs;
+    // The count of environments, then each step's sum, over every rank.
+    let mut sums = vec![n_envs as f64];
+    sums.extend(
+        advantages
+            .chunks_exact(n_envs)
+            .map(|step| step.iter().sum::<f64>()),
+    );
+    cluster.sum_f64(&mut sums);
+    let envs = sums[0];
+    if envs < 2.0 {
+        return;
+    }
+    for (step, total) in advantages.chunks_exact_mut(n_envs).zip(&sums[1..=steps]) {
+        for a in step {
+            *a -= (total - *a) / (envs - 1.0);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -95,6 +130,58 @@ mod tests {
             last_values: last,
             n_envs: n,
         }
+    }
+
+    #[test]
+    fn the_group_baseline_by_hand() {
+        // Three environments, two steps: step 0 sums to 9, step 1 to 3.
+        let mut advantages = vec![1.0, 2.0, 6.0, 0.0, 0.0, 3.0];
+        subtract_group_baseline(&mut advantages, 3, &Cluster::single());
+        let expected = [1.0 - 4.0, 2.0 - 3.5, 6.0 - 1.5, -1.5, -1.5, 3.0];
+        for (got, want) in advantages.iter().zip(expected) {
+            assert_abs_diff_eq!(*got, want, epsilon = 1e-15);
+        }
+        // One environment has no others to compare with.
+        let mut alone = vec![1.0, -2.0];
+        subtract_group_baseline(&mut alone, 1, &Cluster::single());
+        assert_eq!(alone, vec![1.0, -2.0]);
+    }
+
+    #[test]
+    fn the_group_baseline_keeps_the_gradient_and_removes_the_shared_noise() {
+        use rand::{Rng, SeedableRng};
+        use rand_distr::StandardNormal;
+        // A bandit of 8 environments: at each step a noise shared by all (s.d. 10) plus each
+        // environment's own exploration `e_i` times 0.5. The score-function estimate of the
+        // gradient, the mean of `e_i * A_i`, is 0.5 with or without the baseline; the
+        // baseline takes the shared noise out of its variance.
+        let (envs, steps, slope) = (8, 20_000, 0.5);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut noise = Vec::with_capacity(envs * steps);
+        let mut rewards = Vec::with_capacity(envs * steps);
+        for _ in 0..steps {
+            let shared: f64 = 10.0 * rng.sample::<f64, _>(StandardNormal);
+            for _ in 0..envs {
+                let e: f64 = rng.sample(StandardNormal);
+                noise.push(e);
+                rewards.push(shared + slope * e);
+            }
+        }
+        let estimate = |advantages: &[f64]| {
+            let terms: Vec<f64> = noise.iter().zip(advantages).map(|(e, a)| e * a).collect();
+            let n = terms.len() as f64;
+            let mean = terms.iter().sum::<f64>() / n;
+            let variance = terms.iter().map(|t| (t - mean).powi(2)).sum::<f64>() / n;
+            (mean, variance)
+        };
+        let (plain, plain_variance) = estimate(&rewards);
+        let mut centred = rewards.clone();
+        subtract_group_baseline(&mut centred, envs, &Cluster::single());
+        let (grouped, grouped_variance) = estimate(&centred);
+        // Standard errors: about 10 / 400 = 0.025 without, 0.0015 with the baseline.
+        assert_abs_diff_eq!(plain, slope, epsilon = 0.1);
+        assert_abs_diff_eq!(grouped, slope, epsilon = 0.006);
+        assert!(grouped_variance < 0.01 * plain_variance);
     }
 
     #[test]

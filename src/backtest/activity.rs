@@ -12,6 +12,8 @@
 //!   policy whose R² exceeds [`STATIC_R2`] is labelled *static*;
 //! - the **weights' variation over time**: for each stock, the standard deviation over the days
 //!   of the weight the policy held in it;
+//! - the **exposure**: the mean and the standard deviation over the days of the gross exposure
+//!   `sum_i |w_i|` (a policy that times the market moves it, however it splits it);
 //! - the **saturated days**: the share of days on which the policy's action (for an agent, its
 //!   squashed mean action, each coordinate in `[-1, 1]`) had a coordinate within
 //!   [`SATURATION_MARGIN`] of its bound. A saturated coordinate no longer moves with the
@@ -38,7 +40,8 @@ pub const STATIC_NOTE: &str = "static: holds what is, to R^2 > 0.99, one fixed p
 
 /// What the other activity figures mean, in one sentence for under a table.
 pub const ACTIVITY_NOTE: &str = "weight s.d.: each stock's weight's standard deviation over the \
-     days, the mean over the stocks and the largest; saturated days: the share of days on which \
+     days, the mean over the stocks and the largest; exposure: the mean and the standard \
+     deviation over the days of the gross exposure sum |w|; saturated days: the share of days on which \
      a coordinate of the agent's squashed mean action was within 0.001 of its bound (-1 or 1: \
      all or none of a direct weight, the whole tilt of a residual one), - for a policy without \
      an action.";
@@ -76,6 +79,16 @@ pub struct ActivitySums {
     action_days: usize,
     /// The days on which its action was saturated.
     saturated_days: usize,
+    /// The days whose gross exposure is summed: every day, but none in a record written
+    /// before the exposure was kept.
+    #[serde(default)]
+    exposure_days: usize,
+    /// The mean gross exposure `sum_i |w_i|` over those days.
+    #[serde(default)]
+    exposure_mean: f64,
+    /// Their `sum_t (e_t - mean)^2`.
+    #[serde(default)]
+    exposure_squares: f64,
 }
 
 /// The difference `mb - ma` of two parts' means, and the mean of their union, in which the
@@ -97,6 +110,9 @@ impl ActivitySums {
             weight_squares: vec![0.0; n],
             action_days: 0,
             saturated_days: 0,
+            exposure_days: 0,
+            exposure_mean: 0.0,
+            exposure_squares: 0.0,
         }
     }
 
@@ -159,6 +175,12 @@ impl ActivitySums {
             *m += d / days;
             *s += d * d * factor;
         }
+        self.exposure_days += 1;
+        let exposure: f64 = weights.iter().map(|w| w.abs()).sum();
+        let d = exposure - self.exposure_mean;
+        self.exposure_mean += d / self.exposure_days as f64;
+        self.exposure_squares +=
+            d * d * (self.exposure_days - 1) as f64 / self.exposure_days as f64;
         if let Some(action) = action {
             self.action_days += 1;
             self.saturated_days += usize::from(is_saturated(action));
@@ -203,6 +225,28 @@ impl ActivitySums {
             .zip(&weight_delta)
             .map(|((x, y), d)| x + y + d * d * a * b / total)
             .collect();
+        let (exposure_days, exposure_mean, exposure_squares) =
+            match (self.exposure_days, other.exposure_days) {
+                (_, 0) => (
+                    self.exposure_days,
+                    self.exposure_mean,
+                    self.exposure_squares,
+                ),
+                (0, _) => (
+                    other.exposure_days,
+                    other.exposure_mean,
+                    other.exposure_squares,
+                ),
+                (x, y) => {
+                    let (x, y) = (x as f64, y as f64);
+                    let d = other.exposure_mean - self.exposure_mean;
+                    (
+                        self.exposure_days + other.exposure_days,
+                        self.exposure_mean + d * y / (x + y),
+                        self.exposure_squares + other.exposure_squares + d * d * x * y / (x + y),
+                    )
+                }
+            };
         ActivitySums {
             days: self.days + other.days,
             mean,
@@ -211,6 +255,9 @@ impl ActivitySums {
             weight_squares,
             action_days: self.action_days + other.action_days,
             saturated_days: self.saturated_days + other.saturated_days,
+            exposure_days,
+            exposure_mean,
+            exposure_squares,
         }
     }
 
@@ -286,6 +333,15 @@ impl ActivitySums {
         (self.action_days > 0).then(|| self.saturated_days as f64 / self.action_days as f64)
     }
 
+    /// The mean and the standard deviation (dividing by the number of days) of the gross
+    /// exposure over the days; `None` without days that kept it.
+    pub fn exposure(&self) -> Option<(f64, f64)> {
+        (self.exposure_days > 0).then(|| {
+            let variance = self.exposure_squares.max(0.0) / self.exposure_days as f64;
+            (self.exposure_mean, variance.sqrt())
+        })
+    }
+
     /// The activity these sums describe.
     pub fn summary(&self) -> Activity {
         let weight_sd = self.weight_sd();
@@ -298,6 +354,8 @@ impl ActivitySums {
                 .then(|| weight_sd.iter().sum::<f64>() / weight_sd.len() as f64),
             max_weight_sd: weight_sd.iter().copied().reduce(f64::max),
             weight_sd,
+            exposure_mean: self.exposure().map(|(mean, _)| mean),
+            exposure_sd: self.exposure().map(|(_, sd)| sd),
             saturated_share: self.saturated_share(),
         }
     }
@@ -321,26 +379,38 @@ pub struct Activity {
     /// Each stock's weight's standard deviation over the days (dividing by the number of
     /// days), in the order of the record's stocks.
     pub weight_sd: Vec<f64>,
+    /// The mean gross exposure `sum_i |w_i|` over the days (`None` in a record written before
+    /// it was kept).
+    pub exposure_mean: Option<f64>,
+    /// The standard deviation of the gross exposure over the days (dividing by their number).
+    pub exposure_sd: Option<f64>,
     /// The share of days on which the action was saturated ([`is_saturated`]); `None` for a
     /// policy without an action.
     pub saturated_share: Option<f64>,
 }
 
+/// The number of figures of an [`Activity`] in a table or a CSV line.
+pub const ACTIVITY_FIGURES: usize = 7;
+
 /// The headers of the columns [`Activity::cells`] fills.
-pub const ACTIVITY_HEADERS: [&str; 5] = [
+pub const ACTIVITY_HEADERS: [&str; ACTIVITY_FIGURES] = [
     "static R^2",
     "static",
     "weight s.d., mean",
     "weight s.d., largest",
+    "exposure, mean",
+    "exposure, s.d.",
     "saturated days",
 ];
 
 /// The CSV columns [`Activity::csv_fields`] fills.
-pub const ACTIVITY_CSV_COLUMNS: [&str; 5] = [
+pub const ACTIVITY_CSV_COLUMNS: [&str; ACTIVITY_FIGURES] = [
     "static_r2",
     "static",
     "mean_weight_sd",
     "max_weight_sd",
+    "exposure_mean",
+    "exposure_sd",
     "saturated_share",
 ];
 
@@ -353,15 +423,18 @@ pub fn activity_csv_header(prefix: &str) -> String {
 
 impl Activity {
     /// The figures as a table shows them, in the order of [`ACTIVITY_HEADERS`]: the R² with
-    /// five decimals (`n/a` if none), `static` or nothing, the weights' standard deviations
-    /// and the saturated share as percentages (`-` where they do not apply).
-    pub fn cells(&self) -> [String; 5] {
+    /// five decimals (`n/a` if none), `static` or nothing, the weights' standard deviations,
+    /// the exposure's mean and standard deviation and the saturated share as percentages (`-`
+    /// where they do not apply).
+    pub fn cells(&self) -> [String; ACTIVITY_FIGURES] {
         let percent = |x: Option<f64>| x.map_or("-".into(), |x| format!("{:.2}%", 100.0 * x));
         [
             self.static_r2.map_or("n/a".into(), |r2| format!("{r2:.5}")),
             if self.is_static { "static" } else { "" }.into(),
             percent(self.mean_weight_sd),
             percent(self.max_weight_sd),
+            percent(self.exposure_mean),
+            percent(self.exposure_sd),
             percent(self.saturated_share),
         ]
     }
@@ -371,11 +444,13 @@ impl Activity {
     pub fn csv_fields(&self) -> String {
         let opt = |x: Option<f64>| x.map_or(String::new(), |x| x.to_string());
         format!(
-            "{},{},{},{},{}",
+            "{},{},{},{},{},{},{}",
             opt(self.static_r2),
             self.is_static,
             opt(self.mean_weight_sd),
             opt(self.max_weight_sd),
+            opt(self.exposure_mean),
+            opt(self.exposure_sd),
             opt(self.saturated_share)
         )
     }
@@ -394,6 +469,8 @@ impl Activity {
             "mean_weight_sd": self.mean_weight_sd,
             "max_weight_sd": self.max_weight_sd,
             "weight_sd": by_stock,
+            "exposure_mean": self.exposure_mean,
+            "exposure_sd": self.exposure_sd,
             "saturated_share": self.saturated_share,
         })
     }

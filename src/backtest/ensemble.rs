@@ -111,7 +111,9 @@ impl AllocationPolicy for EnsemblePolicy {
     }
 
     fn weights(&mut self, decision: &Decision<'_>) -> Result<Vec<f64>> {
-        let mut sum = vec![0.0; decision.tickers.len()];
+        // One coordinate per stock, and the exposure's where the members have one.
+        let mut sum =
+            vec![0.0; decision.tickers.len() + usize::from(self.members[0].exposure_action())];
         for member in &self.members {
             for (s, a) in sum.iter_mut().zip(member.mean_action(decision)?) {
                 *s += a;

@@ -38,7 +38,6 @@ use crate::files::write_atomic;
 use crate::market::trading::{Account, EqualWeightBenchmark, TradingRules, TRADING_DAYS_PER_YEAR};
 use crate::market::Market;
 use chrono::NaiveDate;
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// What a policy knows when it decides, at the close of the day before [`Decision::date`].
@@ -110,6 +109,11 @@ pub struct DailyRecord {
     pub turnover: f64,
     /// The game's reward for the day.
     pub reward: f64,
+    /// The gross exposure held over the day, `sum |w|` of the weights traded to at the close
+    /// before it (1: fully invested; below 1: partly in cash); 0 in a record written before
+    /// it was kept.
+    #[serde(default)]
+    pub gross_exposure: f64,
 }
 
 /// The outcome of a backtest.
@@ -154,19 +158,17 @@ impl BacktestResult {
         self.activity_sums.summary()
     }
 
-    /// The daily record as CSV: `date,portfolio_return,equity,turnover,reward`, numbers at
-    /// full precision (they read back as the same `f64`).
+    /// The daily record as CSV: `date,portfolio_return,equity,turnover,reward,gross_exposure`,
+    /// numbers at full precision (they read back as the same `f64`).
     pub fn daily_csv(&self) -> String {
-        let mut out = String::from("date,portfolio_return,equity,turnover,reward\n");
-        for d in &self.days {
-            writeln!(
-                out,
-                "{},{},{},{},{}",
-                d.date, d.portfolio_return, d.equity, d.turnover, d.reward
-            )
-            .expect("writing to a String cannot fail");
+        let mut writer = csv::Writer::from_writer(Vec::new());
+        for day in &self.days {
+            writer
+                .serialize(day)
+                .expect("a daily record serialises to CSV");
         }
-        out
+        let bytes = writer.into_inner().expect("writing to memory cannot fail");
+        String::from_utf8(bytes).expect("the CSV of dates and numbers is UTF-8")
     }
 
     /// Writes [`daily_csv`](Self::daily_csv) to `path`, atomically.
@@ -260,6 +262,7 @@ pub fn backtest(
             equity,
             turnover: trade.turnover,
             reward: tracker.push(net_return, benchmark_return),
+            gross_exposure: target.iter().map(|w| w.abs()).sum(),
         });
         progress(t + 1 - LOOKBACK, days - LOOKBACK);
         if equity <= 0.0 {
@@ -452,14 +455,20 @@ mod tests {
         let mut lines = csv.lines();
         assert_eq!(
             lines.next(),
-            Some("date,portfolio_return,equity,turnover,reward")
+            Some("date,portfolio_return,equity,turnover,reward,gross_exposure")
         );
         for (line, day) in lines.zip(&result.days) {
             let fields: Vec<&str> = line.split(',').collect();
             assert_eq!(fields[0], day.date.to_string());
             assert_eq!(fields[1].parse::<f64>().unwrap(), day.portfolio_return);
             assert_eq!(fields[2].parse::<f64>().unwrap(), day.equity);
+            assert_eq!(fields[5].parse::<f64>().unwrap(), day.gross_exposure);
         }
+        // Equal weight holds everything from the first scored day.
+        assert!(result
+            .days
+            .iter()
+            .all(|d| (d.gross_exposure - 1.0).abs() < 1e-12));
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! The `a2c backtest` command: a policy and the baselines, side by side, over a date range.
 
-use crate::backtest::activity::{ACTIVITY_HEADERS, ACTIVITY_NOTE, STATIC_NOTE};
+use crate::backtest::activity::{ACTIVITY_FIGURES, ACTIVITY_HEADERS, ACTIVITY_NOTE, STATIC_NOTE};
 use crate::backtest::plot::equity_and_drawdowns;
 use crate::backtest::{
     backtest, AgentPolicy, AllocationPolicy, BacktestResult, BacktestSettings, Baseline,
@@ -68,7 +68,7 @@ pub struct BacktestArgs {
     /// The column prices are read from (default: `Adj Close` if present, else `Close`).
     #[arg(long, value_name = "NAME")]
     pub price_column: Option<String>,
-    /// Write the policy's daily record (`date,portfolio_return,equity,turnover,reward`).
+    /// Write the policy's daily record (`date,portfolio_return,equity,turnover,reward,gross_exposure`).
     #[arg(long, value_name = "FILE")]
     pub daily: Option<PathBuf>,
     /// Draw the equity curves and drawdowns of the policy and the baselines as a PNG.
@@ -414,7 +414,7 @@ impl Report {
             }
             out.push('\n');
         }
-        let activity: Vec<[String; 5]> =
+        let activity: Vec<[String; ACTIVITY_FIGURES]> =
             self.results.iter().map(|r| r.activity().cells()).collect();
         for (column, label) in ACTIVITY_HEADERS.iter().enumerate() {
             let _ = write!(out, "{label:<24}");

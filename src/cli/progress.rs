@@ -66,6 +66,7 @@ impl TrainingBar {
             Reward::LogReturn => Some("log return"),
             Reward::ExcessLogReturn => Some("excess log return"),
             Reward::DifferentialSharpe { .. } => Some("differential Sharpe"),
+            Reward::MeanVariance { .. } => Some("mean-variance utility"),
         };
         let status = Status::Trading {
             reward_label,

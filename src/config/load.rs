@@ -417,6 +417,31 @@ mod tests {
         );
         let e = message(book().merge_toml("\n\ngamma = 0\n", "z.toml").unwrap_err());
         assert!(e.starts_with("z.toml, line 3:"), "{e}");
+        // The group baseline needs other environments, and a rollout learner.
+        let e = message(book().apply_override("group_baseline=true").unwrap_err());
+        assert!(
+            e.contains("`group_baseline`") && e.contains("n_envs"),
+            "{e}"
+        );
+        let a2c = Config::preset("a2c").unwrap();
+        let one = a2c.apply_override("n_envs=1").unwrap();
+        let e = message(one.apply_override("group_baseline=true").unwrap_err());
+        assert!(e.contains("at least 2"), "{e}");
+        assert!(
+            a2c.apply_override("group_baseline=true")
+                .unwrap()
+                .group_baseline
+        );
+        let trade = Config::preset("trade-a2c").unwrap();
+        let e = message(
+            trade
+                .apply_override("reward={ mean_variance = { risk_aversion = -2.0 } }")
+                .unwrap_err(),
+        );
+        assert!(
+            e.contains("reward.mean_variance.risk_aversion") && e.contains("[0, 1000]"),
+            "{e}"
+        );
     }
 
     #[test]

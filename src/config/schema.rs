@@ -21,6 +21,10 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("trade-a2c", include_str!("../../presets/trade-a2c.toml")),
     ("trade-a3c", include_str!("../../presets/trade-a3c.toml")),
     ("trade-ppo", include_str!("../../presets/trade-ppo.toml")),
+    (
+        "trade-overlay",
+        include_str!("../../presets/trade-overlay.toml"),
+    ),
 ];
 
 /// The keys that mean something for the trading game only; `a2c train pendulum --set` refuses
@@ -283,6 +287,13 @@ pub struct Config {
     /// A2C and A3C: standardise the advantages within each rollout. Default: false.
     #[serde(default)]
     pub normalize_advantage: bool,
+    /// A2C and PPO, at least 2 environments: start every environment with one seed (so that
+    /// trading games with random starts play the same days) and subtract from each advantage
+    /// the mean of the other environments' at the same step, a leave-one-out baseline that
+    /// removes what the environments' rewards share (the day's market move) and keeps what
+    /// each one's own action changed (docs/tuning.md). Default: false.
+    #[serde(default)]
+    pub group_baseline: bool,
     /// A2C and A3C: weight (>= 0) of the critic's loss in the combined loss
     /// `policy_loss + value_loss_coef * value_loss`. Default: 0.5.
     #[serde(default = "defaults::value_loss_coef")]
@@ -410,7 +421,9 @@ pub struct Config {
     /// `"rolling_sharpe"` (the book's mean / (std + 1e-4) of the last 20 daily returns),
     /// `"log_return"` (`ln(1 + return)`), `"excess_log_return"` (`ln(1 + return)` minus the
     /// same for equal weight rebalanced daily over the same stocks, net of the same costs) or
-    /// `{ differential_sharpe = { eta = 0.01 } }` (Moody and Saffell's, `eta` in (0, 1]).
+    /// `{ differential_sharpe = { eta = 0.01 } }` (Moody and Saffell's, `eta` in (0, 1]) or
+    /// `{ mean_variance = { risk_aversion = 5.0 } }` (`R - risk_aversion * R^2 / 2`, a
+    /// risk-averse investor's daily utility, `risk_aversion` in [0, 1000]).
     /// Default: `"rolling_sharpe"`.
     #[serde(default)]
     pub reward: Reward,

@@ -23,6 +23,7 @@ impl Config {
             entropy_coef: self.entropy_coef,
             value_loss_coef: self.value_loss_coef,
             normalize_advantage: self.normalize_advantage,
+            group_baseline: self.group_baseline,
             log_density: self.log_density,
             reward_scale: self.reward_scale,
             normalize_rewards: self.normalize_rewards,

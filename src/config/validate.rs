@@ -137,6 +137,16 @@ impl Config {
             let expected = "a finite number > 0 (leave the key out for no value clipping)";
             return fail("clip_range_vf", v.to_string(), expected);
         }
+        if self.group_baseline
+            && (self.n_envs < 2 || !matches!(self.algorithm, Algorithm::A2c | Algorithm::Ppo))
+        {
+            return fail(
+                "group_baseline",
+                "true".into(),
+                "false, or algorithm \"a2c\" or \"ppo\" with n_envs of at least 2 (the \
+                 baseline of an environment is the mean of the others at the same step)",
+            );
+        }
         if self.n_envs * self.n_steps > 10_000_000 {
             let v = format!("{} x {}", self.n_envs, self.n_steps);
             return fail(
@@ -253,6 +263,15 @@ impl Config {
                     "reward.differential_sharpe.eta",
                     eta.to_string(),
                     "a number in (0, 1]",
+                );
+            }
+        }
+        if let Reward::MeanVariance { risk_aversion } = self.reward {
+            if !(0.0..=1000.0).contains(&risk_aversion) {
+                return fail(
+                    "reward.mean_variance.risk_aversion",
+                    risk_aversion.to_string(),
+                    "a number in [0, 1000]",
                 );
             }
         }

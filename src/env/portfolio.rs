@@ -169,6 +169,13 @@ impl Portfolio {
                 )));
             }
         }
+        if let Reward::MeanVariance { risk_aversion } = settings.reward {
+            if !(0.0..=1000.0).contains(&risk_aversion) {
+                return Err(Error::Argument(format!(
+                    "mean-variance risk aversion {risk_aversion}: expected a number in [0, 1000]"
+                )));
+            }
+        }
         if settings.max_episode_steps == Some(0) {
             return Err(Error::Argument(
                 "maximum episode length 0: expected at least 1 step".into(),
@@ -625,6 +632,13 @@ mod tests {
             ..base
         };
         assert!(bad(eta, 120).contains("differential Sharpe rate 0"));
+        let averse = PortfolioSettings {
+            reward: Reward::MeanVariance {
+                risk_aversion: -1.0,
+            },
+            ..base
+        };
+        assert!(bad(averse, 120).contains("risk aversion -1: expected a number in [0, 1000]"));
         let zero = PortfolioSettings {
             max_episode_steps: Some(0),
             ..base

@@ -39,15 +39,13 @@ pub trait VectorEnv {
     /// Length of one observation.
     fn observation_size(&self) -> usize;
 
-    /// Resets the environments as environments `first`, `first + 1`, ... of a vector of more
-    /// reset with `seed`: environment `i` gets the `i`-th number drawn from a generator seeded
-    /// by `seed` (one rank's share of a data-parallel run's environments where `first > 0`).
-    /// Returns their first observations, row after row.
-    fn reset_as_part(&mut self, seed: u64, first: usize) -> Vec<f64>;
+    /// Resets environment `i` with `seeds[i]` (one seed per environment) and returns their
+    /// first observations, row after row. [`environment_seeds`] gives the usual seeds.
+    fn reset_with(&mut self, seeds: &[u64]) -> Vec<f64>;
 
     /// Steps environment `i` with the `i`-th action (actions concatenated row after row), or
     /// says why the environments failed (an exception of a Python environment, a non-finite
-    /// observation); a failure that happened in [`VectorEnv::reset_as_part`] is reported here.
+    /// observation); a failure that happened in [`VectorEnv::reset_with`] is reported here.
     fn step(&mut self, actions: &[f64]) -> Result<VecStep, String>;
 
     /// The snapshots of every environment, or `None` (the default) if one of them cannot be
@@ -73,8 +71,9 @@ pub trait VectorEnv {
     }
 }
 
-/// The seeds of environments `first` to `first + n - 1` of a vector reset with `seed` (see
-/// [`VectorEnv::reset_as_part`]): the numbers a generator seeded by `seed` draws after `first`.
+/// The seeds of environments `first` to `first + n - 1` of a vector reset with `seed`: the
+/// numbers a generator seeded by `seed` draws after `first` (one rank's share of a
+/// data-parallel run's environments where `first > 0`).
 pub fn environment_seeds(seed: u64, first: usize, n: usize) -> Vec<u64> {
     let mut generator = ChaCha8Rng::seed_from_u64(seed);
     for _ in 0..first {
@@ -114,7 +113,7 @@ impl<E: Env> VecEnv<E> {
     /// seeded with the `i`-th number drawn from a generator seeded by `seed`, so runs with
     /// nearby seeds do not share episodes.
     pub fn reset(&mut self, seed: u64) -> Vec<f64> {
-        self.reset_as_part(seed, 0)
+        self.reset_with(&environment_seeds(seed, 0, self.len()))
     }
 
     /// Steps environment `i` with the `i`-th action (actions concatenated row after row);
@@ -160,10 +159,12 @@ impl<E: Env> VectorEnv for VecEnv<E> {
         self.observation_size
     }
 
-    fn reset_as_part(&mut self, seed: u64, first: usize) -> Vec<f64> {
-        let seeds = environment_seeds(seed, first, self.len());
+    /// # Panics
+    /// If `seeds` does not have one seed per environment.
+    fn reset_with(&mut self, seeds: &[u64]) -> Vec<f64> {
+        assert_eq!(seeds.len(), self.len(), "one seed per environment");
         let mut observations = Vec::with_capacity(self.len() * self.observation_size);
-        for (env, seed) in self.envs.iter_mut().zip(seeds) {
+        for (env, &seed) in self.envs.iter_mut().zip(seeds) {
             observations.extend(env.reset(Some(seed)));
         }
         observations

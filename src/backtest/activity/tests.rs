@@ -143,6 +143,14 @@ fn weight_spread_by_hand() {
     assert_abs_diff_eq!(activity.weight_sd[1], 0.0, epsilon = 1e-15);
     assert_abs_diff_eq!(activity.mean_weight_sd.unwrap(), 0.05, epsilon = 1e-15);
     assert_abs_diff_eq!(activity.max_weight_sd.unwrap(), 0.1, epsilon = 1e-15);
+    // Gross exposures 0.7, 0.9, 0.7, 0.9: mean 0.8, standard deviation 0.1.
+    assert_abs_diff_eq!(activity.exposure_mean.unwrap(), 0.8, epsilon = 1e-15);
+    assert_abs_diff_eq!(activity.exposure_sd.unwrap(), 0.1, epsilon = 1e-15);
+    // Short weights count by their size.
+    let mut short = ActivitySums::new(2);
+    short.push(&[0.0, 0.0], &[-0.25, 0.5], 0.0, None);
+    assert_eq!(short.exposure(), Some((0.75, 0.0)));
+    assert_eq!(ActivitySums::new(2).exposure(), None);
 }
 
 #[test]
@@ -155,7 +163,7 @@ fn saturated_days_by_hand() {
     }
     assert_eq!(sums.saturated_share(), Some(0.5));
     assert!(is_saturated(&[1.0]) && is_saturated(&[-1.0]) && !is_saturated(&[0.99]));
-    assert_eq!(sums.summary().cells()[4], "50.00%");
+    assert_eq!(sums.summary().cells()[6], "50.00%");
 }
 
 #[test]
@@ -184,6 +192,13 @@ fn merged_parts_have_the_activity_of_all_their_days() {
     for (x, y) in a.weight_sd.iter().zip(&b.weight_sd) {
         assert_abs_diff_eq!(x, y, epsilon = 1e-14);
     }
+    let (exposure, merged_exposure) = (a.exposure_mean.unwrap(), b.exposure_mean.unwrap());
+    assert_abs_diff_eq!(exposure, merged_exposure, epsilon = 1e-14);
+    assert_abs_diff_eq!(
+        a.exposure_sd.unwrap(),
+        b.exposure_sd.unwrap(),
+        epsilon = 1e-14
+    );
     // Every fifth day of 90 is saturated.
     assert_eq!(b.saturated_share, Some(18.0 / 90.0));
     assert!(a.static_r2.unwrap() < 0.99);
@@ -198,15 +213,36 @@ fn cells_and_csv_fields_show_each_figure() {
         mean_weight_sd: Some(0.0125),
         max_weight_sd: Some(0.05),
         weight_sd: vec![0.05, 0.0],
+        exposure_mean: Some(0.75),
+        exposure_sd: Some(0.125),
         saturated_share: None,
     };
     assert_eq!(
         activity.cells(),
-        ["0.99999", "static", "1.25%", "5.00%", "-"].map(String::from)
+        ["0.99999", "static", "1.25%", "5.00%", "75.00%", "12.50%", "-"].map(String::from)
     );
-    assert_eq!(activity.csv_fields(), "0.999994,true,0.0125,0.05,");
+    assert_eq!(
+        activity.csv_fields(),
+        "0.999994,true,0.0125,0.05,0.75,0.125,"
+    );
     assert_eq!(
         activity_csv_header("test_"),
-        "test_static_r2,test_static,test_mean_weight_sd,test_max_weight_sd,test_saturated_share"
+        "test_static_r2,test_static,test_mean_weight_sd,test_max_weight_sd,\
+         test_exposure_mean,test_exposure_sd,test_saturated_share"
     );
+}
+
+#[test]
+fn a_record_written_before_the_exposure_was_kept_has_none() {
+    let mut sums = ActivitySums::new(1);
+    sums.push(&[0.01], &[0.5], 0.005, None);
+    let mut json = serde_json::to_value(&sums).unwrap();
+    let fields = json.as_object_mut().unwrap();
+    for key in ["exposure_days", "exposure_mean", "exposure_squares"] {
+        assert!(fields.remove(key).is_some(), "{key}");
+    }
+    let old: ActivitySums = serde_json::from_value(json).unwrap();
+    let activity = old.summary();
+    assert_eq!((activity.exposure_mean, activity.exposure_sd), (None, None));
+    assert_eq!(activity.weight_sd, sums.summary().weight_sd);
 }

@@ -212,6 +212,7 @@ mod tests {
                 equity: 1.0,
                 turnover: 0.0,
                 reward: 0.0,
+                gross_exposure: 1.0,
             })
             .collect();
         BacktestResult {

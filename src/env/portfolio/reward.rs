@@ -43,6 +43,16 @@ pub enum Reward {
         /// The adaptation rate, in `(0, 1]`; [`DEFAULT_DSR_ETA`] is a good start.
         eta: f64,
     },
+    /// A day's quadratic (mean-variance) utility of the return, `R - risk_aversion * R^2 / 2`:
+    /// its expectation is `mean - risk_aversion * (variance + mean^2) / 2`, so that an agent
+    /// holding the share `e` of a portfolio of daily mean `m` and variance `v` does best at
+    /// `e = m / (risk_aversion * (v + m^2))`, an exposure that falls where the portfolio is
+    /// expected to be volatile (the volatility-managed portfolio of Moreira and Muir, 2017,
+    /// derived from a utility). `ln(1 + R)` is close to the case `risk_aversion = 1`.
+    MeanVariance {
+        /// The coefficient of relative risk aversion, `>= 0` (0: the day's return).
+        risk_aversion: f64,
+    },
 }
 
 /// The state a [`Reward`] needs within an episode.
@@ -105,6 +115,7 @@ impl RewardTracker {
                     0.0
                 }
             }
+            Reward::MeanVariance { risk_aversion } => ret - 0.5 * risk_aversion * ret * ret,
         }
     }
 }
@@ -179,5 +190,33 @@ mod tests {
         let expected = 0.00009375 / 0.006875f64.powf(1.5);
         assert_abs_diff_eq!(tracker.push(0.0, 0.0), expected, epsilon = 1e-12);
         assert_abs_diff_eq!(expected, 0.1644607, epsilon = 1e-7);
+    }
+
+    #[test]
+    fn mean_variance_is_the_return_less_half_the_risk_aversion_times_its_square() {
+        let mut tracker = RewardTracker::new(Reward::MeanVariance { risk_aversion: 4.0 });
+        // 0.1 - 4 * 0.01 / 2 = 0.08; -0.1 - 0.02 = -0.12; the state carries nothing over.
+        assert_abs_diff_eq!(tracker.push(0.1, 0.0), 0.08, epsilon = 1e-15);
+        assert_abs_diff_eq!(tracker.push(-0.1, 0.5), -0.12, epsilon = 1e-15);
+        assert_abs_diff_eq!(tracker.push(0.1, 0.0), 0.08, epsilon = 1e-15);
+        let mut neutral = RewardTracker::new(Reward::MeanVariance { risk_aversion: 0.0 });
+        assert_eq!(neutral.push(-0.03, 0.0), -0.03);
+    }
+
+    #[test]
+    fn the_mean_variance_optimum_exposure_is_mean_over_risk_aversion_times_second_moment() {
+        // Two equally likely days of a portfolio, +3% and -1% (mean 1%, second moment 5e-4):
+        // the expected reward of exposure e is 0.01 e - 5 * 5e-4 e^2 / 2 at risk aversion 5,
+        // largest at e = 0.01 / (5 * 5e-4) = 4; a grid of exposures finds the same.
+        let reward = Reward::MeanVariance { risk_aversion: 5.0 };
+        let expected = |e: f64| {
+            let mut tracker = RewardTracker::new(reward);
+            (tracker.push(0.03 * e, 0.0) + tracker.push(-0.01 * e, 0.0)) / 2.0
+        };
+        let best = (0..=800)
+            .map(|k| k as f64 / 100.0)
+            .max_by(|a, b| expected(*a).total_cmp(&expected(*b)))
+            .unwrap();
+        assert_abs_diff_eq!(best, 4.0, epsilon = 1e-12);
     }
 }

@@ -4,7 +4,7 @@
 
 use crate::algo::{A2cSettings, Rollout};
 use crate::cluster::Cluster;
-use crate::env::{VecStep, VectorEnv};
+use crate::env::{environment_seeds, VecStep, VectorEnv};
 use crate::error::EnvironmentFailure;
 use crate::nn::{NonFinite, RewardScaler};
 use crate::policy::{sample_gaussian, state_dependent_sample, values_of, ActorCritic};
@@ -73,7 +73,9 @@ impl<V: VectorEnv> RolloutCollector<V> {
     /// The collector of this process's rank in `cluster`: its environments are the rank's
     /// share of all ranks' (rank `r` of `K`, with `n` each, has environments `r n` to
     /// `r n + n - 1` of the `K n` that `seed` resets), and the observation and reward
-    /// statistics are every rank's together.
+    /// statistics are every rank's together. With the settings' `group_baseline` every
+    /// environment of every rank is reset with the first of those seeds, so that they start
+    /// alike (and, where their episodes have one length, play the same days).
     pub fn for_rank(
         mut envs: V,
         seed: u64,
@@ -81,8 +83,12 @@ impl<V: VectorEnv> RolloutCollector<V> {
         settings: A2cSettings,
         cluster: Cluster,
     ) -> Self {
-        let observations = envs.reset_as_part(seed, cluster.rank() * envs.len());
         let n = envs.len();
+        let seeds = match settings.group_baseline {
+            true => vec![environment_seeds(seed, 0, 1)[0]; n],
+            false => environment_seeds(seed, cluster.rank() * n, n),
+        };
+        let observations = envs.reset_with(&seeds);
         Self {
             envs,
             observations,
@@ -426,5 +432,32 @@ mod tests {
     fn the_book_quirk_never_bootstraps_at_the_time_limit() {
         let (rollout, raw, _) = truncated_rollout(true);
         assert_eq!(rollout.rewards, raw);
+    }
+
+    /// The first observations of three Pendulum environments reset by a collector whose
+    /// settings have `group_baseline` as given.
+    fn first_observations(group_baseline: bool) -> Vec<f64> {
+        use crate::env::{Pendulum, PendulumSettings, TimeLimit};
+        use rand::SeedableRng;
+        let config = Config::preset("a2c").unwrap();
+        let settings = A2cSettings {
+            group_baseline,
+            ..config.a2c_settings()
+        };
+        let make = || TimeLimit::new(Pendulum::new(PendulumSettings::default()), 200);
+        let envs = VecEnv::new(vec![make(), make(), make()]);
+        let rng = ChaCha8Rng::seed_from_u64(1);
+        RolloutCollector::new(envs, 9, rng, settings).observations
+    }
+
+    #[test]
+    fn a_group_baseline_starts_every_environment_alike() {
+        let alike = first_observations(true);
+        assert_eq!(alike[0..3], alike[3..6]);
+        assert_eq!(alike[0..3], alike[6..9]);
+        // With the first of the usual seeds: environment 0 starts as it would anyway.
+        let usual = first_observations(false);
+        assert_eq!(alike[0..3], usual[0..3]);
+        assert_ne!(usual[0..3], usual[3..6]);
     }
 }
