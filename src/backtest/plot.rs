@@ -61,7 +61,17 @@ pub fn equity_and_drawdowns(results: &[BacktestResult], title: &str, path: &Path
     let deepest = all().map(|p| p.2).fold(0.0, f64::min).min(-1.0);
     draw_png(path, (1000, 700), |root| {
         root.fill(&WHITE)?;
-        let root = root.titled(title, ("sans-serif", 22))?;
+        // The largest size up to 22 at which the title fits the width (a walk-forward's title
+        // names its costs, limit and rates).
+        let width = root.dim_in_pixel().0;
+        let size = (10..=22)
+            .rev()
+            .find(|&size| {
+                root.estimate_text_size(title, &TextStyle::from(("sans-serif", size).into_font()))
+                    .is_ok_and(|(w, _)| w + 20 <= width)
+            })
+            .unwrap_or(10);
+        let root = root.titled(title, ("sans-serif", size))?;
         let (top, bottom) = root.split_vertically(430);
         let mut equity = ChartBuilder::on(&top)
             .margin(12)
