@@ -41,10 +41,10 @@ pub const STATIC_NOTE: &str = "static: holds what is, to R^2 > 0.99, one fixed p
 /// What the other activity figures mean, in one sentence for under a table.
 pub const ACTIVITY_NOTE: &str = "weight s.d.: each stock's weight's standard deviation over the \
      days, the mean over the stocks and the largest; exposure: the mean and the standard \
-     deviation over the days of the gross exposure sum |w|; saturated days: the share of days on which \
-     a coordinate of the agent's squashed mean action was within 0.001 of its bound (-1 or 1: \
-     all or none of a direct weight, the whole tilt of a residual one), - for a policy without \
-     an action.";
+     deviation over the days of the gross exposure sum |w|; saturated days: the share of days \
+     on which a coordinate of the agent's squashed mean action was within 0.001 of its bound \
+     (-1 or 1: all or none of a direct weight, the whole tilt of a residual one), - for a \
+     policy without an action.";
 
 /// A regressor whose part outside the span of the earlier ones has a squared length below this
 /// fraction of its own squared length counts as a combination of them and is left out of the
