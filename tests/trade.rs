@@ -301,6 +301,22 @@ fn an_agent_with_features_and_an_exposure_action_trains_backtests_and_acts() {
         "{agent}"
     );
     assert!(agent["activity"]["static_r2"].is_number(), "{agent}");
+    // Every policy plays under the agent's gross-exposure limit of 1, the volatility-managed
+    // baseline too (it would lever up to 2 in calm spells), and the notes say so.
+    let exposure_mean = |i: usize| report["results"][i]["activity"]["exposure_mean"].as_f64();
+    assert!(exposure_mean(0).unwrap() <= 1.0 + 1e-9, "{agent}");
+    assert_eq!(report["results"][3]["policy"], "volatility-managed");
+    let managed = exposure_mean(3).unwrap();
+    assert!(managed <= 1.0 + 1e-9 && managed > 0.5, "{managed}");
+    assert!(
+        report["notes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|n| n == "every policy at a gross exposure of at most 1, the agent's limit"),
+        "{}",
+        report["notes"]
+    );
     // `a2c act` gives the day's four weights for a window of 100 days of 4 returns, within
     // the preset's gross-exposure limit of 1.
     let windows = tmp.path().join("windows.txt");

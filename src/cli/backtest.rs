@@ -235,11 +235,17 @@ impl Report {
             _ => Vec::new(),
         };
         let mut notes = Vec::new();
+        // The baselines play under the agent's exposure limit (an ensemble's members share
+        // theirs), so that none of them borrows what the agent may not.
+        let max_gross_exposure = agents
+            .first()
+            .and_then(|c| c.metadata.config.max_gross_exposure);
         let settings = BacktestSettings {
             trading: TradingRules {
                 cost_bps: args.cost_bps,
                 risk_free_rate: args.risk_free_rate,
                 financing_rate: args.financing_rate,
+                max_gross_exposure,
                 ..TradingRules::default()
             },
             execution_lag: args.lag,
@@ -285,6 +291,11 @@ impl Report {
                     args.from
                 ));
             }
+        }
+        if let Some(limit) = max_gross_exposure {
+            notes.push(format!(
+                "every policy at a gross exposure of at most {limit}, the agent's limit"
+            ));
         }
         settings
             .trading
