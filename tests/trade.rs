@@ -313,7 +313,7 @@ fn an_agent_with_features_and_an_exposure_action_trains_backtests_and_acts() {
             .as_array()
             .unwrap()
             .iter()
-            .any(|n| n == "every policy at a gross exposure of at most 1, the agent's limit"),
+            .any(|n| n == "every policy at gross exposure <= 1, the agent's limit"),
         "{}",
         report["notes"]
     );

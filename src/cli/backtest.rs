@@ -8,7 +8,6 @@ use crate::backtest::{
 };
 use crate::env::portfolio::LOOKBACK;
 use crate::error::{Error, Result};
-use crate::market::file::parse_iso_date;
 use crate::market::trading::TradingRules;
 use crate::market::{DataSource, DateRange, LoadOptions, Skipped};
 use crate::run::trading;
@@ -46,10 +45,10 @@ pub struct BacktestArgs {
     #[arg(long, value_name = "DIR")]
     pub data: Option<PathBuf>,
     /// The first day of data; the first 100 trading days are lookback.
-    #[arg(long, value_name = "YYYY-MM-DD", default_value = "2005-01-01", value_parser = parse_date)]
+    #[arg(long, value_name = "YYYY-MM-DD", default_value = "2005-01-01", value_parser = super::iso_date)]
     pub from: NaiveDate,
     /// The last day (default: the end of the data).
-    #[arg(long, value_name = "YYYY-MM-DD", value_parser = parse_date)]
+    #[arg(long, value_name = "YYYY-MM-DD", value_parser = super::iso_date)]
     pub to: Option<NaiveDate>,
     /// Trading costs, in basis points of the value traded.
     #[arg(long, value_name = "BPS", default_value_t = 0.0)]
@@ -112,11 +111,6 @@ pub fn run(args: BacktestArgs) -> Result<()> {
         wrote(path);
     }
     Ok(())
-}
-
-/// Parses a `--from` or `--to` date.
-fn parse_date(text: &str) -> std::result::Result<NaiveDate, String> {
-    parse_iso_date(text).ok_or_else(|| format!("`{text}` is not a date in the form YYYY-MM-DD"))
 }
 
 /// What POLICY names.
@@ -235,8 +229,7 @@ impl Report {
             _ => Vec::new(),
         };
         let mut notes = Vec::new();
-        // The baselines play under the agent's exposure limit (an ensemble's members share
-        // theirs), so that none of them borrows what the agent may not.
+        // Every policy plays under the agent's exposure limit (an ensemble's members share it).
         let max_gross_exposure = agents
             .first()
             .and_then(|c| c.metadata.config.max_gross_exposure);
@@ -294,7 +287,7 @@ impl Report {
         }
         if let Some(limit) = max_gross_exposure {
             notes.push(format!(
-                "every policy at a gross exposure of at most {limit}, the agent's limit"
+                "every policy at gross exposure <= {limit}, the agent's limit"
             ));
         }
         settings

@@ -108,6 +108,12 @@ pub fn lag_days(text: &str) -> std::result::Result<usize, String> {
         .ok_or_else(|| format!("expected a whole number of trading days from 0 to {MOST_LAG_DAYS}"))
 }
 
+/// Reads a `--from` or `--to` date, `YYYY-MM-DD`.
+pub fn iso_date(text: &str) -> std::result::Result<chrono::NaiveDate, String> {
+    crate::market::file::parse_iso_date(text)
+        .ok_or_else(|| format!("`{text}` is not a date in the form YYYY-MM-DD"))
+}
+
 /// `, decisions traded N days late` for a lag of N days, nothing for none: for titles.
 pub fn lag_label(days: usize) -> String {
     match days {
