@@ -24,6 +24,7 @@
 //! 1979), so that records played one after the other (a walk-forward's test years) have the
 //! activity of all their days.
 
+use crate::market::trading::gross_exposure;
 use serde::{Deserialize, Serialize};
 
 /// The R² above which a policy is labelled static.
@@ -176,7 +177,7 @@ impl ActivitySums {
             *s += d * d * factor;
         }
         self.exposure_days += 1;
-        let exposure: f64 = weights.iter().map(|w| w.abs()).sum();
+        let exposure = gross_exposure(weights);
         let d = exposure - self.exposure_mean;
         self.exposure_mean += d / self.exposure_days as f64;
         self.exposure_squares +=

@@ -35,7 +35,9 @@ pub use weights_file::WeightsFile;
 use crate::env::portfolio::{Reward, RewardTracker, LOOKBACK};
 use crate::error::{Error, Result};
 use crate::files::write_atomic;
-use crate::market::trading::{Account, EqualWeightBenchmark, TradingRules, TRADING_DAYS_PER_YEAR};
+use crate::market::trading::{
+    gross_exposure, Account, EqualWeightBenchmark, TradingRules, TRADING_DAYS_PER_YEAR,
+};
 use crate::market::Market;
 use chrono::NaiveDate;
 use std::path::Path;
@@ -262,7 +264,7 @@ pub fn backtest(
             equity,
             turnover: trade.turnover,
             reward: tracker.push(net_return, benchmark_return),
-            gross_exposure: target.iter().map(|w| w.abs()).sum(),
+            gross_exposure: gross_exposure(&target),
         });
         progress(t + 1 - LOOKBACK, days - LOOKBACK);
         if equity <= 0.0 {

@@ -113,7 +113,7 @@ impl TradingRules {
     /// it holds, `max(0, 1 - G)`, earns the day's risk-free return, and its exposure above 1,
     /// `max(0, G - 1)`, pays the day's financing rate (`G = sum_i |w_i|`).
     pub fn interest(&self, weights: &[f64]) -> f64 {
-        let gross: f64 = weights.iter().map(|w| w.abs()).sum();
+        let gross = gross_exposure(weights);
         ((1.0 - gross).max(0.0) * self.risk_free_rate
             - (gross - 1.0).max(0.0) * self.financing_rate)
             / TRADING_DAYS_PER_YEAR
@@ -125,7 +125,7 @@ impl TradingRules {
     pub fn target(&self, allocation: &[f64]) -> Vec<f64> {
         let mut weights: Vec<f64> = allocation.iter().map(|a| a.clamp(-1.0, 1.0)).collect();
         if let Some(limit) = self.max_gross_exposure {
-            let gross: f64 = weights.iter().map(|w| w.abs()).sum();
+            let gross = gross_exposure(&weights);
             if gross > limit * (1.0 + EXPOSURE_TOLERANCE) {
                 let scale = limit / gross;
                 weights.iter_mut().for_each(|w| *w *= scale);
@@ -257,6 +257,12 @@ impl EqualWeightBenchmark {
     pub fn stocks(&self) -> usize {
         self.account.holdings().len()
     }
+}
+
+/// The gross exposure of `weights`, `sum_i |w_i|`: 1 for a fully invested long portfolio,
+/// less for one partly in cash, more for one that borrows or sells short.
+pub fn gross_exposure(weights: &[f64]) -> f64 {
+    weights.iter().map(|w| w.abs()).sum()
 }
 
 /// What one day of trading did, all as fractions of the portfolio's value before the day.
