@@ -605,7 +605,7 @@ impl Agent {
             // the one `save` writes (environments left out) is continued here.
             let carried = matches!(
                 &state.learner,
-                LearnerState::A2c { collector, .. } if collector.envs.is_empty()
+                LearnerState::OnPolicy { collector, .. } if collector.envs.is_empty()
             );
             if carried && state.steps == steps {
                 agent.carry = Some(state);

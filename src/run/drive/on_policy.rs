@@ -220,7 +220,7 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>, V: VectorEnv> OnPolicyRun<E, 
             self.learner.model(),
             self.learner.optimizers(),
             collector.rng.clone(),
-            LearnerState::A2c {
+            LearnerState::OnPolicy {
                 collector,
                 other_ranks,
             },
@@ -236,7 +236,7 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>, V: VectorEnv> OnPolicyRun<E, 
             self.learner.model(),
             self.learner.optimizers(),
             collector.rng.clone(),
-            LearnerState::A2c {
+            LearnerState::OnPolicy {
                 collector,
                 other_ranks: Vec::new(),
             },

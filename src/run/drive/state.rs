@@ -30,8 +30,10 @@ pub enum LearnerState {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         episode: Option<EpisodeInProgress>,
     },
-    /// Synchronous A2C and PPO, saved between rollouts.
-    A2c {
+    /// The on-policy learners (synchronous A2C and PPO), saved between rollouts. Written
+    /// with the tag `a2c`, which every resume file of these learners carries.
+    #[serde(rename = "a2c")]
+    OnPolicy {
         /// The rollout collector (rank 0's, in a data-parallel run).
         collector: CollectorState,
         /// The collectors of ranks 1, 2, ... of a data-parallel run; empty on one process.
@@ -45,7 +47,7 @@ impl LearnerState {
     /// error for the book learner's.
     pub fn into_collectors(self) -> Result<(CollectorState, Vec<CollectorState>), String> {
         match self {
-            LearnerState::A2c {
+            LearnerState::OnPolicy {
                 collector,
                 other_ranks,
             } => Ok((collector, other_ranks)),
@@ -132,7 +134,7 @@ impl ResumeState {
             statistics("observation_normalizer", stats)?;
         }
         match &self.learner {
-            LearnerState::A2c {
+            LearnerState::OnPolicy {
                 collector,
                 other_ranks,
             } => {
