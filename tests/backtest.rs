@@ -398,8 +398,14 @@ fn an_ensemble_of_one_agent_is_that_agent_and_of_several_their_average() {
     );
     let average: Vec<f64> = ma.iter().zip(&mb).map(|(x, y)| (x + y) / 2.0).collect();
     let weights = two.weights(&decision).unwrap();
-    assert_eq!(weights, a.allocate(&average, &[true; 20]));
-    let (wa, wb) = (a.allocate(&ma, &[true; 20]), b.allocate(&mb, &[true; 20]));
+    assert_eq!(
+        weights,
+        a.allocate(&average, &[true; 20], decision.observation)
+    );
+    let (wa, wb) = (
+        a.allocate(&ma, &[true; 20], decision.observation),
+        b.allocate(&mb, &[true; 20], decision.observation),
+    );
     let naive: Vec<f64> = wa.iter().zip(&wb).map(|(x, y)| (x + y) / 2.0).collect();
     let gap: f64 = naive.iter().zip(&weights).map(|(x, y)| (x - y).abs()).sum();
     assert!(
@@ -422,7 +428,10 @@ fn an_ensemble_of_one_agent_is_that_agent_and_of_several_their_average() {
     let mut pair = EnsemblePolicy::new("ensemble", vec![a, b], &labels).unwrap();
     let weights = pair.weights(&decision).unwrap();
     let a = agent_with(4, &exposure, false);
-    assert_eq!(weights, a.allocate(&average, &[true; 20]));
+    assert_eq!(
+        weights,
+        a.allocate(&average, &[true; 20], decision.observation)
+    );
     assert_eq!(pair.last_action(), Some(average.as_slice()));
     // Members that allocate differently are refused, naming the member.
     let labels = vec!["run1".to_string(), "runs/residual".to_string()];

@@ -263,6 +263,70 @@ fn a3c_trains_the_trading_agent_on_worker_threads_and_is_backtested() {
 }
 
 #[test]
+fn a_managed_residual_agent_at_a_zero_action_is_the_volatility_managed_baseline() {
+    // The managed preset with a mean head started (and kept, by a learning rate of 1e-12)
+    // within 1e-12 of zero: its allocation is the baseline's on every day. Without features,
+    // so that export has only the allocation to refuse.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let still = [
+        "--max-steps",
+        "128",
+        "--set",
+        "mean_init_scale=1e-12",
+        "--set",
+        "actor_lr=1e-12",
+        "--set",
+        "features=[]",
+    ];
+    let out = train("managed", &dir, &still);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = a2c(&[
+        "backtest",
+        dir.to_str().unwrap(),
+        "--from",
+        "2007-01-01",
+        "--to",
+        "2008-12-31",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (agent, managed) = (&report["results"][0], &report["results"][3]);
+    assert_eq!(managed["policy"], "volatility-managed");
+    for key in [
+        "annualised_return",
+        "annualised_volatility",
+        "max_drawdown",
+        "sharpe",
+    ] {
+        let (a, m) = (
+            agent["metrics"][key].as_f64().unwrap(),
+            managed["metrics"][key].as_f64().unwrap(),
+        );
+        assert!((a - m).abs() < 1e-8, "{key}: agent {a}, baseline {m}");
+    }
+    // 2008 moved the managed exposure well away from 1.
+    let sd = agent["activity"]["exposure_sd"].as_f64().unwrap();
+    assert!(sd > 0.1, "{agent}");
+    // The ONNX graph does not compute the managed exposure, and export says so.
+    let onnx = tmp.path().join("agent.onnx");
+    let out = a2c(&[
+        "export",
+        dir.to_str().unwrap(),
+        "--onnx",
+        onnx.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        text(&out.stderr).contains("managed_residual"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(!onnx.exists());
+}
+
+#[test]
 fn an_agent_with_features_and_an_exposure_action_trains_backtests_and_acts() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
@@ -623,6 +687,24 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
         assert!((0.0..=1.0).contains(&p), "{p} outside [0, 1]: {stitched}");
         p
     };
+    // The strategies against the volatility-managed baseline: a difference and two
+    // probabilities each, the baselines left out.
+    let managed = &stitched[stitched
+        .find("Against the volatility-managed baseline")
+        .unwrap()..];
+    let managed_rows: Vec<&str> = managed
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| |"))
+        .collect();
+    assert_eq!(managed_rows.len(), 4, "{managed}");
+    for line in &managed_rows {
+        let cells: Vec<&str> = line.split('|').collect();
+        assert!(!line.starts_with("| equal-weight |"), "{managed}");
+        let difference: f64 = cells[2].trim().parse().unwrap();
+        assert!(difference.abs() < 10.0, "{line}");
+        probability(cells[3]);
+        probability(cells[4]);
+    }
     let table_rows: Vec<&str> = stitched[..stitched.find("\nstatic: holds").unwrap()]
         .lines()
         .filter(|l| l.starts_with("| ") && !l.starts_with("| |"))
@@ -710,8 +792,9 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
     );
     let swept_rows: Vec<&str> = sweep
         .lines()
-        .filter(|l| l.starts_with("| ") && !l.starts_with("| |"))
+        .skip_while(|l| !l.starts_with("| |"))
         .take_while(|l| !l.is_empty())
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| |"))
         .collect();
     assert_eq!(swept_rows.len(), 6, "{sweep}");
     for line in swept_rows {

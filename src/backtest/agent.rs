@@ -63,15 +63,16 @@ impl AgentPolicy {
         Ok(self.model.distribution(decision.observation)?.0)
     }
 
-    /// The target weights of an action: the agent's allocation rule, then its exposure limit,
-    /// then its exposure coordinate if it has one.
-    pub fn allocate(&self, action: &[f64], available: &[bool]) -> Vec<f64> {
+    /// The target weights of an action on the window of returns `window`: the agent's
+    /// allocation rule, then its exposure limit, then its exposure coordinate if it has one.
+    pub fn allocate(&self, action: &[f64], available: &[bool], window: &[f64]) -> Vec<f64> {
         action_target(
             &self.rules,
             self.allocation,
             self.exposure_action,
             action,
             available,
+            window,
         )
     }
 
@@ -102,7 +103,7 @@ impl AllocationPolicy for AgentPolicy {
 
     fn weights(&mut self, decision: &Decision<'_>) -> Result<Vec<f64>> {
         self.last_action = self.mean_action(decision)?;
-        Ok(self.allocate(&self.last_action, decision.available))
+        Ok(self.allocate(&self.last_action, decision.available, decision.observation))
     }
 
     /// The mean action (the tanh of the actor's mean head, in `(-1, 1)`), before the

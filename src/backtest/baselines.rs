@@ -6,7 +6,7 @@
 
 use super::{AllocationPolicy, Decision};
 use crate::error::Result;
-use crate::market::trading::equal_weights;
+use crate::market::trading::{equal_weights, volatility_managed_exposure};
 
 /// The built-in baselines, by name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -103,59 +103,11 @@ impl AllocationPolicy for BuyAndHold {
 
 /// Equal weight with its exposure scaled by the inverse of its recent variance (Moreira and
 /// Muir 2017, "Volatility-Managed Portfolios"): the exposure is
-/// `min(2, var_long / var_short)`, where `var_short` is the variance of equal weight's daily
-/// return over the last [`SHORT_WINDOW`] days of the observation and `var_long` over all of
-/// it ([`LOOKBACK`] days). Both are trailing, so nothing is known of the future; the long
-/// variance stands for Moreira and Muir's constant (which they fit on the whole sample), so
-/// that the exposure averages near 1, as equal weight's does, when volatility is steady. The
-/// cap of 2 keeps a calm stretch from borrowing without bound; the game's exposure limit,
-/// where there is one, applies after it.
-///
-/// [`LOOKBACK`]: crate::market::trading::LOOKBACK
+/// [`volatility_managed_exposure`] of the window the decision sees, trailing only, so that
+/// nothing is known of the future; the game's exposure limit, where there is one, applies
+/// after it.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct VolatilityManaged;
-
-/// The days of the short variance of [`VolatilityManaged`]: about a month of trading.
-pub const SHORT_WINDOW: usize = 21;
-
-/// The largest exposure [`VolatilityManaged`] takes.
-pub const MOST_MANAGED_EXPOSURE: f64 = 2.0;
-
-impl VolatilityManaged {
-    /// The exposure for the observation `returns` (days x stocks, row-major, oldest first) of
-    /// the stocks marked `available`: see [`VolatilityManaged`]; 1 where a variance is zero
-    /// or the window is shorter than two short windows.
-    pub fn exposure(returns: &[f64], available: &[bool]) -> f64 {
-        let stocks = available.len();
-        let held = available.iter().filter(|a| **a).count();
-        if stocks == 0 || held == 0 || returns.len() < 2 * SHORT_WINDOW * stocks {
-            return 1.0;
-        }
-        // Equal weight's daily return over the window.
-        let daily: Vec<f64> = returns
-            .chunks_exact(stocks)
-            .map(|day| {
-                let sum: f64 = day
-                    .iter()
-                    .zip(available)
-                    .filter(|(_, a)| **a)
-                    .map(|(r, _)| r)
-                    .sum();
-                sum / held as f64
-            })
-            .collect();
-        let variance = |days: &[f64]| {
-            let std = crate::stats::Sample::of(days).sample_std().unwrap_or(0.0);
-            std * std
-        };
-        let long = variance(&daily);
-        let short = variance(&daily[daily.len() - SHORT_WINDOW..]);
-        match short > 0.0 && long > 0.0 {
-            true => (long / short).min(MOST_MANAGED_EXPOSURE),
-            false => 1.0,
-        }
-    }
-}
 
 impl AllocationPolicy for VolatilityManaged {
     fn name(&self) -> &str {
@@ -163,7 +115,7 @@ impl AllocationPolicy for VolatilityManaged {
     }
 
     fn weights(&mut self, decision: &Decision<'_>) -> Result<Vec<f64>> {
-        let exposure = Self::exposure(decision.observation, decision.available);
+        let exposure = volatility_managed_exposure(decision.observation, decision.available);
         Ok(equal_weights(decision.available)
             .into_iter()
             .map(|w| w * exposure)
@@ -188,6 +140,7 @@ impl AllocationPolicy for Cash {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::market::trading::MOST_MANAGED_EXPOSURE;
     use chrono::NaiveDate;
 
     #[test]
@@ -243,7 +196,7 @@ mod tests {
         };
         let expected = var(&daily) / var(&daily[79..]);
         assert!(expected < 1.0);
-        let exposure = VolatilityManaged::exposure(&returns, &[true, false]);
+        let exposure = volatility_managed_exposure(&returns, &[true, false]);
         assert!(
             (exposure - expected).abs() < 1e-12,
             "{exposure} vs {expected}"
@@ -264,10 +217,10 @@ mod tests {
             .map(|r| if r.abs() > 0.015 { r / 100.0 } else { *r })
             .collect();
         assert_eq!(
-            VolatilityManaged::exposure(&calm, &[true]),
+            volatility_managed_exposure(&calm, &[true]),
             MOST_MANAGED_EXPOSURE
         );
-        assert_eq!(VolatilityManaged::exposure(&[0.0; 100], &[true]), 1.0);
-        assert_eq!(VolatilityManaged::exposure(&daily[..30], &[true]), 1.0);
+        assert_eq!(volatility_managed_exposure(&[0.0; 100], &[true]), 1.0);
+        assert_eq!(volatility_managed_exposure(&daily[..30], &[true]), 1.0);
     }
 }

@@ -121,7 +121,7 @@ impl AllocationPolicy for EnsemblePolicy {
         }
         let k = self.members.len() as f64;
         self.last_action = sum.into_iter().map(|s| s / k).collect();
-        Ok(self.members[0].allocate(&self.last_action, decision.available))
+        Ok(self.members[0].allocate(&self.last_action, decision.available, decision.observation))
     }
 
     /// The average of the members' mean actions, before the allocation rule.

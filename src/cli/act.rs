@@ -79,6 +79,7 @@ fn trading_weights(
                 config.exposure_action,
                 &mean,
                 &available,
+                window,
             ))
         })
         .collect()

@@ -33,8 +33,8 @@ const NO_TRADING_TARGET: &str = "the trading game has no target score (its evalu
 pub struct TrainArgs {
     /// The environment to train on.
     pub env: EnvName,
-    /// The preset to start from: book, a2c, a3c or ppo (trade: book, a2c, a3c, ppo or
-    /// overlay). Default: the preset named by the config file's `algorithm` key, else book.
+    /// The preset to start from: book, a2c, a3c or ppo (trade: book, a2c, a3c, ppo, overlay
+    /// or managed). Default: the preset named by the config file's `algorithm` key, else book.
     #[arg(long)]
     pub preset: Option<String>,
     /// A TOML file whose keys replace the preset's (it may set only some keys; a run's own

@@ -31,7 +31,7 @@ use std::path::PathBuf;
     train_from,train_to,validation_from,validation_to,test_from,test_to. Running the command\n\
     again with the same settings reuses the runs it finished.")]
 pub struct WalkForwardArgs {
-    /// A trading preset to train (book, a2c, a3c, ppo or overlay; repeatable), or `NAME+residual` for
+    /// A trading preset to train (book, a2c, a3c, ppo, overlay or managed; repeatable), or `NAME+residual` for
     /// that preset's residual twin alone (see --residual). Default: a2c.
     #[arg(long = "preset", value_name = "NAME")]
     pub presets: Vec<String>,

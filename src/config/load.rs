@@ -442,6 +442,25 @@ mod tests {
             e.contains("reward.mean_variance.risk_aversion") && e.contains("[0, 1000]"),
             "{e}"
         );
+        for (allocation, key) in [
+            ("residual", "allocation.residual.max_tilt"),
+            ("managed_residual", "allocation.managed_residual.max_tilt"),
+        ] {
+            let e = message(
+                trade
+                    .apply_override(&format!(
+                        "allocation={{ {allocation} = {{ max_tilt = 0.0 }} }}"
+                    ))
+                    .unwrap_err(),
+            );
+            assert!(e.contains(key) && e.contains("(0, 100]"), "{e}");
+        }
+        let managed = Config::preset("trade-managed").unwrap();
+        assert_eq!(
+            managed.allocation,
+            crate::market::trading::Allocation::ManagedResidual { max_tilt: 1.0 }
+        );
+        assert!(!managed.exposure_action);
     }
 
     #[test]

@@ -25,6 +25,10 @@ pub const PRESETS: &[(&str, &str)] = &[
         "trade-overlay",
         include_str!("../../presets/trade-overlay.toml"),
     ),
+    (
+        "trade-managed",
+        include_str!("../../presets/trade-managed.toml"),
+    ),
 ];
 
 /// The keys that mean something for the trading game only; `a2c train pendulum --set` refuses
@@ -430,7 +434,11 @@ pub struct Config {
     /// Trading game: how the agent's action becomes an allocation: `"direct"` (the action is
     /// the weights, the book's) or `{ residual = { max_tilt = 1.0 } }` (a tilt away from equal
     /// weight, `w_i = (1 + max_tilt * a_i) / N` over the N stocks, `max_tilt` in (0, 100]: an
-    /// action of zero is equal weight). Default: `"direct"`.
+    /// action of zero is equal weight) or `{ managed_residual = { max_tilt = 1.0 } }` (the same
+    /// tilt away from the volatility-managed equal weight, `w_i = m (1 + max_tilt * a_i) / N`,
+    /// where `m = min(2, var_100 / var_21)` is the ratio of equal weight's variance over the
+    /// window's 100 days to that over its last 21, as the `volatility-managed` baseline
+    /// invests: an action of zero is that baseline). Default: `"direct"`.
     #[serde(default)]
     pub allocation: Allocation,
     /// Trading game: start each episode at a random window (such that a full

@@ -248,10 +248,14 @@ impl Config {
                 );
             }
         }
-        if let Allocation::Residual { max_tilt } = self.allocation {
+        if let Some(max_tilt) = self.allocation.max_tilt() {
             if !(max_tilt > 0.0 && max_tilt <= 100.0) {
+                let variant = match self.allocation {
+                    Allocation::ManagedResidual { .. } => "managed_residual",
+                    _ => "residual",
+                };
                 return fail(
-                    "allocation.residual.max_tilt",
+                    &format!("allocation.{variant}.max_tilt"),
                     max_tilt.to_string(),
                     "a number in (0, 100]",
                 );

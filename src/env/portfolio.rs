@@ -154,7 +154,7 @@ impl Portfolio {
             )));
         }
         settings.trading.validate()?;
-        if let Allocation::Residual { max_tilt } = settings.allocation {
+        if let Some(max_tilt) = settings.allocation.max_tilt() {
             if !(max_tilt > 0.0 && max_tilt <= 100.0) {
                 return Err(Error::Argument(format!(
                     "residual allocation with a largest tilt of {max_tilt}: expected a number \
@@ -345,6 +345,7 @@ impl Env for Portfolio {
             self.settings.exposure_action,
             action,
             &available,
+            universe.rows(self.window..day),
         );
         let scored = universe.row(day);
         let trade = self.account.trade(&target, scored, rules);
@@ -501,6 +502,41 @@ mod tests {
         // All in cash: nothing earned, whatever the stocks do.
         env.step(&[1.0, 1.0, -1.0]);
         assert_eq!(env.last_trade().unwrap().gross_return, 0.0);
+    }
+
+    #[test]
+    fn a_managed_residual_manages_the_exposure_on_the_window_the_agent_sees() {
+        // Returns whose size grows with the day: every window's last month is more volatile
+        // than the window as a whole, by a little less each day.
+        let days = 130;
+        let start = NaiveDate::from_ymd_opt(2000, 1, 1).unwrap();
+        let dates = (0..days).map(|d| start + chrono::Days::new(d)).collect();
+        let returns = (0..days)
+            .flat_map(|d| {
+                let size = 0.001 * (1.0 + d as f64 / 10.0);
+                let sign = if d % 2 == 0 { 1.0 } else { -1.0 };
+                [sign * size, sign * size * 0.5]
+            })
+            .collect();
+        let tickers = vec!["A".to_string(), "B".to_string()];
+        let m = Market::from_returns(tickers, dates, returns).unwrap();
+        let settings = PortfolioSettings {
+            allocation: Allocation::ManagedResidual { max_tilt: 1.0 },
+            ..PortfolioSettings::default()
+        };
+        let mut env = Portfolio::new(m.clone(), settings).unwrap();
+        let mut observation = env.reset(None);
+        for day in 100..110 {
+            let managed =
+                crate::market::trading::volatility_managed_exposure(&observation, &[true, true]);
+            assert!(managed < 1.0, "{managed}");
+            observation = env.step(&[0.0, 1.0]).observation;
+            // Shares m/2 and, tilted by +1, 2m/2 on the day after the window.
+            let r = m.row(day);
+            let expected = managed * (0.5 * r[0] + r[1]);
+            let trade = env.last_trade().unwrap();
+            assert_abs_diff_eq!(trade.gross_return, expected, epsilon = 1e-15);
+        }
     }
 
     #[test]

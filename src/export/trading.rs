@@ -65,6 +65,15 @@ pub fn trading_policy(
     let h = graph.dense(hidden, features)?;
     let action = graph.dense(mean, &h)?;
     let allocated = match allocation {
+        Allocation::ManagedResidual { .. } => {
+            return Err(Error::Argument(
+                "this agent tilts the volatility-managed portfolio \
+                 (`allocation = { managed_residual = ... }`), whose exposure the ONNX graph \
+                 does not compute yet; export an agent trained with a direct or residual \
+                 allocation, or use `a2c act` and `a2c backtest`"
+                    .into(),
+            ))
+        }
         Allocation::Direct => action,
         Allocation::Residual { max_tilt } => {
             // (1 + max_tilt * clip(a)) / k with all k stocks priced.

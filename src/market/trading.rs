@@ -152,31 +152,110 @@ pub enum Allocation {
         /// The largest tilt, as a multiple of the equal share `1/k`, in (0, 100].
         max_tilt: f64,
     },
+    /// The action is a tilt away from the volatility-managed equal weight (the baseline of
+    /// Moreira and Muir 2017): `w_i = m (1 + max_tilt * a_i) / k`, where `m` is the
+    /// [`volatility_managed_exposure`] of the window the decision sees. An action of zero is
+    /// exactly that baseline (under the same exposure limit), so the agent starts at a
+    /// portfolio whose exposure already falls as volatility rises, and training moves it only
+    /// where the reward says.
+    ManagedResidual {
+        /// The largest tilt, as a multiple of the managed share `m/k`, in (0, 100].
+        max_tilt: f64,
+    },
 }
 
 impl Allocation {
     /// The allocation `action` asks for, given which stocks have a price (`available`, one
-    /// entry per stock, as in a backtest's decision).
+    /// entry per stock, as in a backtest's decision) and the window of returns the decision
+    /// sees (`window`, days x stocks, row-major, oldest first: the trading game's
+    /// observation), which only [`Allocation::ManagedResidual`] reads.
     ///
     /// # Panics
     /// If `action` and `available` differ in length.
-    pub fn weights(&self, action: &[f64], available: &[bool]) -> Vec<f64> {
+    pub fn weights(&self, action: &[f64], available: &[bool], window: &[f64]) -> Vec<f64> {
         assert_eq!(
             action.len(),
             available.len(),
             "an allocation needs one availability flag per action entry"
         );
+        let tilted = |share: Vec<f64>, max_tilt: f64| {
+            share
+                .iter()
+                .zip(action)
+                .map(|(w, a)| w * (1.0 + max_tilt * a.clamp(-1.0, 1.0)))
+                .collect()
+        };
         match *self {
             Allocation::Direct => action.to_vec(),
-            Allocation::Residual { max_tilt } => {
-                let share = equal_weights(available);
-                share
+            Allocation::Residual { max_tilt } => tilted(equal_weights(available), max_tilt),
+            Allocation::ManagedResidual { max_tilt } => {
+                let managed = volatility_managed_exposure(window, available);
+                let share = equal_weights(available)
                     .iter()
-                    .zip(action)
-                    .map(|(w, a)| w * (1.0 + max_tilt * a.clamp(-1.0, 1.0)))
-                    .collect()
+                    .map(|w| w * managed)
+                    .collect();
+                tilted(share, max_tilt)
             }
         }
+    }
+
+    /// The largest tilt of a residual allocation; `None` for a direct one.
+    pub fn max_tilt(&self) -> Option<f64> {
+        match *self {
+            Allocation::Direct => None,
+            Allocation::Residual { max_tilt } | Allocation::ManagedResidual { max_tilt } => {
+                Some(max_tilt)
+            }
+        }
+    }
+}
+
+/// The days of the short variance of [`volatility_managed_exposure`]: about a month of
+/// trading.
+pub const SHORT_WINDOW: usize = 21;
+
+/// The largest exposure [`volatility_managed_exposure`] takes.
+pub const MOST_MANAGED_EXPOSURE: f64 = 2.0;
+
+/// The exposure of equal weight managed by its recent volatility (Moreira and Muir 2017,
+/// "Volatility-Managed Portfolios") for the window `returns` (days x stocks, row-major,
+/// oldest first) of the stocks marked `available`: `min(2, var_long / var_short)`, where
+/// `var_short` is the variance of equal weight's daily return over the last [`SHORT_WINDOW`]
+/// days of the window and `var_long` over all of it. Both are trailing, so nothing is known of
+/// the future; the long variance stands for Moreira and Muir's constant (which they fit on the
+/// whole sample), so that the exposure averages near 1, as equal weight's does, when
+/// volatility is steady. The cap of [`MOST_MANAGED_EXPOSURE`] keeps a calm stretch from
+/// borrowing without bound; a portfolio's exposure limit, where there is one, applies after
+/// it. The exposure is 1 where a variance is zero or the window is shorter than two short
+/// windows.
+pub fn volatility_managed_exposure(returns: &[f64], available: &[bool]) -> f64 {
+    let stocks = available.len();
+    let held = available.iter().filter(|a| **a).count();
+    if stocks == 0 || held == 0 || returns.len() < 2 * SHORT_WINDOW * stocks {
+        return 1.0;
+    }
+    // Equal weight's daily return over the window.
+    let daily: Vec<f64> = returns
+        .chunks_exact(stocks)
+        .map(|day| {
+            let sum: f64 = day
+                .iter()
+                .zip(available)
+                .filter(|(_, a)| **a)
+                .map(|(r, _)| r)
+                .sum();
+            sum / held as f64
+        })
+        .collect();
+    let variance = |days: &[f64]| {
+        let std = crate::stats::Sample::of(days).sample_std().unwrap_or(0.0);
+        std * std
+    };
+    let long = variance(&daily);
+    let short = variance(&daily[daily.len() - SHORT_WINDOW..]);
+    match short > 0.0 && long > 0.0 {
+        true => (long / short).min(MOST_MANAGED_EXPOSURE),
+        false => 1.0,
     }
 }
 
@@ -187,10 +266,11 @@ pub fn exposure_share(coordinate: f64) -> f64 {
     (1.0 + coordinate.clamp(-1.0, 1.0)) / 2.0
 }
 
-/// The target weights of an agent's action: its first `available.len()` coordinates become an
-/// allocation by `allocation`, clipped and limited by `rules` ([`TradingRules::target`]);
-/// with `exposure_action`, the action has one coordinate more, which scales that target by
-/// its [`exposure_share`], so that the agent can hold cash.
+/// The target weights of an agent's action on the window of returns `window` (the trading
+/// game's observation): its first `available.len()` coordinates become an allocation by
+/// `allocation`, clipped and limited by `rules` ([`TradingRules::target`]); with
+/// `exposure_action`, the action has one coordinate more, which scales that target by its
+/// [`exposure_share`], so that the agent can hold cash.
 ///
 /// # Panics
 /// If the action does not have one coordinate per stock (and one more with
@@ -201,6 +281,7 @@ pub fn action_target(
     exposure_action: bool,
     action: &[f64],
     available: &[bool],
+    window: &[f64],
 ) -> Vec<f64> {
     let stocks = available.len();
     assert_eq!(
@@ -213,7 +294,7 @@ pub fn action_target(
             ""
         }
     );
-    let mut target = rules.target(&allocation.weights(&action[..stocks], available));
+    let mut target = rules.target(&allocation.weights(&action[..stocks], available, window));
     if exposure_action {
         let share = exposure_share(action[stocks]);
         target.iter_mut().for_each(|w| *w *= share);
@@ -379,7 +460,7 @@ mod tests {
         let residual = Allocation::Residual { max_tilt: 1.0 };
         let available = [true, true, false, true];
         let tilts = [0.5, -0.5, 0.9, 0.0];
-        let full = action_target(&rules, residual, false, &tilts, &available);
+        let full = action_target(&rules, residual, false, &tilts, &available, &[]);
         // Equal shares of 1/3 tilted by +-50%: [0.5, 1/6, 0, 1/3].
         assert_abs_diff_eq!(full[0], 0.5, epsilon = 1e-15);
         assert_abs_diff_eq!(full[1], 1.0 / 6.0, epsilon = 1e-15);
@@ -394,7 +475,7 @@ mod tests {
             assert_eq!(exposure_share(exposure), share);
             let mut action = tilts.to_vec();
             action.push(exposure);
-            let scaled = action_target(&rules, residual, true, &action, &available);
+            let scaled = action_target(&rules, residual, true, &action, &available, &[]);
             for (w, f) in scaled.iter().zip(&full) {
                 assert_abs_diff_eq!(*w, f * share, epsilon = 1e-15);
             }
@@ -407,6 +488,7 @@ mod tests {
             true,
             &[1.0, 1.0, 0.0],
             &[true; 2],
+            &[],
         );
         assert_eq!(direct, vec![0.25, 0.25]);
     }
@@ -420,6 +502,7 @@ mod tests {
             true,
             &[0.1, 0.2],
             &[true; 2],
+            &[],
         );
     }
 
@@ -510,20 +593,74 @@ mod tests {
         let equal = equal_weights(&available);
         assert_eq!(equal, vec![1.0 / 3.0, 0.0, 1.0 / 3.0, 1.0 / 3.0]);
         // Bit for bit: the baseline's weights.
-        assert_eq!(residual.weights(&[0.0; 4], &available), equal);
+        assert_eq!(residual.weights(&[0.0; 4], &available, &[]), equal);
         // A tilt of 0.5 on the first, -1 on the third (and the clip of 3 to 1 on the last):
         // shares (1 + 0.5)/3, 0, 0, 2/3; the unavailable stock stays at 0 whatever its action.
-        let w = residual.weights(&[0.5, 0.9, -1.0, 3.0], &available);
+        let w = residual.weights(&[0.5, 0.9, -1.0, 3.0], &available, &[]);
         assert_abs_diff_eq!(w[0], 0.5, epsilon = 1e-15);
         assert_eq!(w[1], 0.0);
         assert_eq!(w[2], 0.0);
         assert_abs_diff_eq!(w[3], 2.0 / 3.0, epsilon = 1e-15);
         let half = Allocation::Residual { max_tilt: 0.5 };
-        assert_abs_diff_eq!(half.weights(&[-1.0], &[true])[0], 0.5, epsilon = 1e-15);
+        assert_abs_diff_eq!(half.weights(&[-1.0], &[true], &[])[0], 0.5, epsilon = 1e-15);
         assert_eq!(
-            Allocation::Direct.weights(&[0.3, -2.0], &[true, false]),
+            Allocation::Direct.weights(&[0.3, -2.0], &[true, false], &[]),
             vec![0.3, -2.0]
         );
+    }
+
+    #[test]
+    fn a_managed_residual_tilts_the_volatility_managed_shares() {
+        // Two priced stocks of three, over 100 days: calm (+-1%) then, for the last month,
+        // twice as volatile (+-2%); the third stock's returns are never read.
+        let days: Vec<f64> = (0..100)
+            .map(|d| {
+                let size = if d >= 100 - SHORT_WINDOW { 0.02 } else { 0.01 };
+                if d % 2 == 0 {
+                    size
+                } else {
+                    -size
+                }
+            })
+            .collect();
+        let window: Vec<f64> = days.iter().flat_map(|r| [*r, *r, 9.0]).collect();
+        let available = [true, true, false];
+        // The exposure computed here from its definition: two-pass sample variances.
+        let variance = |x: &[f64]| {
+            let mean = x.iter().sum::<f64>() / x.len() as f64;
+            x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (x.len() - 1) as f64
+        };
+        let managed = variance(&days) / variance(&days[100 - SHORT_WINDOW..]);
+        assert!(managed > 0.3 && managed < 0.5, "{managed}");
+        let exposure = volatility_managed_exposure(&window, &available);
+        assert_abs_diff_eq!(exposure, managed, epsilon = 1e-12);
+        let allocation = Allocation::ManagedResidual { max_tilt: 1.0 };
+        assert_eq!(allocation.max_tilt(), Some(1.0));
+        // A zero action is the volatility-managed baseline; tilts move its shares.
+        let w = allocation.weights(&[0.0, 0.5, 1.0], &available, &window);
+        assert_abs_diff_eq!(w[0], managed / 2.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(w[1], 1.5 * managed / 2.0, epsilon = 1e-12);
+        assert_eq!(w[2], 0.0);
+        // A calm month doubles the exposure (the cap), which the limit of 1 then scales down.
+        let calm: Vec<f64> = days
+            .iter()
+            .enumerate()
+            .flat_map(|(d, r)| {
+                let r = if d >= 100 - SHORT_WINDOW {
+                    r / 10.0
+                } else {
+                    *r
+                };
+                [r, r]
+            })
+            .collect();
+        assert_eq!(volatility_managed_exposure(&calm, &[true; 2]), 2.0);
+        let rules = TradingRules {
+            max_gross_exposure: Some(1.0),
+            ..TradingRules::default()
+        };
+        let target = action_target(&rules, allocation, false, &[0.0; 2], &[true; 2], &calm);
+        assert_eq!(target, vec![0.5, 0.5]);
     }
 
     #[test]

@@ -81,6 +81,48 @@ fn significance(
         .collect()
 }
 
+/// The strategies of the stitched table (every row but the baselines') against the
+/// volatility-managed baseline with the same two tests as against equal weight: the rule a
+/// `managed_residual` agent starts from, which its learner must beat to have added anything.
+/// Empty where the table has no volatility-managed row.
+fn against_volatility_managed(rows: &[StitchedRow], trials: &Trials) -> String {
+    let Some(managed) = rows
+        .iter()
+        .find(|r| r.name == Baseline::VolatilityManaged.name())
+    else {
+        return String::new();
+    };
+    let mut out = String::from(
+        "\nAgainst the volatility-managed baseline (the zero action of a `managed_residual` \
+         agent), by the same two tests on the same days:\n\n\
+         | | Sharpe, less volatility-managed's | p vs volatility-managed | p vs \
+         volatility-managed, bootstrap |\n|---|---:|---:|---:|\n",
+    );
+    let strategies = rows
+        .iter()
+        .filter(|r| Baseline::from_name(&r.name).is_none());
+    for row in strategies {
+        let tests = row_significance(
+            &row.record,
+            Some(&managed.record),
+            trials,
+            &BootstrapSettings::default(),
+        );
+        let difference = match (row.record.metrics.sharpe, managed.record.metrics.sharpe) {
+            (Some(a), Some(b)) => format!("{:+.3}", a - b),
+            _ => "-".into(),
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {difference} | {} | {} |",
+            row.name,
+            probability(tests.p_closed_form),
+            probability(tests.p_bootstrap)
+        );
+    }
+    out
+}
+
 /// The Markdown report: the folds, the stitched table, the seeds' spread and every fold's
 /// test Sharpe ratios.
 pub fn markdown(outcome: &Outcome, title: &str) -> String {
@@ -173,6 +215,7 @@ pub fn markdown(outcome: &Outcome, title: &str) -> String {
         rows[0].record.days.len(),
         &trials,
     ));
+    out.push_str(&against_volatility_managed(&rows, &trials));
     let _ = writeln!(
         out,
         "\nEach seed alone (its checkpoint chosen on validation in every fold), stitched; mean \
