@@ -172,5 +172,26 @@ pub fn find_wrapped<T: std::error::Error + 'static>(error: &candle_core::Error) 
     }
 }
 
+/// A setting's number outside its range, as the check of a settings type finds it: the key a
+/// user writes in TOML, the value and what was expected. The config's validation reports it
+/// with the file or override it came from; the library's constructors as an
+/// [`Error::Argument`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{key}` = {value}: expected {expected}")]
+pub struct OutOfRange {
+    /// The key, dotted into its table: `reward.mean_variance.risk_aversion`.
+    pub key: &'static str,
+    /// The value given.
+    pub value: f64,
+    /// What the value should be.
+    pub expected: &'static str,
+}
+
+impl From<OutOfRange> for Error {
+    fn from(e: OutOfRange) -> Self {
+        Error::Argument(e.to_string())
+    }
+}
+
 /// The crate's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;

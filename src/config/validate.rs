@@ -3,10 +3,8 @@
 //! expected.
 
 use super::schema::{Algorithm, Config};
-use crate::env::portfolio::Reward;
 use crate::error::{Error, Result};
 use crate::market::file::parse_iso_date;
-use crate::market::trading::Allocation;
 use crate::policy::Spread;
 use crate::text::quote;
 
@@ -248,35 +246,9 @@ impl Config {
                 );
             }
         }
-        if let Some(max_tilt) = self.allocation.max_tilt() {
-            if !(max_tilt > 0.0 && max_tilt <= 100.0) {
-                let variant = match self.allocation {
-                    Allocation::ManagedResidual { .. } => "managed_residual",
-                    _ => "residual",
-                };
-                return fail(
-                    &format!("allocation.{variant}.max_tilt"),
-                    max_tilt.to_string(),
-                    "a number in (0, 100]",
-                );
-            }
-        }
-        if let Reward::DifferentialSharpe { eta } = self.reward {
-            if !(eta > 0.0 && eta <= 1.0) {
-                return fail(
-                    "reward.differential_sharpe.eta",
-                    eta.to_string(),
-                    "a number in (0, 1]",
-                );
-            }
-        }
-        if let Reward::MeanVariance { risk_aversion } = self.reward {
-            if !(0.0..=1000.0).contains(&risk_aversion) {
-                return fail(
-                    "reward.mean_variance.risk_aversion",
-                    risk_aversion.to_string(),
-                    "a number in [0, 1000]",
-                );
+        for check in [self.allocation.check(), self.reward.check()] {
+            if let Err(e) = check {
+                return fail(e.key, e.value.to_string(), e.expected);
             }
         }
         if self.lstm_units.is_empty()

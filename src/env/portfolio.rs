@@ -154,28 +154,8 @@ impl Portfolio {
             )));
         }
         settings.trading.validate()?;
-        if let Some(max_tilt) = settings.allocation.max_tilt() {
-            if !(max_tilt > 0.0 && max_tilt <= 100.0) {
-                return Err(Error::Argument(format!(
-                    "residual allocation with a largest tilt of {max_tilt}: expected a number \
-                     in (0, 100]"
-                )));
-            }
-        }
-        if let Reward::DifferentialSharpe { eta } = settings.reward {
-            if !(eta > 0.0 && eta <= 1.0) {
-                return Err(Error::Argument(format!(
-                    "differential Sharpe rate {eta}: expected a number in (0, 1]"
-                )));
-            }
-        }
-        if let Reward::MeanVariance { risk_aversion } = settings.reward {
-            if !(0.0..=1000.0).contains(&risk_aversion) {
-                return Err(Error::Argument(format!(
-                    "mean-variance risk aversion {risk_aversion}: expected a number in [0, 1000]"
-                )));
-            }
-        }
+        settings.allocation.check()?;
+        settings.reward.check()?;
         if settings.max_episode_steps == Some(0) {
             return Err(Error::Argument(
                 "maximum episode length 0: expected at least 1 step".into(),
@@ -667,14 +647,14 @@ mod tests {
             reward: Reward::DifferentialSharpe { eta: 0.0 },
             ..base
         };
-        assert!(bad(eta, 120).contains("differential Sharpe rate 0"));
+        assert!(bad(eta, 120).contains("`reward.differential_sharpe.eta` = 0: expected"));
         let averse = PortfolioSettings {
             reward: Reward::MeanVariance {
                 risk_aversion: -1.0,
             },
             ..base
         };
-        assert!(bad(averse, 120).contains("risk aversion -1: expected a number in [0, 1000]"));
+        assert!(bad(averse, 120).contains("risk_aversion` = -1: expected a number in [0, 1000]"));
         let zero = PortfolioSettings {
             max_episode_steps: Some(0),
             ..base

@@ -21,7 +21,7 @@
 //! comparison of baselines fair: buy-and-hold trades once and then never pays again, while an
 //! equal-weight portfolio rebalanced daily pays for undoing each day's drift.
 
-use crate::error::{Error, Result};
+use crate::error::{Error, OutOfRange, Result};
 use crate::text::quote;
 use serde::{Deserialize, Serialize};
 
@@ -199,13 +199,22 @@ impl Allocation {
         }
     }
 
-    /// The largest tilt of a residual allocation; `None` for a direct one.
-    pub fn max_tilt(&self) -> Option<f64> {
-        match *self {
-            Allocation::Direct => None,
-            Allocation::Residual { max_tilt } | Allocation::ManagedResidual { max_tilt } => {
-                Some(max_tilt)
+    /// Checks a residual allocation's largest tilt against its range, (0, 100].
+    pub fn check(&self) -> std::result::Result<(), OutOfRange> {
+        let (key, max_tilt) = match *self {
+            Allocation::Direct => return Ok(()),
+            Allocation::Residual { max_tilt } => ("allocation.residual.max_tilt", max_tilt),
+            Allocation::ManagedResidual { max_tilt } => {
+                ("allocation.managed_residual.max_tilt", max_tilt)
             }
+        };
+        match max_tilt > 0.0 && max_tilt <= 100.0 {
+            true => Ok(()),
+            false => Err(OutOfRange {
+                key,
+                value: max_tilt,
+                expected: "a number in (0, 100]",
+            }),
         }
     }
 }
@@ -635,7 +644,14 @@ mod tests {
         let exposure = volatility_managed_exposure(&window, &available);
         assert_abs_diff_eq!(exposure, managed, epsilon = 1e-12);
         let allocation = Allocation::ManagedResidual { max_tilt: 1.0 };
-        assert_eq!(allocation.max_tilt(), Some(1.0));
+        assert_eq!(allocation.check(), Ok(()));
+        let e = Allocation::ManagedResidual { max_tilt: 0.0 }
+            .check()
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "`allocation.managed_residual.max_tilt` = 0: expected a number in (0, 100]"
+        );
         // A zero action is the volatility-managed baseline; tilts move its shares.
         let w = allocation.weights(&[0.0, 0.5, 1.0], &available, &window);
         assert_abs_diff_eq!(w[0], managed / 2.0, epsilon = 1e-12);

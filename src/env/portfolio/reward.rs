@@ -1,6 +1,7 @@
 //! The rewards of the portfolio game: how a day's net portfolio return becomes the agent's
 //! reward (docs/reference.md section 3), and the state each reward keeps within an episode.
 
+use crate::error::OutOfRange;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -65,6 +66,26 @@ pub struct RewardTracker {
 }
 
 impl Reward {
+    /// Checks the reward's parameter against its range: `eta` in (0, 1], `risk_aversion` in
+    /// [0, 1000].
+    pub fn check(self) -> Result<(), OutOfRange> {
+        match self {
+            Reward::DifferentialSharpe { eta } if !(eta > 0.0 && eta <= 1.0) => Err(OutOfRange {
+                key: "reward.differential_sharpe.eta",
+                value: eta,
+                expected: "a number in (0, 1]",
+            }),
+            Reward::MeanVariance { risk_aversion } if !(0.0..=1000.0).contains(&risk_aversion) => {
+                Err(OutOfRange {
+                    key: "reward.mean_variance.risk_aversion",
+                    value: risk_aversion,
+                    expected: "a number in [0, 1000]",
+                })
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// Whether the reward compares the portfolio with the equal-weight benchmark (whose
     /// return [`RewardTracker::push`] then needs).
     pub fn needs_benchmark(self) -> bool {
