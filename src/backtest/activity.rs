@@ -347,6 +347,7 @@ impl ActivitySums {
     pub fn summary(&self) -> Activity {
         let weight_sd = self.weight_sd();
         let static_r2 = self.static_r2();
+        let (exposure_mean, exposure_sd) = self.exposure().unzip();
         Activity {
             days: self.days,
             static_r2,
@@ -355,8 +356,8 @@ impl ActivitySums {
                 .then(|| weight_sd.iter().sum::<f64>() / weight_sd.len() as f64),
             max_weight_sd: weight_sd.iter().copied().reduce(f64::max),
             weight_sd,
-            exposure_mean: self.exposure().map(|(mean, _)| mean),
-            exposure_sd: self.exposure().map(|(_, sd)| sd),
+            exposure_mean,
+            exposure_sd,
             saturated_share: self.saturated_share(),
         }
     }
