@@ -4,8 +4,9 @@
 # Usage: scripts/same_results.sh OLD_A2C_BINARY NEW_A2C_BINARY [WORK_DIR]
 # Runs: book (20 episodes), a2c (40k steps) and its resume to 60k, a3c with one worker, the
 # trading game with the book learner and with A2C, a 50-episode eval and a backtest. Compared:
-# every file, with wall_seconds columns removed from CSVs and elapsed seconds from resume
-# files; images are left out.
+# every file, with wall_seconds columns removed from CSVs, elapsed seconds from resume files,
+# run ids from JSON and safetensors headers and TensorBoard event names from the manifests;
+# images are left out.
 set -euo pipefail
 old=${1:?usage: scripts/same_results.sh OLD NEW [WORK_DIR]}
 new=${2:?usage: scripts/same_results.sh OLD NEW [WORK_DIR]}
@@ -39,6 +40,8 @@ def scrub(o):
         return [scrub(x) for x in o]
     return o
 
+LIST = ".a2c-files.json"  # the manifest of what a2c wrote in a folder
+
 def content(path):
     data = open(path, "rb").read()
     if path.endswith(".csv"):
@@ -47,14 +50,21 @@ def content(path):
             i = rows[0].index("wall_seconds")
             rows = [r[:i] + r[i + 1:] for r in rows]
         return rows
-    if path.endswith(".json"):
+    if path.endswith(".json") and os.path.basename(path) != LIST:
         return scrub(json.loads(data))
-    if os.path.basename(path) == "resume.safetensors":
+    if os.path.basename(path) == LIST:
+        # The TensorBoard events' names carry the wall time.
+        listed = json.loads(data)
+        listed["files"] = [f for f in listed["files"] if not f.startswith("tb/events.out.tfevents.")]
+        return listed
+    if path.endswith(".safetensors"):
         n = struct.unpack("<Q", data[:8])[0]
         header, body = json.loads(data[8:8 + n]), data[8 + n:]
         tensors = {}
         for k, v in header.items():
             if k == "__metadata__":
+                # The run id, drawn afresh by every run.
+                tensors[k] = {m: x for m, x in v.items() if m != "a2c_run_id"}
                 continue
             s, e = v["data_offsets"]
             chunk = body[s:e]

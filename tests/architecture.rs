@@ -1,6 +1,8 @@
-//! The layout rules of `docs/architecture.md`, checked on the sources: no two modules import
-//! each other (directly or through others), and no source file holds more than 500 lines
-//! outside its test module.
+//! The layout rules of `docs/architecture.md`, checked on the sources of the library and of
+//! the Python package's native crate (`python/src`): no two modules import each other
+//! (directly or through others), the library's top-level modules use only their own layer and
+//! those below it (the table of layers in `docs/architecture.md`), and no source file holds
+//! more than 500 lines outside its test module.
 //!
 //! Imports are read from the text: every `crate::a::b` path and every `super::` path outside
 //! comments and `#[cfg(test)]` modules. That is what a reader follows, and it is enough here
@@ -126,10 +128,15 @@ fn sibling_dependencies(src: &Path) -> BTreeMap<Vec<String>, BTreeSet<Vec<String
     deps
 }
 
-#[test]
-fn no_two_modules_import_each_other() {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let deps = sibling_dependencies(&src);
+/// The source folders the rules cover: the library's and the Python package's.
+fn source_roots() -> Vec<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    vec![root.join("src"), root.join("python").join("src")]
+}
+
+/// The circles among the sibling modules of the sources under `src`.
+fn import_circles(src: &Path) -> Vec<String> {
+    let deps = sibling_dependencies(src);
     let reaches = |from: &Vec<String>, goal: &Vec<String>| {
         let mut seen = BTreeSet::new();
         let mut stack = vec![from.clone()];
@@ -153,16 +160,110 @@ fn no_two_modules_import_each_other() {
             }
         }
     }
-    assert!(circles.is_empty(), "import circles: {circles:?}");
-    // The check sees the imports it should: the drivers use the learners.
+    circles
+}
+
+#[test]
+fn no_two_modules_import_each_other() {
+    for src in source_roots() {
+        let circles = import_circles(&src);
+        assert!(
+            circles.is_empty(),
+            "{}: import circles: {circles:?}",
+            src.display()
+        );
+    }
+    // The check sees the imports it should: the drivers use the learners, and the Python
+    // package's agent its bridge.
+    let deps = sibling_dependencies(&source_roots()[0]);
     assert!(deps[&vec!["run".to_string()]].contains(&vec!["algo".to_string()]));
+    let deps = sibling_dependencies(&source_roots()[1]);
+    assert!(deps[&vec!["agent".to_string()]].contains(&vec!["bridge".to_string()]));
+}
+
+/// The layers of `docs/architecture.md`'s table, lowest first: each the top-level modules
+/// its row names in backticks.
+fn documented_layers() -> Vec<(String, Vec<String>)> {
+    let doc = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/architecture.md");
+    let text = std::fs::read_to_string(doc).unwrap();
+    let table = text
+        .split("## Layers")
+        .nth(1)
+        .expect("docs/architecture.md has a section \"Layers\"");
+    let mut layers = Vec::new();
+    let rows = table
+        .lines()
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'));
+    for row in rows.skip(2) {
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        let (layer, modules) = (cells[1], cells[2]);
+        // The Python package is a crate of its own, outside the library's layers.
+        if modules.contains("python/") {
+            continue;
+        }
+        let names = modules
+            .split('`')
+            .skip(1)
+            .step_by(2)
+            .map(str::to_string)
+            .collect();
+        layers.push((layer.to_string(), names));
+    }
+    layers
+}
+
+#[test]
+fn top_level_modules_use_only_their_layer_and_the_layers_below() {
+    let src = &source_roots()[0];
+    let layers = documented_layers();
+    let layer_of = |module: &str| {
+        layers
+            .iter()
+            .position(|(_, ms)| ms.iter().any(|m| m == module))
+    };
+    let mut undocumented = BTreeSet::new();
+    let mut upward = Vec::new();
+    for (from, targets) in sibling_dependencies(src) {
+        if from.len() != 1 {
+            continue;
+        }
+        for to in targets {
+            match (layer_of(&from[0]), layer_of(&to[0])) {
+                (Some(a), Some(b)) if b > a => upward.push(format!(
+                    "{} ({}) uses {} ({})",
+                    from[0], layers[a].0, to[0], layers[b].0
+                )),
+                (Some(_), Some(_)) => {}
+                (a, b) => {
+                    if a.is_none() {
+                        undocumented.insert(from[0].clone());
+                    }
+                    if b.is_none() {
+                        undocumented.insert(to[0].clone());
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        undocumented.is_empty(),
+        "modules missing from the table of layers in docs/architecture.md: {undocumented:?}"
+    );
+    assert!(
+        upward.is_empty(),
+        "modules that use a layer above theirs: {upward:?}"
+    );
+    // The table is read: the base layer holds the error type, the command line is on top.
+    assert_eq!(layer_of("error"), Some(0));
+    assert_eq!(layer_of("cli"), Some(layers.len() - 1));
 }
 
 #[test]
 fn no_source_file_is_over_500_lines_outside_its_tests() {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let long: Vec<String> = sources(&src)
-        .into_iter()
+    let long: Vec<String> = source_roots()
+        .iter()
+        .flat_map(|src| sources(src))
         .filter_map(|file| {
             let text = std::fs::read_to_string(&file).unwrap();
             let lines = text

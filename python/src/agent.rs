@@ -3,77 +3,37 @@
 //! on the built-in Pendulum or on a bridged Gymnasium environment, saved as the command line's
 //! run folders.
 
-use crate::bridge::{check_action_bounds, Failure, GymEnv, GymVectorEnv};
-use a2c::algo::{A2cLearner, PpoLearner};
+mod details;
+mod errors;
+mod folder;
+mod training;
+mod weights;
+
+pub use details::GymnasiumDetails;
+
+use crate::bridge::{Failure, GymEnv, GymVectorEnv};
 use a2c::config::{Algorithm, Config};
-use a2c::env::{Env, EnvSpec, VecEnv, VectorEnv};
+use a2c::env::{EnvSpec, VecEnv};
 use a2c::export::{encode, mlp_policy, ActionBox};
 use a2c::files::write_atomic;
 use a2c::policy::{ActorCritic, MlpActorCritic};
-use a2c::records::{evals_csv, scores_csv};
-use a2c::run::checkpoint::{self, GameDetails, Metadata, TrainingProgress, GYMNASIUM_FORMAT};
-use a2c::run::drive::{
-    Event, LearnerState, OnPolicyRun, ResumeState, RolloutLearner, Snapshot, SnapshotKind,
-    TrainingOutcome,
-};
-use a2c::run::folder::{create_run_folder, write_run_config};
-use a2c::run::pendulum::{PendulumCheckpoint, PendulumDetails};
-use a2c::run::resume::{self, RESUME_FILE};
+use a2c::run::checkpoint::GameDetails;
+use a2c::run::drive::{Event, ResumeState, Snapshot};
 use a2c::run::tb_log::TensorBoardLog;
-use a2c::run::{evaluate, new_mlp_model, Scoreboard};
+use a2c::run::{evaluate, Scoreboard};
 use a2c::Error;
-use candle_core::Tensor;
-use indicatif::{ProgressBar, ProgressStyle};
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadonlyArrayDyn};
+use errors::{config_of, key_value, python_wording, setting_error, to_python};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
-
-/// The part of a checkpoint's metadata that describes a Gymnasium environment.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct GymnasiumDetails {
-    /// The environment's id (`env.spec.id`), or its class name.
-    pub env_id: String,
-    /// Length of an observation.
-    pub observation_size: usize,
-    /// Lower bound of each action coordinate (the policy acts in `[-1, 1]`, mapped to these).
-    pub action_low: Vec<f64>,
-    /// Upper bound of each action coordinate.
-    pub action_high: Vec<f64>,
-}
-
-impl GameDetails for GymnasiumDetails {
-    type Model = MlpActorCritic;
-    const FORMAT: &'static str = GYMNASIUM_FORMAT;
-
-    fn check(&self, _config: &Config) -> Result<(), String> {
-        if self.action_low.len() != self.action_high.len() || self.action_low.is_empty() {
-            return Err("action_low and action_high must have the same, non-zero length".into());
-        }
-        if self.observation_size == 0 {
-            return Err("observation_size must be at least 1".into());
-        }
-        check_action_bounds(&self.action_low, &self.action_high)
-    }
-
-    fn empty_model(&self, config: &Config) -> a2c::Result<MlpActorCritic> {
-        new_mlp_model(self.observation_size, self.action_low.len(), 1.0, config)
-    }
-}
-
-/// The best-evaluated weights of a run, and its progress when they were evaluated.
-type Best = (MlpActorCritic, TrainingProgress);
-
-/// How often, at most, training on the built-in Pendulum (which runs no Python) asks Python
-/// whether a signal arrived: Ctrl-C stops it within this and one update.
-const SIGNAL_CHECK_INTERVAL: Duration = Duration::from_millis(50);
+use std::time::Instant;
+use training::{new_progress_bar, train_on, Best, Course, Watch};
 
 /// Which environment an agent learns on.
 #[derive(Debug, Clone)]
@@ -103,154 +63,6 @@ pub struct Agent {
     /// The TensorBoard log of the last `learn` that wrote one, and its folder: a continuing
     /// `learn` into the same folder appends to it.
     tensorboard: Option<(PathBuf, TensorBoardLog)>,
-}
-
-/// The Python exception for `error`: the environment's own exception where it raised one.
-fn to_python(error: Error, failure: &Failure) -> PyErr {
-    if let Some(raised) = failure.take() {
-        return raised;
-    }
-    match error {
-        Error::Config { message, .. } => PyValueError::new_err(message),
-        Error::Environment { .. } | Error::Argument(_) | Error::BadFile { .. } => {
-            PyValueError::new_err(error.to_string())
-        }
-        other => PyRuntimeError::new_err(other.to_string()),
-    }
-}
-
-/// A message of the run folder's rules, worded for `save`: its `dir` and `overwrite=True`
-/// where the command line's says `--out DIR` and `--overwrite`.
-fn python_wording(message: &str) -> String {
-    let message = message.strip_prefix("--out ").unwrap_or(message);
-    message
-        .replace("add --overwrite", "pass overwrite=True")
-        .replace("--overwrite", "overwrite=True")
-}
-
-/// A config error for `assignment` as the Python keyword argument it came from.
-fn setting_error(assignment: &str, error: Error) -> PyErr {
-    match error {
-        Error::Config { message, .. } => {
-            PyValueError::new_err(format!("setting {assignment}: {message}"))
-        }
-        other => PyValueError::new_err(other.to_string()),
-    }
-}
-
-/// `preset` with the `key=value` `settings` applied in order, each checked as `--set` is.
-fn config_of(preset: &str, settings: &[String]) -> PyResult<Config> {
-    let mut config =
-        Config::preset(preset).map_err(|e| PyValueError::new_err(format!("preset: {e}")))?;
-    for assignment in settings {
-        config = config
-            .apply_override(assignment)
-            .map_err(|e| setting_error(assignment, e))?;
-    }
-    match config.algorithm {
-        Algorithm::A2c | Algorithm::Ppo => Ok(config),
-        other => Err(PyValueError::new_err(format!(
-            "algorithm \"{}\": the Python package trains with \"a2c\" or \"ppo\" (the book \
-             learner and A3C run from the command line, `a2c train pendulum --preset {}`)",
-            key_value(other),
-            key_value(other)
-        ))),
-    }
-}
-
-/// `algorithm` as the config's `algorithm` key and the preset names spell it (`"a3c"`).
-fn key_value(algorithm: Algorithm) -> String {
-    algorithm.name().to_lowercase()
-}
-
-/// A progress bar over `total` steps (hidden unless `show`).
-fn new_progress_bar(total: u64, show: bool) -> ProgressBar {
-    if !show {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(total);
-    let style = ProgressStyle::with_template(
-        "{bar:30} {human_pos}/{human_len} steps, {per_sec}, eta {eta} {msg}",
-    )
-    .expect("the template is valid");
-    bar.set_style(style);
-    bar
-}
-
-/// What one `learn` gives back: the trained model, the outcome, the best-evaluated weights
-/// and the state a later `learn` continues from.
-type Trained = (MlpActorCritic, TrainingOutcome, Option<Best>, ResumeState);
-
-/// How a `learn` runs besides its config: where it starts and what it tells Python.
-struct Course<'a> {
-    /// The state of the run it continues, if it continues one.
-    carry: Option<ResumeState>,
-    /// Set to stop the run after the update in progress.
-    stop: Arc<AtomicBool>,
-    /// Called with every regular checkpoint's model, steps and records (the live agent).
-    live: &'a mut (dyn FnMut(&Snapshot<'_, MlpActorCritic>) -> a2c::Result<()> + Send),
-}
-
-/// Trains `model` with `config`'s on-policy learner on `envs`, evaluating (where the config
-/// asks) on environments from `make_eval_env`, continuing `course.carry` where given.
-fn train_on<E: Env, V: VectorEnv>(
-    envs: V,
-    make_eval_env: impl Fn() -> E,
-    model: MlpActorCritic,
-    config: &Config,
-    observer: &mut dyn FnMut(Event<'_>) -> a2c::Result<()>,
-    course: Course<'_>,
-) -> a2c::Result<Trained> {
-    let mut best = None;
-    let live = course.live;
-    let mut saver = |snapshot: &Snapshot<'_, MlpActorCritic>| -> a2c::Result<()> {
-        match snapshot.kind {
-            SnapshotKind::BestEvaluation => {
-                let progress = TrainingProgress::of(snapshot.board, snapshot.steps);
-                best = Some((snapshot.model.deep_copy()?, progress));
-                Ok(())
-            }
-            SnapshotKind::Checkpoint => live(snapshot),
-        }
-    };
-    let (model, outcome, carried) = match config.algorithm {
-        Algorithm::Ppo => run_with::<E, PpoLearner<_>, V>(
-            envs,
-            make_eval_env,
-            model,
-            config,
-            course.carry,
-            course.stop,
-        )?
-        .run_carrying(observer, &mut saver)?,
-        _ => run_with::<E, A2cLearner<_>, V>(
-            envs,
-            make_eval_env,
-            model,
-            config,
-            course.carry,
-            course.stop,
-        )?
-        .run_carrying(observer, &mut saver)?,
-    };
-    Ok((model, outcome, best, carried))
-}
-
-/// The on-policy run of learner `L`: fresh, or continuing `carry`; stopped by `stop`.
-fn run_with<E: Env, L: RolloutLearner<MlpActorCritic>, V: VectorEnv>(
-    envs: V,
-    make_eval_env: impl Fn() -> E,
-    model: MlpActorCritic,
-    config: &Config,
-    carry: Option<ResumeState>,
-    stop: Arc<AtomicBool>,
-) -> a2c::Result<OnPolicyRun<E, MlpActorCritic, L, V>> {
-    let run = match carry {
-        None => OnPolicyRun::with_envs(envs, make_eval_env, model, config),
-        Some(state) => OnPolicyRun::continuing(envs, make_eval_env, model, config, state)
-            .map_err(|message| Error::Argument(format!("cannot continue the run: {message}")))?,
-    };
-    Ok(run.stopping_when(stop))
 }
 
 #[pymethods]
@@ -366,7 +178,7 @@ impl Agent {
             // A regular checkpoint after every rollout: the snapshot the live agent takes.
             config.checkpoint_every_steps = (config.n_envs * config.n_steps) as u64;
         }
-        let mut tb_log = match tensorboard {
+        let tb_log = match tensorboard {
             None => None,
             Some(dir) => {
                 let kept = slf.borrow_mut(py).tensorboard.take();
@@ -380,51 +192,18 @@ impl Agent {
                 }
             }
         };
-        let bar = new_progress_bar(total_timesteps, progress_bar);
-        let watch = failure.clone();
         let stop = Arc::new(AtomicBool::new(false));
-        let stop_flag = stop.clone();
-        let mut signals_checked = Instant::now();
-        let mut observer = |event: Event<'_>| -> a2c::Result<()> {
-            // Python's handler of Ctrl-C (KeyboardInterrupt) runs only when asked; the
-            // Gymnasium bridge asks at every step, the built-in Pendulum's loop asks here.
-            if signals_checked.elapsed() >= SIGNAL_CHECK_INTERVAL {
-                signals_checked = Instant::now();
-                if let Err(raised) = Python::attach(|py| py.check_signals()) {
-                    watch.record(raised);
-                    return Err(Error::Interrupted);
-                }
-            }
-            if let Some((_, log)) = tb_log.as_mut() {
-                log.log(&event)?;
-            }
-            match event {
-                Event::Step(report) => {
-                    bar.set_position(report.steps.saturating_sub(start).min(total_timesteps));
-                    if let Some(check) = &should_stop {
-                        let asked = Python::attach(|py| check.bind(py).call0()?.is_truthy());
-                        match asked {
-                            Ok(true) => stop_flag.store(true, Ordering::SeqCst),
-                            Ok(false) => {}
-                            Err(raised) => {
-                                watch.record(raised);
-                            }
-                        }
-                    }
-                }
-                Event::Episode(record) => {
-                    bar.set_message(format!("mean score {:.1}", record.rolling_mean))
-                }
-                _ => {}
-            }
-            match watch.happened() {
-                true => Err(Error::Environment {
-                    step: bar.position(),
-                    message: "a Python call during training failed".into(),
-                }),
-                false => Ok(()),
-            }
+        let mut watch = Watch {
+            bar: new_progress_bar(total_timesteps, progress_bar),
+            start,
+            total: total_timesteps,
+            tb_log,
+            should_stop,
+            stop: stop.clone(),
+            failure: failure.clone(),
+            signals_checked: Instant::now(),
         };
+        let mut observer = |event: Event<'_>| watch.observe(event);
         let agent = slf.clone_ref(py);
         let mut update_live = |snapshot: &Snapshot<'_, MlpActorCritic>| -> a2c::Result<()> {
             if !live {
@@ -482,9 +261,9 @@ impl Agent {
                 ))
             }
         };
-        bar.finish_and_clear();
+        watch.bar.finish_and_clear();
         let mut this = slf.borrow_mut(py);
-        if let Some((dir, mut log)) = tb_log {
+        if let Some((dir, mut log)) = watch.tb_log {
             log.flush()
                 .map_err(|e| PyValueError::new_err(e.to_string()))?;
             this.tensorboard = Some((dir, log));
@@ -580,108 +359,19 @@ impl Agent {
     /// continuing `learn` starts from.
     #[staticmethod]
     fn load(dir: PathBuf) -> PyResult<Self> {
-        let bad = |e: Error| PyValueError::new_err(e.to_string());
-        let (mut agent, steps) = if checkpoint::format(&dir).as_deref() == Some(GYMNASIUM_FORMAT) {
-            let saved: checkpoint::Checkpoint<GymnasiumDetails> =
-                checkpoint::load(&dir).map_err(bad)?;
-            let config = saved.metadata.config.clone();
-            let environment = Environment::Gymnasium(saved.metadata.details.clone());
-            let steps = saved.metadata.progress.steps;
-            (Self::with_model(config, environment, saved.model), steps)
-        } else {
-            let saved: PendulumCheckpoint = a2c::run::pendulum::load(&dir).map_err(bad)?;
-            let config = saved.metadata.config.clone();
-            let steps = saved.metadata.progress.steps;
-            (
-                Self::with_model(config, Environment::Pendulum, saved.model),
-                steps,
-            )
-        };
-        agent.steps = steps;
-        let resume_file = dir.join(RESUME_FILE);
-        if resume_file.exists() {
-            let (_, state) = resume::load(&resume_file).map_err(bad)?;
-            // The resume file of a run continued by `a2c resume` holds its environments; only
-            // the one `save` writes (environments left out) is continued here.
-            let carried = matches!(
-                &state.learner,
-                LearnerState::OnPolicy { collector, .. } if collector.envs.is_empty()
-            );
-            if carried && state.steps == steps {
-                agent.carry = Some(state);
-            }
-        }
-        Ok(agent)
+        Self::read_folder(&dir).map_err(|e| PyValueError::new_err(e.to_string()))
     }
 
     /// The network's weights, by their checkpoint names, as float64 arrays.
     fn parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let dict = PyDict::new(py);
-        for (name, var) in self.model.named_vars() {
-            let shape = var.dims().to_vec();
-            let values: Vec<f64> = var
-                .as_tensor()
-                .flatten_all()
-                .and_then(|t| t.to_dtype(candle_core::DType::F64))
-                .and_then(|t| t.to_vec1())
-                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-            let array = PyArray1::from_vec(py, values).reshape(shape)?;
-            dict.set_item(name, array)?;
-        }
-        Ok(dict)
+        weights::arrays(&self.model, py)
     }
 
     /// Sets the network's weights from `parameters` (name to array, as `parameters` gives):
     /// every name must be one of the network's and every array of its shape; with `exact`,
     /// every weight must be given.
     fn set_parameters(&mut self, parameters: Bound<'_, PyDict>, exact: bool) -> PyResult<()> {
-        let vars = self.model.named_vars();
-        let mut updates = Vec::new();
-        for (key, value) in parameters.iter() {
-            let name: String = key.extract()?;
-            let Some((_, var)) = vars.iter().find(|(n, _)| *n == name) else {
-                let names: Vec<&str> = vars.iter().map(|(n, _)| n.as_str()).collect();
-                return Err(PyValueError::new_err(format!(
-                    "no weight {name:?} in the network (it has {})",
-                    names.join(", ")
-                )));
-            };
-            let numpy = py_numpy(&value)?;
-            let array: PyReadonlyArrayDyn<'_, f64> = numpy.extract()?;
-            let array = array.as_array();
-            if array.shape() != var.dims() {
-                return Err(PyValueError::new_err(format!(
-                    "weight {name:?} has shape {:?}, given {:?}",
-                    var.dims(),
-                    array.shape()
-                )));
-            }
-            let values: Vec<f64> = array.iter().copied().collect();
-            if let Some(bad) = values.iter().find(|v| !v.is_finite()) {
-                return Err(PyValueError::new_err(format!(
-                    "weight {name:?} holds {bad}, not a finite number"
-                )));
-            }
-            updates.push((var.clone(), values));
-        }
-        if exact && updates.len() != vars.len() {
-            let missing: Vec<&str> = vars
-                .iter()
-                .map(|(n, _)| n.as_str())
-                .filter(|n| !parameters.contains(*n).unwrap_or(false))
-                .collect();
-            return Err(PyValueError::new_err(format!(
-                "weights missing: {} (pass exact_match=False to set some)",
-                missing.join(", ")
-            )));
-        }
-        for (var, values) in updates {
-            Tensor::from_vec(values, var.dims(), var.device())
-                .and_then(|t| t.to_dtype(var.dtype()))
-                .and_then(|t| var.set(&t))
-                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-        }
-        Ok(())
+        weights::set(&self.model, &parameters, exact)
     }
 
     /// The config as TOML (every setting).
@@ -797,87 +487,4 @@ impl Agent {
             model,
         }
     }
-
-    /// Writes the run folder `dir` (see `save`), holding its lock throughout.
-    fn write_folder(&self, dir: &Path, overwrite: bool) -> a2c::Result<()> {
-        let folder = create_run_folder(Some(dir), "", overwrite)?;
-        let dir = folder.dir.as_path();
-        let progress = TrainingProgress::of(&self.board, self.steps);
-        match &self.environment {
-            Environment::Pendulum => {
-                write_run_config(dir, &self.config, "pendulum")?;
-                let details = PendulumDetails::of(&EnvSpec::pendulum_from(&self.config));
-                self.write_checkpoints(dir, details, progress)?;
-            }
-            Environment::Gymnasium(details) => {
-                let header = format!(
-                    "# The full config of an agent trained in Python on {}; `a2c.load` reads \
-                     the folder back.\n",
-                    details.env_id
-                );
-                let text = format!("{header}{}", self.config.to_toml());
-                write_atomic(&dir.join("config.toml"), text.as_bytes())?;
-                self.write_checkpoints(dir, details.clone(), progress)?;
-            }
-        }
-        write_atomic(
-            &dir.join("scores.csv"),
-            scores_csv(&self.board.records).as_bytes(),
-        )?;
-        write_atomic(
-            &dir.join("evals.csv"),
-            evals_csv(&self.board.evals).as_bytes(),
-        )?;
-        let title = format!(
-            "{}, {}, seed {}",
-            self.env_id(),
-            self.config.algorithm.name(),
-            self.config.seed
-        );
-        a2c::report::plot::learning_curve(
-            &self.board.records,
-            &self.board.evals,
-            None,
-            None,
-            self.config.reward_scale,
-            &title,
-            &dir.join("learning_curve.png"),
-        )
-    }
-
-    fn write_checkpoints<D: GameDetails<Model = MlpActorCritic>>(
-        &self,
-        dir: &Path,
-        details: D,
-        progress: TrainingProgress,
-    ) -> a2c::Result<()> {
-        // One id for the folder's files, so that readers refuse weights copied from another.
-        let run_id = Some(a2c::run::resume::new_run_id());
-        let metadata = Metadata {
-            run_id: run_id.clone(),
-            ..Metadata::new(details.clone(), &self.config, progress)
-        };
-        checkpoint::save(dir, checkpoint::LATEST, &self.model, &metadata)?;
-        if let Some(carry) = &self.carry {
-            let state = ResumeState {
-                run_id: run_id.clone(),
-                ..carry.clone()
-            };
-            resume::save(&dir.join(RESUME_FILE), &self.model, &state)?;
-        }
-        if let Some((model, progress)) = &self.best {
-            let metadata = Metadata {
-                run_id,
-                ..Metadata::new(details, &self.config, progress.clone())
-            };
-            checkpoint::save(dir, checkpoint::BEST, model, &metadata)?;
-        }
-        Ok(())
-    }
-}
-
-/// `value` as a contiguous float64 numpy array.
-fn py_numpy<'py>(value: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-    let numpy = value.py().import("numpy")?;
-    numpy.call_method1("ascontiguousarray", (value, "float64"))
 }

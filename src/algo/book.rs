@@ -24,7 +24,7 @@ use crate::algo::shared::{
 };
 use crate::policy::gaussian::{actor_loss_and_derivatives, critic_mse, critic_mse_gradient};
 use crate::policy::{
-    actor_loss, critic_loss, values_of, ActorCritic, Heads, LogDensity, MlpActorCritic, Tape,
+    actor_loss, critic_loss, values_of, ActorCritic, Heads, LogDensity, MlpActorCritic, Tape, Tapes,
 };
 use candle_core::{Result, Tensor};
 use rand::Rng;
@@ -145,7 +145,7 @@ pub struct BookLearner<M = MlpActorCritic> {
     settings: BookSettings,
 }
 
-impl<M: ActorCritic> BookLearner<M> {
+impl<M: ActorCritic + Tapes> BookLearner<M> {
     /// A learner for `model` with `settings` and optimisers with `optimization`.
     pub fn new(model: M, settings: BookSettings, optimization: &OptimizationSettings) -> Self {
         Self {

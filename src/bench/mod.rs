@@ -25,7 +25,7 @@ use crate::error::Result;
 use crate::nn::matmul::{matmul, View, ViewMut};
 use crate::policy::gaussian::{actor_loss_and_derivatives, critic_mse_gradient};
 use crate::policy::ActorCritic;
-use crate::policy::{actor_loss, critic_loss, Heads, LstmActorCritic};
+use crate::policy::{actor_loss, critic_loss, Heads, LstmActorCritic, Tapes};
 use crate::run::{self, EnvSpec};
 use rand::Rng;
 use rand::SeedableRng;

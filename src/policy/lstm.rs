@@ -19,7 +19,7 @@
 
 use super::layers::{named_vars_of, MIN_VARIANCE};
 use super::model::ActorCritic;
-use super::tape::{Heads, LstmTape, LstmTapeLayers};
+use super::tape::{Heads, LstmTape, LstmTapeLayers, Tapes};
 use super::tensors::{rows_tensor, values_of};
 use crate::market::features::{self, Feature};
 use crate::nn::{summary, Activation, Dense, Lstm, LstmOutput, SummaryRow};
@@ -306,13 +306,6 @@ impl ActorCritic for LstmActorCritic {
         Ok((mean, variance, self.head_value(&features)?))
     }
 
-    fn lstm_tape(&self, rows: &[f64], heads: Heads) -> Result<Option<LstmTape<'_>>> {
-        match self.tape_layers() {
-            Some(layers) => LstmTape::record(layers, rows, heads),
-            None => Ok(None),
-        }
-    }
-
     /// On the tape's kernels where the model has a tape (the graph's numbers to the bit).
     fn distribution(&self, observation: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
         let Some(tape) = self.lstm_tape(observation, Heads::Actor)? else {
@@ -396,6 +389,15 @@ impl ActorCritic for LstmActorCritic {
             summary("actor head", &actor),
             summary("critic head", &critic)
         )
+    }
+}
+
+impl Tapes for LstmActorCritic {
+    fn lstm_tape(&self, rows: &[f64], heads: Heads) -> Result<Option<LstmTape<'_>>> {
+        match self.tape_layers() {
+            Some(layers) => LstmTape::record(layers, rows, heads),
+            None => Ok(None),
+        }
     }
 }
 

@@ -7,7 +7,7 @@ mod summary;
 
 use super::layers::{named_vars_of, MIN_VARIANCE, SDE_MIN_VARIANCE};
 use super::model::{ActorCritic, Basis};
-use super::tape::{self, Tape, TapeLayers};
+use super::tape::{self, Tape, TapeLayers, Tapes};
 use super::tensors::{rows_tensor, values_of};
 use crate::nn::{Activation, Dense, RunningMeanStd};
 use candle_core::{DType, Device, Result, Tensor, Var};
@@ -409,14 +409,6 @@ impl ActorCritic for MlpActorCritic {
         false
     }
 
-    /// A tape for the book's networks: fused f32 layers on the CPU, a variance head.
-    fn tape(&self, rows: &[f64], actor_rows: usize) -> Result<Option<Tape<'_>>> {
-        match self.tape_layers() {
-            Some(layers) => Tape::record(layers, rows, actor_rows),
-            None => Ok(None),
-        }
-    }
-
     /// On the tape's kernels where it has them (see [`tape::policy`]).
     fn distribution(&self, observation: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
         let rows = self.normalized(observation);
@@ -489,6 +481,16 @@ impl ActorCritic for MlpActorCritic {
 
     fn summary(&self) -> String {
         summary::of(self)
+    }
+}
+
+impl Tapes for MlpActorCritic {
+    /// A tape for the book's networks: fused f32 layers on the CPU, a variance head.
+    fn tape(&self, rows: &[f64], actor_rows: usize) -> Result<Option<Tape<'_>>> {
+        match self.tape_layers() {
+            Some(layers) => Tape::record(layers, rows, actor_rows),
+            None => Ok(None),
+        }
     }
 }
 

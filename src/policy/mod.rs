@@ -30,6 +30,6 @@ pub use lstm::{LstmActorCritic, LstmShape};
 pub use mlp::{MlpActor, MlpActorCritic, MlpCritic, MlpShape, Spread};
 pub use model::{sample_gaussian, state_dependent_sample, ActorCritic, Basis};
 pub use tape::{
-    Heads, LstmTape, LstmTapeGradients, LstmTapeLayers, Tape, TapeGradients, TapeLayers,
+    Heads, LstmTape, LstmTapeGradients, LstmTapeLayers, Tape, TapeGradients, TapeLayers, Tapes,
 };
 pub use tensors::{rows_tensor, values_of};

@@ -1,6 +1,5 @@
 //! What the learners need of an actor-critic, whatever its networks: the [`ActorCritic`] trait.
 
-use super::tape::{Heads, LstmTape, Tape};
 use super::tensors::values_of;
 use crate::nn::RunningMeanStd;
 use candle_core::{Result, Tensor, Var};
@@ -74,22 +73,6 @@ pub trait ActorCritic: Send {
     /// Whether the actor and the critic share variables (a trunk).
     fn shares_weights(&self) -> bool {
         !self.trunk_named_vars().is_empty()
-    }
-
-    /// The forward passes of one update recorded outside candle's graph, where this model has
-    /// them (see [`Tape`]; the default has none): the actor's over the first `actor_rows` of
-    /// `rows` (inputs as [`input_tensor`](Self::input_tensor) takes them, row after row), the
-    /// critic's over all of them. With `None` a learner goes through candle's graph; the tape
-    /// gives the same numbers to the bit, for a fraction of the bookkeeping on small batches.
-    fn tape(&self, _rows: &[f64], _actor_rows: usize) -> Result<Option<Tape<'_>>> {
-        Ok(None)
-    }
-
-    /// The trunk's and `heads`' forward passes over `rows` (as for [`tape`](Self::tape))
-    /// recorded outside candle's graph, where this model is the trading agent and has them
-    /// (see [`LstmTape`]; the default has none).
-    fn lstm_tape(&self, _rows: &[f64], _heads: Heads) -> Result<Option<LstmTape<'_>>> {
-        Ok(None)
     }
 
     /// The running statistics that normalise observations, if this model normalises.

@@ -18,6 +18,27 @@ use super::layers::MIN_VARIANCE;
 use crate::nn::{Dense, DensePass};
 use candle_core::{DType, Result, Tensor};
 
+/// The forward passes of one update that a model can record outside candle's graph, for the
+/// book learner ([`crate::algo::BookLearner`]), which takes a tape where the model gives one
+/// and goes through candle's graph where it gives `None` (the defaults): the tape gives the
+/// same numbers to the bit, for a fraction of the bookkeeping on small batches. A model of
+/// one's own implements it with no methods (`impl Tapes for MyModel {}`).
+pub trait Tapes {
+    /// A [`Tape`] of the actor's passes over the first `actor_rows` of `rows` (inputs as
+    /// [`ActorCritic::input_tensor`](super::ActorCritic::input_tensor) takes them, row after
+    /// row) and the critic's over all of them, where this model is an MLP actor-critic that
+    /// has one.
+    fn tape(&self, _rows: &[f64], _actor_rows: usize) -> Result<Option<Tape<'_>>> {
+        Ok(None)
+    }
+
+    /// An [`LstmTape`] of the trunk's and `heads`' passes over `rows` (as for
+    /// [`tape`](Self::tape)), where this model is the trading agent and has one.
+    fn lstm_tape(&self, _rows: &[f64], _heads: Heads) -> Result<Option<LstmTape<'_>>> {
+        Ok(None)
+    }
+}
+
 /// The layers of an MLP actor-critic (the Gaussian MLP of docs/reference.md section 1, its
 /// spread a variance head) that a [`Tape`] runs through.
 #[derive(Debug, Clone, Copy)]
@@ -74,8 +95,7 @@ impl TapeLayers<'_> {
 }
 
 /// The forward passes of an MLP actor-critic recorded outside candle's graph: the actor's over
-/// the first rows of an input, the critic's over all of them (see
-/// [`ActorCritic::tape`](crate::policy::ActorCritic::tape)).
+/// the first rows of an input, the critic's over all of them (see [`Tapes::tape`]).
 #[derive(Debug)]
 pub struct Tape<'m> {
     layers: TapeLayers<'m>,

@@ -1,20 +1,21 @@
 //! The run folder: choosing a fresh one, holding it as its only writer ([`FolderLock`]), and
-//! the `config.toml` that describes its run. What a2c writes in a run folder is listed in its
-//! manifest ([`crate::files::manifest`]); `--overwrite` removes what it lists and nothing
-//! else, and a folder without one is never taken for a run.
+//! writing its files ([`RunWriter`], in `folder/writer.rs`). What a2c writes in a run folder
+//! is listed in its manifest ([`crate::files::manifest`]); `--overwrite` removes what it
+//! lists and nothing else, and a folder without one is never taken for a run.
 
 use crate::cluster;
-use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::manifest::{self, Holding};
-use crate::files::write_atomic;
 use crate::report::tensorboard::TB_DIR;
 use crate::run::checkpoint;
 use std::fs::{File, TryLockError};
 use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
+mod writer;
+
 pub use crate::files::manifest::LOCK_FILE;
+pub use writer::RunWriter;
 
 /// The files a run (or a `--seeds` summary) writes into its folder, in the order the end of a
 /// run lists them.
@@ -363,21 +364,10 @@ fn is_checkpoint_folder(dir: &Path) -> bool {
     checkpoint::format(dir).is_some_and(|format| format.starts_with("a2c-"))
 }
 
-/// Writes `config.toml` into the run folder `dir`, with a header saying how `a2c train GAME`
-/// reads it back.
-pub fn write_run_config(dir: &Path, config: &Config, game: &str) -> Result<()> {
-    let header = format!(
-        "# The full config of this run; `a2c train {game} --config config.toml` reads it back.\n"
-    );
-    write_atomic(
-        &dir.join("config.toml"),
-        format!("{header}{}", config.to_toml()).as_bytes(),
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::files::write_atomic;
 
     /// The names in `dir`, sorted.
     fn names(dir: &Path) -> Vec<String> {

@@ -3,9 +3,9 @@
 //! rest the same way for each (the run folder's files, the driver the config's algorithm
 //! names, checkpoints and resume points, the learning curve).
 
-use super::checkpoint::{self, GameDetails, Metadata, TrainingProgress};
+use super::checkpoint::{GameDetails, Metadata, TrainingProgress};
 use super::drive::{self, Event, ResumeState, Saver, Snapshot, SnapshotKind, TrainingOutcome};
-use super::folder::{kept_checkpoint_dir, write_run_config, FolderLock};
+use super::folder::{FolderLock, RunWriter};
 use super::resume;
 use super::scoreboard::{ScoreScale, Scoreboard};
 use super::tb_log::TensorBoardLog;
@@ -13,9 +13,7 @@ use crate::cluster;
 use crate::config::{Algorithm, Config};
 use crate::env::Env;
 use crate::error::{Error, Result};
-use crate::files::write_atomic;
-use crate::policy::ActorCritic;
-use crate::records::{evals_csv, scores_csv};
+use crate::policy::{ActorCritic, Tapes};
 use candle_core::Tensor;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -25,7 +23,7 @@ pub trait Game: Sync {
     /// The environment the drivers step.
     type Env: Env + Send;
     /// The agent it trains.
-    type Model: ActorCritic;
+    type Model: ActorCritic + Tapes;
     /// The game's part of the checkpoint metadata.
     type Details: GameDetails<Model = Self::Model>;
 
@@ -85,11 +83,11 @@ pub fn train<G: Game>(
     check_distributed(config)?;
     let model = game.new_model(config)?;
     on_start(&model);
+    let writer = RunWriter::new(dir, &resume::new_run_id(), config.keep_checkpoints);
     if cluster::for_training().is_root() {
-        write_run_config(dir, config, G::COMMAND)?;
+        writer.run_config(config, G::COMMAND)?;
     }
-    let run_id = resume::new_run_id();
-    run(game, config, dir, &run_id, Start::Fresh(model), on_event)
+    run(game, config, &writer, Start::Fresh(model), on_event)
 }
 
 /// Continues the run in `dir` from its resume file, holding the folder's lock: `make_game`
@@ -151,15 +149,15 @@ pub fn resume<G: Game>(
     check_distributed(&config)?;
     let model = restored_model(&game, &config, tensors, &state, &path)?;
     // What the run now uses (new limits included), so the folder keeps describing its run.
-    if cluster.is_root() {
-        write_run_config(dir, &config, G::COMMAND)?;
-    }
     let run_id = state.run_id.clone().unwrap_or_else(resume::new_run_id);
+    let writer = RunWriter::new(dir, &run_id, config.keep_checkpoints);
+    if cluster.is_root() {
+        writer.run_config(&config, G::COMMAND)?;
+    }
     run(
         &game,
         &config,
-        dir,
-        &run_id,
+        &writer,
         Start::Resumed(model, Box::new(state)),
         on_event,
     )
@@ -234,16 +232,15 @@ fn restored_model<G: Game>(
 fn run<G: Game>(
     game: &G,
     config: &Config,
-    dir: &Path,
-    run_id: &str,
+    writer: &RunWriter,
     start: Start<G::Model>,
     mut on_event: impl FnMut(Event<'_>),
 ) -> Result<RunFiles> {
+    let dir = writer.dir();
     // A stop request now waits for the driver's checkpoint.
     let _training = drive::Training::begin();
     // Rank 0 alone writes (every rank of a data-parallel run trains the same model).
     let root = cluster::for_training().is_root();
-    let evals_path = dir.join("evals.csv");
     // Evaluations are few: evals.csv is rewritten after each. Episodes are many: scores.csv
     // is rewritten at each checkpoint, from the scoreboard, which holds the only copy.
     let mut evals = match &start {
@@ -266,7 +263,7 @@ fn run<G: Game>(
         on_event(event);
         if let (Some(record), true) = (evaluation, root) {
             evals.push(record);
-            write_atomic(&evals_path, evals_csv(&evals).as_bytes())?;
+            writer.evals(&evals)?;
         }
         Ok(())
     };
@@ -276,34 +273,16 @@ fn run<G: Game>(
             return Ok(());
         }
         let progress = TrainingProgress::of(snapshot.board, snapshot.steps);
-        let metadata = Metadata {
-            run_id: Some(run_id.to_string()),
-            ..Metadata::new(details.clone(), config, progress)
-        };
+        let metadata = Metadata::new(details.clone(), config, progress);
         if snapshot.kind == SnapshotKind::BestEvaluation {
-            return checkpoint::save(dir, checkpoint::BEST, snapshot.model, &metadata);
-        }
-        // The files a person reads first, the resume file last: once a resume file exists,
-        // the folder holds every file of a checkpoint. A process killed between the two
-        // leaves files one checkpoint ahead of the resume point; resuming retrains those
-        // steps to the same bits and rewrites them.
-        checkpoint::save(dir, checkpoint::LATEST, snapshot.model, &metadata)?;
-        if config.keep_checkpoints {
-            let kept = kept_checkpoint_dir(dir, snapshot.steps);
-            std::fs::create_dir_all(&kept).map_err(|e| Error::io(&kept, e))?;
-            checkpoint::save(&kept, checkpoint::LATEST, snapshot.model, &metadata)?;
+            return writer.best(snapshot.model, &metadata);
         }
         if let Some(log) = log.borrow_mut().as_mut() {
             log.flush()?;
         }
-        let scores = scores_csv(&snapshot.board.records);
-        write_atomic(&dir.join("scores.csv"), scores.as_bytes())?;
-        if let Some(state) = &snapshot.resume {
-            let state = ResumeState {
-                run_id: Some(run_id.to_string()),
-                ..state.clone()
-            };
-            resume::save(&dir.join(resume::RESUME_FILE), snapshot.model, &state)?;
+        let records = &snapshot.board.records;
+        writer.checkpoint(snapshot.model, &metadata, records, snapshot.resume.as_ref())?;
+        if snapshot.resume.is_some() {
             drive::note_checkpoint(dir, snapshot.steps);
         }
         Ok(())
@@ -347,7 +326,7 @@ fn run<G: Game>(
             outcome,
         });
     }
-    finish_run(dir, config, G::TITLE, game.goals(config), outcome)
+    finish_run(writer, config, G::TITLE, game.goals(config), outcome)
 }
 
 /// Writes the checkpoint of a driver that does not write its own (A3C).
@@ -366,29 +345,19 @@ fn save_final<M>(
     Ok((model, outcome))
 }
 
-/// The end of every training run: draws the learning curve of `outcome` into `dir` and
-/// returns the run's files. `goals` are the solve threshold and the evaluation target to mark
-/// on the curve, where the game has them.
+/// The end of every training run: draws the learning curve of `outcome` and returns the
+/// run's files. `goals` are the solve threshold and the evaluation target to mark on the
+/// curve, where the game has them.
 fn finish_run(
-    dir: &Path,
+    writer: &RunWriter,
     config: &Config,
     title: &str,
     goals: (Option<f64>, Option<f64>),
     outcome: TrainingOutcome,
 ) -> Result<RunFiles> {
-    let board = &outcome.scoreboard;
-    let title = format!("{title}, {}, seed {}", config.algorithm.name(), config.seed);
-    crate::report::plot::learning_curve(
-        &board.records,
-        &board.evals,
-        goals.0,
-        goals.1,
-        config.reward_scale,
-        &title,
-        &dir.join("learning_curve.png"),
-    )?;
+    writer.learning_curve(&outcome.scoreboard, config, title, goals)?;
     Ok(RunFiles {
-        dir: dir.to_path_buf(),
+        dir: writer.dir().to_path_buf(),
         outcome,
     })
 }

@@ -284,7 +284,7 @@ impl<'m> LstmTape<'m> {
 mod tests {
     use super::*;
     use crate::market::features::Feature;
-    use crate::policy::{ActorCritic, LstmActorCritic};
+    use crate::policy::{ActorCritic, LstmActorCritic, Tapes};
     use candle_core::Device;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;

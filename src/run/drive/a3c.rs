@@ -13,14 +13,13 @@
 //! depends on thread scheduling, so two runs with the same seed differ (use the `a2c` preset
 //! for bit-identical runs).
 
-use super::{stop_requested, Evaluator, Event, Observer, RolloutCollector, Saver, TrainingOutcome};
+use super::{stop_requested, Event, Ledger, Observer, RolloutCollector, Saver, TrainingOutcome};
 use crate::algo::{compute_gradients, A2cSettings, NetworkOptimizers, TrunkUpdates};
 use crate::config::Config;
 use crate::env::{Env, VecEnv};
 use crate::error::{Error, Result};
 use crate::policy::ActorCritic;
 use crate::rng::{derived_seed, worker_rng, RngPurpose};
-use crate::run::scoreboard::Scoreboard;
 use std::sync::mpsc;
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
@@ -58,8 +57,8 @@ pub fn train_a3c<E: Env + Send, M: ActorCritic>(
     observer: &mut Observer<'_>,
     saver: &mut Saver<'_, M>,
 ) -> Result<(M, TrainingOutcome)> {
-    let mut board = Scoreboard::new(config);
-    let mut evaluator = Evaluator::new(&make_env, config, 0);
+    // A3C writes no checkpoints of its own: the ledger's schedule goes unused.
+    let mut ledger = Ledger::new(&make_env, config);
     let mut interrupted = false;
     let settings = config.a2c_settings();
     let shared = Mutex::new(Shared {
@@ -85,13 +84,13 @@ pub fn train_a3c<E: Env + Send, M: ActorCritic>(
         for message in rx {
             let result = match message {
                 Message::Episode { score, steps } => {
-                    observer(Event::Episode(board.episode(score, steps)))
+                    observer(Event::Episode(ledger.board.episode(score, steps)))
                 }
-                Message::Updated { steps } if evaluator.due(steps) => {
+                Message::Updated { steps } if ledger.evaluator.due(steps) => {
                     let snapshot = lock(&shared).model.deep_copy();
                     snapshot
                         .map_err(Error::from)
-                        .and_then(|m| evaluator.run(&m, steps, &mut board, observer, saver))
+                        .and_then(|m| ledger.evaluate_if_due(&m, steps, observer, saver))
                 }
                 Message::Updated { .. } => Ok(()),
                 Message::Failed(e) => Err(e),
@@ -103,7 +102,7 @@ pub fn train_a3c<E: Env + Send, M: ActorCritic>(
             if stop_requested() {
                 interrupted = true;
             }
-            if failure.is_some() || interrupted || board.should_stop(steps) {
+            if failure.is_some() || interrupted || ledger.board.should_stop(steps) {
                 lock(&shared).stop = true;
             }
         }
@@ -112,12 +111,7 @@ pub fn train_a3c<E: Env + Send, M: ActorCritic>(
         return Err(e);
     }
     let shared = shared.into_inner().unwrap_or_else(PoisonError::into_inner);
-    let outcome = TrainingOutcome {
-        scoreboard: board,
-        steps: shared.steps,
-        interrupted,
-    };
-    Ok((shared.model, outcome))
+    Ok((shared.model, ledger.outcome(shared.steps, interrupted)))
 }
 
 /// One worker's loop: sync, collect, compute gradients, apply them to the shared model.

@@ -3,15 +3,15 @@
 
 use super::replay_keys::ReplayKeys;
 use super::{
-    stop_requested, EpisodeInProgress, Event, LearnerState, Ledger, Observer, ResumeState, Saver,
-    StepReport, TrainingOutcome, UpdateReport,
+    stop_requested, EpisodeInProgress, Event, LearnerState, Ledger, Next, Observer, ResumeState,
+    Saver, StepReport, TrainingOutcome, UpdateReport,
 };
 use crate::algo::{BookLearner, Transition};
 use crate::config::Config;
 use crate::env::Env;
 use crate::error::Result;
 use crate::nn::NonFinite;
-use crate::policy::{ActorCritic, MlpActorCritic};
+use crate::policy::{ActorCritic, MlpActorCritic, Tapes};
 use crate::rng::{run_rng, RngPurpose, RngState};
 use rand_chacha::ChaCha8Rng;
 
@@ -29,7 +29,7 @@ pub struct BookRun<E, M = MlpActorCritic> {
     ledger: Ledger<E>,
 }
 
-impl<E: Env, M: ActorCritic> BookRun<E, M> {
+impl<E: Env, M: ActorCritic + Tapes> BookRun<E, M> {
     /// A fresh run of `model` on environments from `make_env`.
     pub fn new(make_env: impl Fn() -> E, model: M, config: &Config) -> Self {
         Self {
@@ -155,30 +155,37 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
                     .learner
                     .observe_and_train(transition, &mut self.rng)
                     .map_err(|e| self.ledger.checkpoints.error(e, steps))?;
-                observer(Event::Update(UpdateReport {
+                let update = UpdateReport {
                     steps,
                     losses,
                     learning_rate,
-                }))?;
-                observer(Event::Step(StepReport {
+                };
+                let step = StepReport {
                     steps,
                     reward,
                     episode_score: score,
                     status: self.env.status(),
                     metrics: self.env.metrics(),
-                }))?;
-                self.ledger
-                    .evaluate_if_due(&self.learner.model, self.steps, observer, saver)?;
+                };
+                let model = Some(&self.learner.model);
+                let next = self.ledger.after_update(
+                    update,
+                    step,
+                    model,
+                    observer,
+                    saver,
+                    stop_requested,
+                )?;
                 if ended || (config.max_steps > 0 && self.steps >= config.max_steps) {
                     break;
                 }
-                interrupted = stop_requested();
-                if interrupted || self.ledger.checkpoints.due(self.steps) {
+                if next != Next::Continue {
                     self.episode = Some(EpisodeInProgress {
                         observation: observation.clone(),
                         score,
                     });
-                    if interrupted {
+                    if next == Next::Stop {
+                        interrupted = true;
                         break;
                     }
                     self.save(saver)?;
@@ -189,9 +196,10 @@ impl<E: Env, M: ActorCritic> BookRun<E, M> {
                 break;
             }
             observer(Event::Episode(self.ledger.board.episode(score, self.steps)))?;
-            interrupted = stop_requested();
-            if !interrupted && self.ledger.checkpoints.due(self.steps) {
-                self.save(saver)?;
+            match self.ledger.next(self.steps, stop_requested()) {
+                Next::Stop => interrupted = true,
+                Next::Checkpoint => self.save(saver)?,
+                Next::Continue => {}
             }
         }
         self.save(saver)?;

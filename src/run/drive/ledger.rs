@@ -3,8 +3,8 @@
 //! scoreboard.
 
 use super::{
-    Event, LearnerState, Observer, ResumeState, Saver, Snapshot, SnapshotKind, TrainingOutcome,
-    RESUME_FORMAT_VERSION,
+    Event, LearnerState, Observer, ResumeState, Saver, Snapshot, SnapshotKind, StepReport,
+    TrainingOutcome, UpdateReport, RESUME_FORMAT_VERSION,
 };
 use crate::algo::NetworkOptimizers;
 use crate::config::Config;
@@ -130,6 +130,17 @@ impl Checkpoints {
     }
 }
 
+/// What a driver does after an update ([`Ledger::after_update`]) or an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Next {
+    /// Go on training.
+    Continue,
+    /// Write a checkpoint (the schedule's), then go on.
+    Checkpoint,
+    /// Stop, as a stop request asks: the driver writes its last checkpoint and returns.
+    Stop,
+}
+
 /// What every driver keeps beside its learner and its environments: the config, the
 /// evaluations, the records with their stopping rules, and the checkpoint schedule.
 pub(crate) struct Ledger<E> {
@@ -179,6 +190,41 @@ impl<E: Env> Ledger<E> {
             self.evaluator.run(model, steps, board, observer, saver)?;
         }
         Ok(())
+    }
+
+    /// The tail of every update of every driver: reports `update` and then `step` to
+    /// `observer`, evaluates `model` if an evaluation is due after the update's steps (`None`
+    /// where this process does not evaluate: the ranks of a data-parallel run but rank 0),
+    /// and then says what the driver does next: stop, if `stop_requested` says a stop was
+    /// asked for, or else write a checkpoint, if one is due.
+    pub(crate) fn after_update<M: ActorCritic>(
+        &mut self,
+        update: UpdateReport,
+        step: StepReport,
+        model: Option<&M>,
+        observer: &mut Observer<'_>,
+        saver: &mut Saver<'_, M>,
+        stop_requested: impl FnOnce() -> bool,
+    ) -> Result<Next> {
+        let steps = update.steps;
+        observer(Event::Update(update))?;
+        observer(Event::Step(step))?;
+        if let Some(model) = model {
+            self.evaluate_if_due(model, steps, observer, saver)?;
+        }
+        Ok(self.next(steps, stop_requested()))
+    }
+
+    /// What a driver does at a point where it may stop or save, `steps` into the run, with
+    /// `stop` whether a stop was asked for.
+    pub(crate) fn next(&self, steps: u64, stop: bool) -> Next {
+        if stop {
+            Next::Stop
+        } else if self.checkpoints.due(steps) {
+            Next::Checkpoint
+        } else {
+            Next::Continue
+        }
     }
 
     /// The resume point of a driver `steps` into the run, whose learner has `model` and

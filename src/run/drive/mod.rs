@@ -27,7 +27,7 @@ pub use collect::{CollectorState, FinishedEpisode, RolloutCollector};
 pub use events::{
     Event, Observer, Saver, Snapshot, SnapshotKind, StepReport, TrainingOutcome, UpdateReport,
 };
-pub(crate) use ledger::{Evaluator, Ledger};
+pub(crate) use ledger::{Ledger, Next};
 pub use on_policy::{train_a2c, A2cRun, OnPolicyRun, PpoRun, RolloutLearner};
 pub use replay_keys::{KeyedReplay, KeyedTransition};
 pub use state::{EpisodeInProgress, LearnerState, ResumeState, RESUME_FORMAT_VERSION};

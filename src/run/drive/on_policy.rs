@@ -4,8 +4,8 @@
 
 use super::ranks;
 use super::{
-    stop_requested, Event, LearnerState, Ledger, Observer, ResumeState, RolloutCollector, Saver,
-    StepReport, TrainingOutcome, UpdateReport,
+    stop_requested, Event, LearnerState, Ledger, Next, Observer, ResumeState, RolloutCollector,
+    Saver, StepReport, TrainingOutcome, UpdateReport,
 };
 use crate::algo::{A2cLearner, Losses, NetworkOptimizers, PpoLearner, PpoSettings, Rollout};
 use crate::cluster::{self, Cluster};
@@ -305,29 +305,35 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>, V: VectorEnv> OnPolicyRun<E, 
                 .update(&rollout, update - 1, config.seed)
                 .map_err(|e| self.ledger.checkpoints.error(e, steps))?;
             ranks::check_parameters(&self.cluster, self.learner.model(), update)?;
-            observer(Event::Update(UpdateReport {
+            let update = UpdateReport {
                 steps,
                 losses,
                 learning_rate,
-            }))?;
-            observer(Event::Step(StepReport {
+            };
+            let step = StepReport {
                 steps,
                 reward: self.collector.last_reward(),
                 episode_score: self.collector.running_score(),
                 status: self.collector.status(),
                 metrics: self.collector.metrics(),
-            }))?;
-            if self.cluster.is_root() {
-                self.ledger
-                    .evaluate_if_due(self.learner.model(), steps, observer, saver)?;
-            }
-            let stopped = self.stop.as_ref().is_some_and(|f| f.load(Ordering::SeqCst));
-            if self.cluster.any(stop_requested() || stopped) {
-                interrupted = true;
-                break;
-            }
-            if self.ledger.checkpoints.due(steps) {
-                self.save(saver)?;
+            };
+            let (cluster, stop) = (&self.cluster, &self.stop);
+            let stopped = || stop.as_ref().is_some_and(|f| f.load(Ordering::SeqCst));
+            let next = self.ledger.after_update(
+                update,
+                step,
+                cluster.is_root().then(|| self.learner.model()),
+                observer,
+                saver,
+                || cluster.any(stop_requested() || stopped()),
+            )?;
+            match next {
+                Next::Stop => {
+                    interrupted = true;
+                    break;
+                }
+                Next::Checkpoint => self.save(saver)?,
+                Next::Continue => {}
             }
         }
         self.save(saver)?;
