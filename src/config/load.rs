@@ -480,12 +480,11 @@ mod tests {
                 .unwrap_err(),
         );
         assert!(e.contains("`features`") && e.contains("distinct"), "{e}");
-        let e = message(
-            book()
-                .apply_override(r#"features=["momentum"]"#)
-                .unwrap_err(),
+        let e = message(book().apply_override(r#"features=["carry"]"#).unwrap_err());
+        assert!(
+            e.contains("`features`") && e.contains("momentum_rank"),
+            "{e}"
         );
-        assert!(e.contains("`features`") && e.contains("volatility"), "{e}");
     }
 
     #[test]

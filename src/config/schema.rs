@@ -470,9 +470,11 @@ pub struct Config {
     pub input_scale: f64,
     /// Trading agent: features of each day the agent computes from its window of returns and
     /// reads beside them, a list of distinct names: `"volatility"` (each stock's trailing
-    /// 20-day volatility) and `"market"` (the market's trailing 20-day volatility and its
-    /// drawdown within the window); see `src/market/features.rs`. Default: `[]`, the returns
-    /// alone (the book).
+    /// 20-day volatility), `"market"` (the market's trailing 20-day volatility and its
+    /// drawdown within the window), `"momentum"` (each stock's mean daily return over the
+    /// window but its last 21 days) and `"momentum_rank"` (each stock's rank of that
+    /// momentum among the stocks, in `[-1, 1]` times 0.01); see `src/market/features.rs`.
+    /// Default: `[]`, the returns alone (the book).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub features: Vec<Feature>,
     /// Trading game: the action has one coordinate more than the stocks, `e` in `[-1, 1]`,
