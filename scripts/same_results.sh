@@ -2,8 +2,9 @@
 # Runs a fixed set of seeded runs with two builds and compares their files byte for byte, the
 # check behind a refactor that must not change behaviour. Needs python3 (standard library).
 # Usage: scripts/same_results.sh OLD_A2C_BINARY NEW_A2C_BINARY [WORK_DIR]
-# Runs: book (20 episodes), a2c (40k steps) and its resume to 60k, a3c with one worker, the
-# trading game with the book learner and with A2C, a 50-episode eval and a backtest. Compared:
+# Runs: book (20 episodes), a2c (40k steps) and its resume to 60k, a3c with one worker (no
+# evaluations: they are not reproducible), the trading game with the book learner and with
+# A2C, a 50-episode eval and a backtest. Compared:
 # every file, with wall_seconds columns removed from CSVs, elapsed seconds from resume files,
 # run ids from JSON and safetensors headers and TensorBoard event names from the manifests;
 # images are left out.
@@ -16,7 +17,10 @@ runs() { # BIN OUT
   rm -rf "$out"; mkdir -p "$out"
   "$bin" train pendulum --preset book --seed 3 --episodes 20 --out "$out/book" >/dev/null
   "$bin" train pendulum --preset a2c --seed 1 --max-steps 40000 --out "$out/a2c" >/dev/null
-  "$bin" train pendulum --preset a3c --seed 2 --max-steps 20000 --set workers=1 --out "$out/a3c" >/dev/null
+  # One A3C worker trains reproducibly; its evaluations do not (each evaluates the shared
+  # weights whenever the main thread gets to it), so the run has none.
+  "$bin" train pendulum --preset a3c --seed 2 --max-steps 20000 --set workers=1 \
+    --set eval_every_steps=0 --out "$out/a3c" >/dev/null
   "$bin" train trade --preset book --episodes 1 --from 2014-01-01 --to 2014-06-30 --universe 5 --out "$out/tbook" >/dev/null
   "$bin" train trade --preset a2c --episodes 2 --from 2014-01-01 --to 2014-12-31 --universe 5 --out "$out/ta2c" >/dev/null
   cp -r "$out/a2c" "$out/a2c-resumed"

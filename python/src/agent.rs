@@ -164,15 +164,17 @@ impl Agent {
             )
         };
         let start = carry.as_ref().map_or(0, |state| state.steps);
-        let mut settings = vec![format!("max_steps={}", start + total_timesteps)];
+        let steps = start + total_timesteps;
+        let origin = format!("max_steps={steps}");
+        config = config
+            .changed(&origin, |c| c.max_steps = steps)
+            .map_err(|e| setting_error(&origin, e))?;
         if let Some(envs) = &envs {
             let n: usize = envs.getattr("num_envs")?.extract()?;
-            settings.push(format!("n_envs={n}"));
-        }
-        for assignment in &settings {
+            let origin = format!("n_envs={n}");
             config = config
-                .apply_override(assignment)
-                .map_err(|e| setting_error(assignment, e))?;
+                .changed(&origin, |c| c.n_envs = n)
+                .map_err(|e| setting_error(&origin, e))?;
         }
         if live {
             // A regular checkpoint after every rollout: the snapshot the live agent takes.

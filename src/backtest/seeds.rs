@@ -56,7 +56,7 @@ pub fn train_trade_seed(
     seed: u64,
     root: &Path,
 ) -> Result<TradeSeedResult> {
-    let config = config.apply_override(&format!("seed={seed}"))?;
+    let config = config.changed(&format!("seed {seed}"), |c| c.seed = seed)?;
     let folder = seed_folder(root, seed, false)?;
     let game = trading::prepare_game(&config, market.clone())?;
     let start = Instant::now();
@@ -100,7 +100,7 @@ pub fn finish_trade_seed(
     let wall_seconds = resumed_wall_seconds(&outcome, start.elapsed().as_secs_f64());
     // The only writer again, for the backtest and the result.
     let _lock = FolderLock::take(&dir)?;
-    let config = config.apply_override(&format!("seed={seed}"))?;
+    let config = config.changed(&format!("seed {seed}"), |c| c.seed = seed)?;
     score_trade_seed(&config, market, seed, &dir, &outcome, wall_seconds)
 }
 

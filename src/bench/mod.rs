@@ -337,9 +337,10 @@ pub fn throughput(
     (steps, repeats): (u64, usize),
     composed: bool,
 ) -> Result<Vec<BenchResult>> {
-    let mut config = Config::preset(preset)?
-        .apply_override("eval_every_steps=0")?
-        .apply_override(&format!("max_steps={steps}"))?;
+    let mut config = Config::preset(preset)?.changed(&format!("{steps} steps"), |c| {
+        c.eval_every_steps = 0;
+        c.max_steps = steps;
+    })?;
     for o in overrides {
         config = config.apply_override(o)?;
     }

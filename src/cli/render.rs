@@ -53,7 +53,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let (model, env, label) = if random {
         let cfg = Config::preset("book")?;
         let env = Pendulum::new(PendulumSettings::default());
-        let model = run::new_model(&env, &cfg.apply_override(&format!("seed={seed}"))?)?;
+        let cfg = cfg.changed(&format!("--seed {seed}"), |c| c.seed = seed)?;
+        let model = run::new_model(&env, &cfg)?;
         (model, env, "untrained policy".to_string())
     } else {
         let path = checkpoint.expect("clap requires a checkpoint without --random");

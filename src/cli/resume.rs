@@ -74,10 +74,12 @@ pub fn run(args: ResumeArgs) -> Result<()> {
     let edit_config = |config: Config| -> Result<Config> {
         let mut config = config;
         if let Some(steps) = max_steps {
-            config = config.apply_override(&format!("max_steps={steps}"))?;
+            config = config.changed(&format!("--max-steps {steps}"), |c| c.max_steps = steps)?;
         }
         if let Some(episodes) = episodes {
-            config = config.apply_override(&format!("max_episodes={episodes}"))?;
+            config = config.changed(&format!("--episodes {episodes}"), |c| {
+                c.max_episodes = episodes
+            })?;
         }
         Ok(config)
     };

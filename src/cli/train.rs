@@ -106,13 +106,15 @@ impl TrainArgs {
         };
         cfg = self.trade.apply(cfg)?;
         if let Some(seed) = self.seed {
-            cfg = cfg.apply_override(&format!("seed={seed}"))?;
+            cfg = cfg.changed(&format!("--seed {seed}"), |c| c.seed = seed)?;
         }
         if let Some(episodes) = self.episodes {
-            cfg = cfg.apply_override(&format!("max_episodes={episodes}"))?;
+            cfg = cfg.changed(&format!("--episodes {episodes}"), |c| {
+                c.max_episodes = episodes
+            })?;
         }
         if let Some(steps) = self.max_steps {
-            cfg = cfg.apply_override(&format!("max_steps={steps}"))?;
+            cfg = cfg.changed(&format!("--max-steps {steps}"), |c| c.max_steps = steps)?;
         }
         if let Some(target) = self.target {
             if self.env == EnvName::Trade {
@@ -125,7 +127,9 @@ impl TrainArgs {
                     "--target {target} (target_eval_return): expected a finite mean return, e.g. -200"
                 )));
             }
-            cfg = cfg.apply_override(&format!("target_eval_return={target:?}"))?;
+            cfg = cfg.changed(&format!("--target {target}"), |c| {
+                c.target_eval_return = Some(target)
+            })?;
         }
         for assignment in &self.overrides {
             self.check_key_is_for_this_game(assignment)?;

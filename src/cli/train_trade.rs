@@ -53,16 +53,16 @@ impl TradeArgs {
     /// `config` with the keys these options set.
     pub fn apply(&self, mut config: Config) -> Result<Config> {
         if let Some(n) = self.universe {
-            config = config.apply_override(&format!("universe_size={n}"))?;
+            config = config.changed(&format!("--universe {n}"), |c| c.universe_size = Some(n))?;
         }
         if let Some(from) = &self.from {
-            config = config.apply_override(&format!("data_from={from:?}"))?;
+            config = config.changed(&format!("--from {from}"), |c| c.data_from = from.clone())?;
         }
         if let Some(to) = &self.to {
-            config = config.apply_override(&format!("data_to={to:?}"))?;
+            config = config.changed(&format!("--to {to}"), |c| c.data_to = Some(to.clone()))?;
         }
         if let Some(bps) = self.cost_bps {
-            config = config.apply_override(&format!("cost_bps={bps:?}"))?;
+            config = config.changed(&format!("--cost-bps {bps}"), |c| c.cost_bps = bps)?;
         }
         Ok(config)
     }

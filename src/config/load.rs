@@ -103,6 +103,17 @@ impl Config {
         self.with_value(key, value, &origin)
     }
 
+    /// The config with `change` made to its fields, validated as every config is: the typed
+    /// way for code to change a setting (a flag of the command line, a fold's dates, a seed),
+    /// where [`apply_override`](Self::apply_override) reads a person's `key=value`. An error
+    /// names `origin`, where the value came from (`--universe 0`).
+    pub fn changed(&self, origin: &str, change: impl FnOnce(&mut Config)) -> Result<Self> {
+        let mut config = self.clone();
+        change(&mut config);
+        config.validate(origin)?;
+        Ok(config)
+    }
+
     /// The config with `key` set to `value`, checked for type and range.
     fn with_value(&self, key: &str, value: toml::Value, origin: &str) -> Result<Self> {
         let known = known_keys();

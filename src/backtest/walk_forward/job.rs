@@ -88,13 +88,16 @@ pub fn job_dir(plan: &Plan, fold: &Fold, variant: &Variant, seed: u64) -> PathBu
 /// The config of a run: the variant's, with the seed, the fold's training dates, and its
 /// checkpoints kept.
 fn job_config(fold: &Fold, variant: &Variant, seed: u64) -> Result<Config> {
-    let config = variant
-        .config
-        .apply_override(&format!("seed={seed}"))?
-        .apply_override(&format!("data_from=\"{}\"", fold.train.from))?
-        .apply_override(&format!("data_to=\"{}\"", fold.train.to))?
-        .apply_override("keep_checkpoints=true")?;
-    Ok(config)
+    let origin = format!(
+        "seed {seed}, training {} to {}",
+        fold.train.from, fold.train.to
+    );
+    variant.config.changed(&origin, |c| {
+        c.seed = seed;
+        c.data_from = fold.train.from.to_string();
+        c.data_to = Some(fold.train.to.to_string());
+        c.keep_checkpoints = true;
+    })
 }
 
 /// Trains (or reuses) one run, then selects and tests its checkpoint.
@@ -112,7 +115,9 @@ pub(super) fn run_job(
     let loaded = trading::load_market(&plan.data, &config)?;
     let steps = expected_steps(&config, &loaded.market);
     let every = steps.div_ceil(plan.candidates.max(1) as u64).max(1);
-    let config = config.apply_override(&format!("checkpoint_every_steps={every}"))?;
+    let config = config.changed(&format!("a checkpoint every {every} steps"), |c| {
+        c.checkpoint_every_steps = every
+    })?;
     // What the scores depend on besides the weights: the rules, the prices of the periods,
     // and what the scores hold.
     let scoring = format!(

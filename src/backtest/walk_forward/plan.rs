@@ -4,7 +4,9 @@
 use super::Fold;
 use crate::backtest::BacktestSettings;
 use crate::config::Config;
+use crate::env::portfolio::Reward;
 use crate::error::Result;
+use crate::market::trading::Allocation;
 use crate::market::DataSource;
 use std::path::PathBuf;
 
@@ -27,10 +29,10 @@ impl Variant {
     pub fn residual_twin(&self, max_tilt: f64) -> Result<Variant> {
         let config = self
             .config
-            .apply_override(&format!(
-                "allocation={{ residual = {{ max_tilt = {max_tilt:?} }} }}"
-            ))?
-            .apply_override("reward=\"excess_log_return\"")?;
+            .changed(&format!("--max-tilt {max_tilt}"), |c| {
+                c.allocation = Allocation::Residual { max_tilt };
+                c.reward = Reward::ExcessLogReturn;
+            })?;
         Ok(Variant {
             name: format!("{}+residual", self.name),
             config,

@@ -128,3 +128,37 @@ impl RunWriter {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::EnvSpec;
+    use crate::records::SCORES_HEADER;
+    use crate::run::checkpoint::TrainingProgress;
+    use crate::run::pendulum::PendulumDetails;
+
+    #[test]
+    fn a_checkpoint_is_stamped_with_the_run_id_and_kept_where_asked() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = Config::preset("a2c").unwrap();
+        let spec = EnvSpec::pendulum_from(&config);
+        let model = crate::run::new_model(&spec.make(), &config).unwrap();
+        let board = Scoreboard::new(&config);
+        let progress = TrainingProgress::of(&board, 7);
+        let metadata = Metadata::new(PendulumDetails::of(&spec), &config, progress);
+        for keep in [false, true] {
+            let writer = RunWriter::new(dir.path(), "0123456789abcdef", keep);
+            writer
+                .checkpoint(&model, &metadata, &board.records, None)
+                .unwrap();
+            let kept = kept_checkpoint_dir(dir.path(), 7).join(checkpoint::METADATA_FILE);
+            assert_eq!(kept.is_file(), keep);
+        }
+        let saved: checkpoint::Checkpoint<PendulumDetails> = checkpoint::load(dir.path()).unwrap();
+        assert_eq!(saved.metadata.run_id.as_deref(), Some("0123456789abcdef"));
+        let scores = std::fs::read_to_string(dir.path().join("scores.csv")).unwrap();
+        assert_eq!(scores, format!("{SCORES_HEADER}\n"));
+        // No resume state given, no resume file written.
+        assert!(!dir.path().join(resume::RESUME_FILE).exists());
+    }
+}
