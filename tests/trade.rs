@@ -841,6 +841,7 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
     assert!(
         csv.lines().next().unwrap().ends_with(
             ",p_vs_equal_weight,p_vs_equal_weight_bootstrap,deflated_sharpe,\
+                 p_vs_volatility_managed,p_vs_volatility_managed_bootstrap,\
                  static_null_percentile,static_r2,static,mean_weight_sd,max_weight_sd,\
                  exposure_mean,exposure_sd,saturated_share"
         ),
@@ -848,26 +849,29 @@ fn a_walk_forward_selects_on_validation_reports_the_test_year_and_reuses_its_run
     );
     for line in csv.lines().skip(1) {
         let fields: Vec<&str> = line.split(',').collect();
-        assert_eq!(fields.len(), 19, "{line}");
+        assert_eq!(fields.len(), 21, "{line}");
         // Equal weight has no test against itself, nor has a row that is equal weight in
-        // every fold; nor has a row without an action a saturated share.
+        // every fold; the volatility-managed baseline none against itself; nor has a row
+        // without an action a saturated share.
         let may_be_empty = ["equal-weight", "selected or 1/N on validation"].contains(&fields[0]);
-        for field in &fields[8..12] {
-            if !may_be_empty || !field.is_empty() {
+        let managed = fields[0] == "volatility-managed";
+        for (i, field) in fields.iter().enumerate().take(14).skip(8) {
+            if managed && (i == 11 || i == 12) {
+                assert_eq!(*field, "", "{line}");
+            } else if !may_be_empty || !field.is_empty() {
                 probability(field);
             }
         }
-        let r2 = probability(fields[12]);
-        assert_eq!(fields[13], (r2 > 0.99).to_string(), "{line}");
-        assert!(fields[14].parse::<f64>().unwrap() >= 0.0, "{line}");
-        assert!(fields[15].parse::<f64>().unwrap() >= 0.0, "{line}");
-        assert!(fields[16].parse::<f64>().unwrap() >= 0.0, "{line}");
-        assert!(fields[17].parse::<f64>().unwrap() >= 0.0, "{line}");
+        let r2 = probability(fields[14]);
+        assert_eq!(fields[15], (r2 > 0.99).to_string(), "{line}");
+        for field in &fields[16..20] {
+            assert!(field.parse::<f64>().unwrap() >= 0.0, "{line}");
+        }
         match fields[0] {
-            "equal-weight" => assert_eq!(fields[13], "true", "{line}"),
-            "buy-and-hold" | "volatility-managed" => assert_eq!(fields[18], "", "{line}"),
-            _ if may_be_empty && fields[18].is_empty() => {}
-            _ => _ = probability(fields[18]),
+            "equal-weight" => assert_eq!(fields[15], "true", "{line}"),
+            "buy-and-hold" | "volatility-managed" => assert_eq!(fields[20], "", "{line}"),
+            _ if may_be_empty && fields[20].is_empty() => {}
+            _ => _ = probability(fields[20]),
         }
     }
     // Every run kept its checkpoints and chose one of them on 2021 alone.

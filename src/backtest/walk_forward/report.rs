@@ -12,7 +12,7 @@ use super::rows::{
     agent_or_equal_weight, judged_in_fold, seed_records, stitched_rows, StitchedRow, SELECTED,
     SELECTED_OR_EQUAL_WEIGHT,
 };
-use super::significance::{row_significance, significance_notes, RowSignificance, Trials};
+use super::significance::{significance_notes, tests_against, trials, Trials};
 use super::{stitch, Fold};
 use crate::backtest::activity::{
     activity_csv_header, ACTIVITY_HEADERS, ACTIVITY_NOTE, STATIC_NOTE,
@@ -22,7 +22,6 @@ use crate::backtest::plot::equity_and_drawdowns;
 use crate::backtest::{BacktestResult, Baseline, Metrics};
 use crate::error::Result;
 use crate::files::write_atomic;
-use crate::stats::bootstrap::BootstrapSettings;
 use crate::stats::Sample;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -54,33 +53,6 @@ fn probability(value: Option<f64>) -> String {
     value.map_or("n/a".into(), |p| format!("{p:.3}"))
 }
 
-/// The trials of `outcome`: every run, each seed alone stitched.
-fn trials(outcome: &Outcome) -> Trials {
-    let runs: Vec<BacktestResult> = (0..outcome.variants.len())
-        .flat_map(|j| seed_records(outcome, j))
-        .collect();
-    Trials::of(&runs)
-}
-
-/// The statistics of each of `rows` (from [`stitched_rows`] and, for the CSV, the seeds'
-/// records): against the equal-weight row of `reference_rows`, none for that row itself.
-fn significance(
-    rows: &[StitchedRow],
-    reference_rows: &[StitchedRow],
-    trials: &Trials,
-) -> Vec<RowSignificance> {
-    let reference = reference_rows
-        .iter()
-        .find(|r| r.name == Baseline::EqualWeight.name())
-        .map(|r| &r.record);
-    rows.iter()
-        .map(|row| {
-            let against = reference.filter(|_| row.name != Baseline::EqualWeight.name());
-            row_significance(&row.record, against, trials, &BootstrapSettings::default())
-        })
-        .collect()
-}
-
 /// The strategies of the stitched table (every row but the baselines') against the
 /// volatility-managed baseline with the same two tests as against equal weight: the rule a
 /// `managed_residual` agent starts from, which its learner must beat to have added anything.
@@ -98,16 +70,13 @@ fn against_volatility_managed(rows: &[StitchedRow], trials: &Trials) -> String {
          | | Sharpe, less volatility-managed's | p vs volatility-managed | p vs \
          volatility-managed, bootstrap |\n|---|---:|---:|---:|\n",
     );
-    let strategies = rows
+    let strategies: Vec<StitchedRow> = rows
         .iter()
-        .filter(|r| Baseline::from_name(&r.name).is_none());
-    for row in strategies {
-        let tests = row_significance(
-            &row.record,
-            Some(&managed.record),
-            trials,
-            &BootstrapSettings::default(),
-        );
+        .filter(|r| Baseline::from_name(&r.name).is_none())
+        .cloned()
+        .collect();
+    let tests = tests_against(&strategies, rows, Baseline::VolatilityManaged, trials);
+    for (row, tests) in strategies.iter().zip(tests) {
         let difference = match (row.record.metrics.sharpe, managed.record.metrics.sharpe) {
             (Some(a), Some(b)) => format!("{:+.3}", a - b),
             _ => "-".into(),
@@ -189,7 +158,11 @@ pub fn markdown(outcome: &Outcome, title: &str) -> String {
         "---:|".repeat(header.len() + 4 + ACTIVITY_HEADERS.len())
     );
     let trials = trials(outcome);
-    for (row, tests) in rows.iter().zip(significance(&rows, &rows, &trials)) {
+    let equal_weight = Baseline::EqualWeight;
+    for (row, tests) in rows
+        .iter()
+        .zip(tests_against(&rows, &rows, equal_weight, &trials))
+    {
         let mut cells: Vec<String> = figures(&row.record.metrics)
             .iter()
             .map(|(name, value)| show(name, *value))
@@ -333,14 +306,15 @@ fn mean_and_error(values: &[Option<f64>]) -> String {
 
 /// The stitched table as CSV: `row,days,sharpe,annualised_return,annualised_volatility,
 /// max_drawdown,average_turnover,total_return,p_vs_equal_weight,
-/// p_vs_equal_weight_bootstrap,deflated_sharpe,static_r2,static,mean_weight_sd,
-/// max_weight_sd,saturated_share` (empty where a ratio, a test or a figure does not exist),
-/// with the table's rows then each seed alone.
+/// p_vs_equal_weight_bootstrap,deflated_sharpe,p_vs_volatility_managed,
+/// p_vs_volatility_managed_bootstrap,static_null_percentile` and the activity's columns
+/// (empty where a ratio, a test or a figure does not exist), with the table's rows then each
+/// seed alone.
 pub fn stitched_csv(outcome: &Outcome) -> String {
     let mut out = format!(
         "row,days,sharpe,annualised_return,annualised_volatility,max_drawdown,average_turnover,\
          total_return,p_vs_equal_weight,p_vs_equal_weight_bootstrap,deflated_sharpe,\
-         static_null_percentile,{}\n",
+         p_vs_volatility_managed,p_vs_volatility_managed_bootstrap,static_null_percentile,{}\n",
         activity_csv_header("")
     );
     let opt = |x: Option<f64>| x.map_or(String::new(), |x| x.to_string());
@@ -356,12 +330,14 @@ pub fn stitched_csv(outcome: &Outcome) -> String {
                 }),
         );
     }
-    let tests = significance(&rows, &table, &trials(outcome));
-    for (row, tests) in rows.iter().zip(tests) {
+    let trials = trials(outcome);
+    let tests = tests_against(&rows, &table, Baseline::EqualWeight, &trials);
+    let managed = tests_against(&rows, &table, Baseline::VolatilityManaged, &trials);
+    for ((row, tests), managed) in rows.iter().zip(tests).zip(managed) {
         let m = &row.record.metrics;
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             row.name,
             m.days,
             opt(m.sharpe),
@@ -373,6 +349,8 @@ pub fn stitched_csv(outcome: &Outcome) -> String {
             opt(tests.p_closed_form),
             opt(tests.p_bootstrap),
             opt(tests.deflated_sharpe),
+            opt(managed.p_closed_form),
+            opt(managed.p_bootstrap),
             opt(null_percentile(outcome, &row.record)),
             row.record.activity().csv_fields()
         );

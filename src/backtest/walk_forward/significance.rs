@@ -14,8 +14,9 @@
 //! after the ruin are 0 (the account holds nothing).
 
 use super::jobs::Outcome;
+use super::rows::{seed_records, StitchedRow};
 use super::stitch;
-use crate::backtest::BacktestResult;
+use crate::backtest::{BacktestResult, Baseline};
 use crate::market::trading::TRADING_DAYS_PER_YEAR;
 use crate::stats::bootstrap::{ledoit_wolf, BootstrapSettings};
 use crate::stats::overfitting::{
@@ -115,6 +116,36 @@ pub fn row_significance(
         p_bootstrap,
         deflated_sharpe: deflated,
     }
+}
+
+/// The trials of `outcome`: every run, each seed alone stitched.
+pub fn trials(outcome: &Outcome) -> Trials {
+    let runs: Vec<BacktestResult> = (0..outcome.variants.len())
+        .flat_map(|j| seed_records(outcome, j))
+        .collect();
+    Trials::of(&runs)
+}
+
+/// The tests of each of `rows` (the stitched table's and, for the CSV, the seeds' records)
+/// against the row of `reference_rows` that is the baseline `reference`: none for that row
+/// itself, and none where the table has no such row.
+pub fn tests_against(
+    rows: &[StitchedRow],
+    reference_rows: &[StitchedRow],
+    reference: Baseline,
+    trials: &Trials,
+) -> Vec<RowSignificance> {
+    let name = reference.name();
+    let record = reference_rows
+        .iter()
+        .find(|r| r.name == name)
+        .map(|r| &r.record);
+    rows.iter()
+        .map(|row| {
+            let against = record.filter(|_| row.name != name);
+            row_significance(&row.record, against, trials, &BootstrapSettings::default())
+        })
+        .collect()
 }
 
 /// The probability of backtest overfitting over the variants of `outcome`, on their
