@@ -142,42 +142,58 @@ pub(super) fn train_on<E: Env, V: VectorEnv>(
             SnapshotKind::Checkpoint => live(snapshot),
         }
     };
+    let start = Start {
+        envs,
+        make_eval_env,
+        model,
+        carry: course.carry,
+        stop: course.stop,
+    };
     let (model, outcome, carried) = match config.algorithm {
-        Algorithm::Ppo => run_with::<E, PpoLearner<_>, V>(
-            envs,
-            make_eval_env,
-            model,
-            config,
-            course.carry,
-            course.stop,
-        )?
-        .run_carrying(observer, &mut saver)?,
-        _ => run_with::<E, A2cLearner<_>, V>(
-            envs,
-            make_eval_env,
-            model,
-            config,
-            course.carry,
-            course.stop,
-        )?
-        .run_carrying(observer, &mut saver)?,
+        Algorithm::Ppo => start
+            .run::<E, PpoLearner<_>>(config)?
+            .run_carrying(observer, &mut saver)?,
+        _ => start
+            .run::<E, A2cLearner<_>>(config)?
+            .run_carrying(observer, &mut saver)?,
     };
     Ok((model, outcome, best, carried))
 }
 
-/// The on-policy run of learner `L`: fresh, or continuing `carry`; stopped by `stop`.
-fn run_with<E: Env, L: RolloutLearner<MlpActorCritic>, V: VectorEnv>(
+/// Where a `learn`'s on-policy run starts: its environments, the maker of its evaluation
+/// environment, the weights, and the state of the run it continues, if it continues one.
+struct Start<V, F> {
     envs: V,
-    make_eval_env: impl Fn() -> E,
+    make_eval_env: F,
     model: MlpActorCritic,
-    config: &Config,
     carry: Option<ResumeState>,
+    /// Set to stop the run after the update in progress.
     stop: Arc<AtomicBool>,
-) -> a2c::Result<OnPolicyRun<E, MlpActorCritic, L, V>> {
-    let run = match carry {
-        None => OnPolicyRun::with_envs(envs, make_eval_env, model, config),
-        Some(state) => OnPolicyRun::continuing(envs, make_eval_env, model, config, state)
-            .map_err(|message| Error::Argument(format!("cannot continue the run: {message}")))?,
-    };
-    Ok(run.stopping_when(stop))
+}
+
+impl<V: VectorEnv, F> Start<V, F> {
+    /// The run of learner `L`: fresh, or continuing `carry`; stopped by `stop`.
+    fn run<E: Env, L: RolloutLearner<MlpActorCritic>>(
+        self,
+        config: &Config,
+    ) -> a2c::Result<OnPolicyRun<E, MlpActorCritic, L, V>>
+    where
+        F: Fn() -> E,
+    {
+        let Start {
+            envs,
+            make_eval_env,
+            model,
+            carry,
+            stop,
+        } = self;
+        let run = match carry {
+            None => OnPolicyRun::with_envs(envs, make_eval_env, model, config),
+            Some(state) => OnPolicyRun::continuing(envs, make_eval_env, model, config, state)
+                .map_err(|message| {
+                    Error::Argument(format!("cannot continue the run: {message}"))
+                })?,
+        };
+        Ok(run.stopping_when(stop))
+    }
 }
