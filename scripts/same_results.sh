@@ -4,10 +4,10 @@
 # Usage: scripts/same_results.sh OLD_A2C_BINARY NEW_A2C_BINARY [WORK_DIR]
 # Runs: book (20 episodes), a2c (40k steps) and its resume to 60k, a3c with one worker (no
 # evaluations: they are not reproducible), the trading game with the book learner and with
-# A2C, a 50-episode eval and a backtest. Compared:
+# A2C, two seeds of each game with --seeds, a 50-episode eval and a backtest. Compared:
 # every file, with wall_seconds columns removed from CSVs, elapsed seconds from resume files,
 # run ids from JSON and safetensors headers and TensorBoard event names from the manifests;
-# images are left out.
+# images and seeds.md (seeds.csv's table with its wall times) are left out.
 set -euo pipefail
 old=${1:?usage: scripts/same_results.sh OLD NEW [WORK_DIR]}
 new=${2:?usage: scripts/same_results.sh OLD NEW [WORK_DIR]}
@@ -23,11 +23,14 @@ runs() { # BIN OUT
     --set eval_every_steps=0 --out "$out/a3c" >/dev/null
   "$bin" train trade --preset book --episodes 1 --from 2014-01-01 --to 2014-06-30 --universe 5 --out "$out/tbook" >/dev/null
   "$bin" train trade --preset a2c --episodes 2 --from 2014-01-01 --to 2014-12-31 --universe 5 --out "$out/ta2c" >/dev/null
+  "$bin" train pendulum --preset a2c --seeds 0-1 --max-steps 4000 --out "$out/seeds" >/dev/null
+  "$bin" train trade --preset a2c --seeds 0-1 --episodes 1 --from 2014-01-01 --to 2014-06-30 \
+    --universe 5 --out "$out/tseeds" >/dev/null
   cp -r "$out/a2c" "$out/a2c-resumed"
   "$bin" resume "$out/a2c-resumed" --max-steps 60000 >/dev/null
   "$bin" eval "$out/a2c" --episodes 50 --json > "$out/a2c-eval.json"
   "$bin" backtest "$out/tbook" --from 2014-07-01 --to 2014-12-31 | tail -n +4 > "$out/tbook-backtest.txt"
-  find "$out" \( -name '*.png' -o -name '*.gif' \) -delete
+  find "$out" \( -name '*.png' -o -name '*.gif' -o -name seeds.md \) -delete
 }
 runs "$old" "$work/old"
 runs "$new" "$work/new"
@@ -47,7 +50,8 @@ def scrub(o):
 LIST = ".a2c-files.json"  # the manifest of what a2c wrote in a folder
 
 def content(path):
-    data = open(path, "rb").read()
+    # Files that name their folder (a seed's result) name it under old/ or new/.
+    data = open(path, "rb").read().replace(old.encode(), b"ROOT").replace(new.encode(), b"ROOT")
     if path.endswith(".csv"):
         rows = list(csv.reader(io.StringIO(data.decode())))
         if rows and "wall_seconds" in rows[0]:

@@ -33,7 +33,10 @@ fn assert_folder_complete(dir: &Path, killed: bool) {
         .unwrap();
     let scores = std::fs::read_to_string(dir.join("scores.csv")).unwrap();
     let mut lines = scores.lines();
-    assert_eq!(lines.next(), Some(a2c::records::SCORES_HEADER));
+    assert_eq!(
+        lines.next(),
+        Some("episode,steps,score,rolling_mean,wall_seconds")
+    );
     for line in lines {
         let fields: Vec<&str> = line.split(',').collect();
         assert_eq!(fields.len(), 5, "incomplete line {line:?}");

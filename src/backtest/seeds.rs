@@ -9,6 +9,7 @@ use super::{backtest, AgentPolicy, BacktestSettings, Metrics};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::market::{DataSource, Market};
+use crate::records::{csv_text, Plain, Seconds};
 use crate::run::drive::TrainingOutcome;
 use crate::run::folder::FolderLock;
 use crate::run::seeds::{
@@ -17,6 +18,7 @@ use crate::run::seeds::{
 };
 use crate::run::{checkpoint, trading};
 use chrono::NaiveDate;
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -167,31 +169,42 @@ fn sampled_curve(points: &[(u64, f64)], last_step: u64) -> Vec<(u64, f64)> {
         .collect()
 }
 
+/// One row of a trading run's `seeds.csv`.
+#[derive(Serialize, Default)]
+struct TradeSeedRow {
+    seed: u64,
+    steps: u64,
+    episodes: usize,
+    wall_seconds: Seconds,
+    final_score: Option<Plain>,
+    in_sample_days: usize,
+    in_sample_total_return: Plain,
+    in_sample_sharpe: Option<Plain>,
+    in_sample_volatility: Option<Plain>,
+    in_sample_max_drawdown: Plain,
+    in_sample_turnover: Plain,
+    in_sample_ruined_on: Option<String>,
+}
+
 /// `seeds.csv` of a trading run: one row per seed.
 pub fn trade_seeds_csv(results: &[TradeSeedResult]) -> String {
-    let mut out = String::from(
-        "seed,steps,episodes,wall_seconds,final_score,in_sample_days,in_sample_total_return,in_sample_sharpe,in_sample_volatility,in_sample_max_drawdown,in_sample_turnover,in_sample_ruined_on\n",
-    );
-    let number = |x: Option<f64>| x.map_or(String::new(), |x| x.to_string());
-    for r in results {
+    csv_text(results.iter().map(|r| {
         let m = &r.in_sample;
-        out.push_str(&format!(
-            "{},{},{},{:.3},{},{},{},{},{},{},{},{}\n",
-            r.seed,
-            r.steps,
-            r.episodes,
-            r.wall_seconds,
-            number(r.final_score),
-            m.days,
-            m.total_return,
-            number(m.sharpe),
-            number(m.annualised_volatility),
-            m.max_drawdown,
-            m.average_turnover,
-            r.ruined_on.map_or(String::new(), |d| d.to_string()),
-        ));
-    }
-    out
+        TradeSeedRow {
+            seed: r.seed,
+            steps: r.steps,
+            episodes: r.episodes,
+            wall_seconds: Seconds(r.wall_seconds),
+            final_score: r.final_score.map(Plain),
+            in_sample_days: m.days,
+            in_sample_total_return: Plain(m.total_return),
+            in_sample_sharpe: m.sharpe.map(Plain),
+            in_sample_volatility: m.annualised_volatility.map(Plain),
+            in_sample_max_drawdown: Plain(m.max_drawdown),
+            in_sample_turnover: Plain(m.average_turnover),
+            in_sample_ruined_on: r.ruined_on.map(|d| d.to_string()),
+        }
+    }))
 }
 
 /// `seeds.md` of a trading run: the table of `seeds.csv` for people, and the Sharpe ratios'

@@ -15,6 +15,7 @@ use crate::cluster;
 use crate::config::Config;
 use crate::env::EnvSpec;
 use crate::error::{Error, Result};
+use crate::records::{csv_text, Plain, Seconds};
 use crate::stats::Sample;
 use serde::{de::DeserializeOwned, Serialize};
 use std::path::{Path, PathBuf};
@@ -334,26 +335,31 @@ pub fn seed_list_text(seeds: &[u64]) -> String {
     runs.iter().map(run_text).collect::<Vec<_>>().join(",")
 }
 
+/// One row of `seeds.csv`.
+#[derive(Serialize, Default)]
+struct SeedRow {
+    seed: u64,
+    steps: u64,
+    wall_seconds: Seconds,
+    eval_episodes: usize,
+    eval_mean: Plain,
+    eval_standard_error: Option<Plain>,
+    best_eval_mean: Option<Plain>,
+    best_eval_standard_error: Option<Plain>,
+}
+
 /// `seeds.csv`: one row per seed.
 pub fn seeds_csv(results: &[SeedResult]) -> String {
-    let mut out = String::from(
-        "seed,steps,wall_seconds,eval_episodes,eval_mean,eval_standard_error,best_eval_mean,best_eval_standard_error\n",
-    );
-    let number = |x: Option<f64>| x.map_or(String::new(), |x| x.to_string());
-    for r in results {
-        out.push_str(&format!(
-            "{},{},{:.3},{},{},{},{},{}\n",
-            r.seed,
-            r.steps,
-            r.wall_seconds,
-            r.latest.episodes,
-            r.latest.mean_return,
-            number(r.latest.standard_error),
-            number(r.best.as_ref().map(|b| b.mean_return)),
-            number(r.best.as_ref().and_then(|b| b.standard_error)),
-        ));
-    }
-    out
+    csv_text(results.iter().map(|r| SeedRow {
+        seed: r.seed,
+        steps: r.steps,
+        wall_seconds: Seconds(r.wall_seconds),
+        eval_episodes: r.latest.episodes,
+        eval_mean: Plain(r.latest.mean_return),
+        eval_standard_error: r.latest.standard_error.map(Plain),
+        best_eval_mean: r.best.as_ref().map(|b| Plain(b.mean_return)),
+        best_eval_standard_error: r.best.as_ref().and_then(|b| b.standard_error).map(Plain),
+    }))
 }
 
 /// `seeds.md`: the table of `seeds.csv` for people, and the summary over seeds.

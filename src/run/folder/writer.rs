@@ -133,7 +133,6 @@ impl RunWriter {
 mod tests {
     use super::*;
     use crate::env::EnvSpec;
-    use crate::records::SCORES_HEADER;
     use crate::run::checkpoint::TrainingProgress;
     use crate::run::pendulum::PendulumDetails;
 
@@ -157,7 +156,7 @@ mod tests {
         let saved: checkpoint::Checkpoint<PendulumDetails> = checkpoint::load(dir.path()).unwrap();
         assert_eq!(saved.metadata.run_id.as_deref(), Some("0123456789abcdef"));
         let scores = std::fs::read_to_string(dir.path().join("scores.csv")).unwrap();
-        assert_eq!(scores, format!("{SCORES_HEADER}\n"));
+        assert_eq!(scores, "episode,steps,score,rolling_mean,wall_seconds\n");
         // No resume state given, no resume file written.
         assert!(!dir.path().join(resume::RESUME_FILE).exists());
     }
