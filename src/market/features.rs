@@ -143,7 +143,8 @@ pub fn append_rows(window: &[f64], stocks: usize, features: &[Feature], out: &mu
             out.push((market_squares.max(0.0) / counted).sqrt());
             out.push((value / peak - 1.0) / DRAWDOWN_DIVISOR);
         }
-        if let Some(last) = t.checked_sub(MOMENTUM_SKIP_DAYS) {
+        let last = t.checked_sub(MOMENTUM_SKIP_DAYS);
+        if let (Some(last), true) = (last, momentum || momentum_rank) {
             for ((sum, mean), r) in momentum_sums.iter_mut().zip(&mut momenta).zip(days[last]) {
                 *sum += r;
                 *mean = *sum / (last + 1) as f64;
