@@ -24,7 +24,7 @@ fn book(c: &mut Criterion) {
         b.iter(|| learner.model.sample(&obs, &mut rng).unwrap())
     });
     let config = Config::preset("book").unwrap();
-    let mut env = EnvSpec::pendulum_from(&config).make();
+    let mut env = EnvSpec::pendulum_from(&config).unwrap().make();
     env.reset(Some(0));
     c.bench_function("pendulum_env_step", |b| b.iter(|| env.step(&[0.5])));
 }

@@ -46,7 +46,7 @@ impl Env for CartPole {
 
 fn main() -> a2c::Result<()> {
     let make_env = || TimeLimit::new(CartPole([0.0; 4], ChaCha8Rng::seed_from_u64(0)), 500);
-    // The a2c preset (every key: src/config/schema.rs), longer and without evaluations.
+    // The a2c preset (every key: docs/config.md), longer and without evaluations.
     let config = Config::preset("a2c")?.apply_override("max_steps=300000")?;
     let config = config.apply_override("eval_every_steps=0")?;
     let untrained = new_model(&make_env(), &config)?;

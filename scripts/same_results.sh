@@ -7,7 +7,10 @@
 # A2C, two seeds of each game with --seeds, a 50-episode eval and a backtest. Compared:
 # every file, with wall_seconds columns removed from CSVs, elapsed seconds from resume files,
 # run ids from JSON and safetensors headers and TensorBoard event names from the manifests;
-# images and seeds.md (seeds.csv's table with its wall times) are left out.
+# images and seeds.md (seeds.csv's table with its wall times) are left out. A config (a
+# `config.toml`, or the `config` of a JSON file or resume state) is compared by its values on
+# the keys the new build writes, without `game`: a build whose configs name their game holds
+# only its game's keys, where earlier builds wrote every key of both games.
 set -euo pipefail
 old=${1:?usage: scripts/same_results.sh OLD NEW [WORK_DIR]}
 new=${2:?usage: scripts/same_results.sh OLD NEW [WORK_DIR]}
@@ -35,21 +38,30 @@ runs() { # BIN OUT
 runs "$old" "$work/old"
 runs "$new" "$work/new"
 python3 - "$work/old" "$work/new" <<'PY'
-import csv, io, json, os, struct, sys
+import csv, io, json, os, struct, sys, tomllib
 old, new = sys.argv[1], sys.argv[2]
 
-def scrub(o):
+# The keys of the configs of the new build's file being compared, which its twin's are read on.
+keys = set()
+
+def same_keys(config, of_new):
+    if of_new:
+        keys.update(config)
+    return {k: v for k, v in config.items() if k in keys and k != "game"}
+
+def scrub(o, of_new):
     if isinstance(o, dict):
         # Times, and the run id that every run draws afresh, differ between equal runs.
-        return {k: scrub(v) for k, v in o.items()
+        return {k: same_keys(v, of_new) if k == "config" and isinstance(v, dict) else scrub(v, of_new)
+                for k, v in o.items()
                 if "wall" not in k and "elapsed" not in k and k != "run_id"}
     if isinstance(o, list):
-        return [scrub(x) for x in o]
+        return [scrub(x, of_new) for x in o]
     return o
 
 LIST = ".a2c-files.json"  # the manifest of what a2c wrote in a folder
 
-def content(path):
+def content(path, of_new):
     # Files that name their folder (a seed's result) name it under old/ or new/.
     data = open(path, "rb").read().replace(old.encode(), b"ROOT").replace(new.encode(), b"ROOT")
     if path.endswith(".csv"):
@@ -58,8 +70,10 @@ def content(path):
             i = rows[0].index("wall_seconds")
             rows = [r[:i] + r[i + 1:] for r in rows]
         return rows
+    if os.path.basename(path) == "config.toml":
+        return same_keys(tomllib.loads(data.decode()), of_new)
     if path.endswith(".json") and os.path.basename(path) != LIST:
-        return scrub(json.loads(data))
+        return scrub(json.loads(data), of_new)
     if os.path.basename(path) == LIST:
         # The TensorBoard events' names carry the wall time.
         listed = json.loads(data)
@@ -76,7 +90,7 @@ def content(path):
                 continue
             s, e = v["data_offsets"]
             chunk = body[s:e]
-            tensors[k] = scrub(json.loads(chunk)) if k == "resume_state" else chunk
+            tensors[k] = scrub(json.loads(chunk), of_new) if k == "resume_state" else chunk
         return tensors
     return data
 
@@ -89,7 +103,8 @@ for root, _, files in os.walk(old):
             continue
         a = os.path.join(root, f)
         b = os.path.join(new, os.path.relpath(a, old))
-        if not os.path.exists(b) or content(a) != content(b):
+        keys.clear()
+        if not os.path.exists(b) or content(b, True) != content(a, False):
             different.append(os.path.relpath(a, old))
 for root, _, files in os.walk(new):
     for f in files:

@@ -15,7 +15,7 @@
 //! use a2c::{config::Config, run};
 //!
 //! let config = Config::preset("a2c")?.apply_override("max_steps=2000")?;
-//! let spec = run::EnvSpec::pendulum_from(&config);
+//! let spec = run::EnvSpec::pendulum_from(&config)?;
 //! let model = run::new_model(&spec.make(), &config)?;
 //! let (model, outcome) = run::train_a2c(|| spec.make(), model, &config, &mut |_| Ok(()))?;
 //! assert!(outcome.steps >= 2000);

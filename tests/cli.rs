@@ -783,7 +783,10 @@ fn argument_errors_suggest_what_was_meant_and_say_what_is_accepted() {
     let file = target.to_str().unwrap();
     assert_bad_input(
         &a2c(&["train", "trade", "--config", file]),
-        &format!("error: {file}: target_eval_return = 10: the trading game has no target score"),
+        &format!(
+            "error: {file}, line 1: `target_eval_return` is Pendulum's setting (`a2c train \
+             pendulum`); it means nothing for the trading game"
+        ),
     );
     // Presets in any case.
     let upper = a2c(&[

@@ -1,9 +1,10 @@
-//! `docs/config.md` is generated from the source of the schema (`src/config/schema.rs`: every
-//! field of `Config` with its doc comment) and from the presets as the program loads them, so
-//! that the reference cannot drift from the code. The test fails when the page differs from
-//! the rendering; `A2C_BLESS=1` rewrites the page instead.
+//! `docs/config.md` is generated from the source of the schema (`src/config/schema.rs` and its
+//! sections in `src/config/schema/`: every field of each section with its doc comment) and from
+//! the presets as the program loads them, so that the reference cannot drift from the code. The
+//! test fails when the page differs from the rendering; `A2C_BLESS=1` rewrites the page
+//! instead.
 
-use a2c::config::{Config, PENDULUM_ONLY_KEYS, PRESETS, TRADING_ONLY_KEYS};
+use a2c::config::{Config, GameKind, PRESETS};
 use std::path::Path;
 
 /// The command that regenerates the page, as the page and the failure message give it.
@@ -26,25 +27,19 @@ fn paragraphs(lines: &[String]) -> String {
         .join("\n\n")
 }
 
-/// The doc comment of `struct Config` and its fields, read from the schema's source text.
-fn parse_schema(source: &str) -> (String, Vec<Field>) {
+/// The doc comment of `struct NAME` in `source` and its fields (but those it inlines with
+/// `#[serde(flatten)]`, another section), read from the source text.
+fn parse_struct(source: &str, name: &str) -> (String, Vec<Field>) {
     let lines: Vec<&str> = source.lines().map(str::trim).collect();
+    let header = format!("pub struct {name} {{");
     let start = lines
         .iter()
-        .position(|l| *l == "pub struct Config {")
-        .expect("src/config/schema.rs defines `pub struct Config {`");
-    // The struct's own doc comment: the `///` lines above it, past its attributes.
-    let mut above: Vec<String> = lines[..start]
-        .iter()
-        .rev()
-        .take_while(|l| l.starts_with("///") || l.starts_with("#["))
-        .filter_map(|l| l.strip_prefix("///"))
-        .map(|l| l.trim().to_string())
-        .collect();
-    above.reverse();
+        .position(|l| *l == header)
+        .unwrap_or_else(|| panic!("the source defines no `{header}`"));
     let mut fields = Vec::new();
     let mut doc: Vec<String> = Vec::new();
     let mut in_attribute = false;
+    let mut flattened = false;
     let mut body = lines[start + 1..].iter();
     for line in body.by_ref() {
         if in_attribute {
@@ -53,16 +48,23 @@ fn parse_schema(source: &str) -> (String, Vec<Field>) {
             break;
         } else if let Some(text) = line.strip_prefix("///") {
             doc.push(text.trim().to_string());
+        } else if *line == "#[serde(flatten)]" {
+            flattened = true;
         } else if line.starts_with("#[") {
             in_attribute = !line.ends_with(']');
         } else if let Some(field) = line.strip_prefix("pub ") {
-            let (name, ty) = field
+            let (field_name, ty) = field
                 .split_once(':')
-                .unwrap_or_else(|| panic!("a field of Config without a type: `{line}`"));
+                .unwrap_or_else(|| panic!("a field of {name} without a type: `{line}`"));
             assert!(
                 !doc.is_empty(),
-                "the key `{name}` of Config has no doc comment in src/config/schema.rs"
+                "the key `{field_name}` of {name} has no doc comment"
             );
+            if std::mem::take(&mut flattened) {
+                doc.clear();
+                continue;
+            }
+            let name = field_name;
             fields.push(Field {
                 name: name.trim().to_string(),
                 ty: ty.trim().trim_end_matches(',').trim().to_string(),
@@ -70,10 +72,24 @@ fn parse_schema(source: &str) -> (String, Vec<Field>) {
             });
             doc.clear();
         } else if !line.is_empty() && !line.starts_with("//") {
-            panic!("a line of Config that this reader does not know: `{line}`");
+            panic!("a line of {name} that this reader does not know: `{line}`");
         }
     }
-    (paragraphs(&above), fields)
+    (doc_above(&lines, start), fields)
+}
+
+/// The doc comment of the item on line `start` of `lines`: the `///` lines above it, past its
+/// attributes.
+fn doc_above(lines: &[&str], start: usize) -> String {
+    let mut above: Vec<String> = lines[..start]
+        .iter()
+        .rev()
+        .take_while(|l| l.starts_with("///") || l.starts_with("#["))
+        .filter_map(|l| l.strip_prefix("///"))
+        .map(|l| l.trim().to_string())
+        .collect();
+    above.reverse();
+    paragraphs(&above)
 }
 
 /// A Rust type of the schema in the words of a config file.
@@ -91,14 +107,61 @@ fn toml_type(ty: &str) -> String {
     }
 }
 
-/// The games a key means something for.
-fn games(key: &str) -> &'static str {
-    if PENDULUM_ONLY_KEYS.contains(&key) {
-        "Pendulum (and Gymnasium environments) only"
-    } else if TRADING_ONLY_KEYS.contains(&key) {
-        "the trading game only"
-    } else {
-        "every game"
+/// A section of the config as the page shows it: its source file, its struct, a title, and
+/// the games whose configs hold its keys (none: every game's).
+struct Section {
+    file: &'static str,
+    name: &'static str,
+    title: &'static str,
+    game: Option<GameKind>,
+}
+
+/// The sections, in the order of the page.
+const SECTIONS: &[Section] = &[
+    Section {
+        file: "src/config/schema/run.rs",
+        name: "RunSettings",
+        title: "The run",
+        game: None,
+    },
+    Section {
+        file: "src/config/schema/learner.rs",
+        name: "LearnerSettings",
+        title: "The learner",
+        game: None,
+    },
+    Section {
+        file: "src/config/schema/control.rs",
+        name: "ControlSettings",
+        title: "Continuous control (`game = \"control\"`)",
+        game: Some(GameKind::Control),
+    },
+    Section {
+        file: "src/config/schema/control.rs",
+        name: "MlpNetwork",
+        title: "The MLP actor-critic (`game = \"control\"`)",
+        game: Some(GameKind::Control),
+    },
+    Section {
+        file: "src/config/schema/trading.rs",
+        name: "TradingSettings",
+        title: "The trading game (`game = \"trading\"`)",
+        game: Some(GameKind::Trading),
+    },
+    Section {
+        file: "src/config/schema/trading.rs",
+        name: "LstmNetwork",
+        title: "The LSTM actor-critic (`game = \"trading\"`)",
+        game: Some(GameKind::Trading),
+    },
+];
+
+/// Which games a section's keys mean something for.
+fn games(game: Option<GameKind>) -> &'static str {
+    match game {
+        None => "every game",
+        Some(GameKind::Control) => "Pendulum (and Gymnasium environments) only",
+        Some(GameKind::Trading) => "the trading game only",
     }
 }
 
@@ -117,27 +180,38 @@ fn preset_values() -> Vec<(&'static str, toml::Table)> {
         .collect()
 }
 
-/// The page `docs/config.md` as the schema and the presets give it.
-fn render(schema_source: &str) -> String {
-    let (intro, fields) = parse_schema(schema_source);
+/// The page `docs/config.md` as the schema and the presets give it; `read` gives the text of
+/// a source file of the schema.
+fn render(read: impl Fn(&str) -> String) -> String {
+    let (intro, _) = parse_struct(&read("src/config/schema.rs"), "Config");
+    let game_doc = parse_enum_doc(&read("src/config/schema.rs"), "GameSettings");
+    let sections: Vec<(&Section, String, Vec<Field>)> = SECTIONS
+        .iter()
+        .map(|section| {
+            let (doc, fields) = parse_struct(&read(section.file), section.name);
+            (section, doc, fields)
+        })
+        .collect();
     let presets = preset_values();
     for (name, table) in &presets {
-        for key in table.keys() {
+        for key in table.keys().filter(|k| *k != "game") {
             assert!(
-                fields.iter().any(|f| &f.name == key),
-                "preset {name} writes the key `{key}`, which is no field of Config"
+                sections
+                    .iter()
+                    .any(|(_, _, fields)| fields.iter().any(|f| &f.name == key)),
+                "preset {name} writes the key `{key}`, which is no field of a section"
             );
         }
     }
     let mut page = String::from("# Configuration reference\n\n");
     page.push_str(&format!(
-        "<!-- Generated by tests/config_reference.rs from src/config/schema.rs and the presets; \
-         do not edit by hand: run `{REGENERATE}`. -->\n\n"
+        "<!-- Generated by tests/config_reference.rs from src/config/schema.rs, its sections in \
+         src/config/schema/ and the presets; do not edit by hand: run `{REGENERATE}`. -->\n\n"
     ));
     page.push_str(
         "Every key of a run's config: its meaning, range, the learners and games that use it, and \
-         its default, as documented once in `src/config/schema.rs`, followed by the value each \
-         preset gives it. The page is generated from that file and from the presets, and \
+         its default, as documented once in `src/config/schema/`, followed by the value each \
+         preset gives it. The page is generated from those files and from the presets, and \
          `cargo test` fails when it differs from them; after changing a key or a preset, \
          regenerate it with\n\n",
     );
@@ -148,45 +222,87 @@ fn render(schema_source: &str) -> String {
          `trade-a2c`); `--config FILE` lays a partial TOML file over it, and `--set KEY=VALUE` \
          replaces one value on top.\n\n",
     );
-    let index: Vec<String> = fields
-        .iter()
-        .map(|f| format!("[`{}`](#{})", f.name, f.name))
-        .collect();
-    page.push_str(&format!("Keys: {}.\n\n## Keys\n", index.join(" · ")));
-    for field in &fields {
-        page.push_str(&format!(
-            "\n### `{}`\n\n{}; {}.\n\n{}\n",
-            field.name,
-            toml_type(&field.ty),
-            games(&field.name),
-            field.doc
-        ));
+    // GitHub's anchors: a heading's text, with `-1`, `-2`, ... after its first repetition.
+    let mut seen = std::collections::HashMap::<String, usize>::new();
+    let mut anchor = |name: &str| -> String {
+        let count = seen.entry(name.to_string()).or_insert(0);
+        *count += 1;
+        match *count {
+            1 => name.to_string(),
+            n => format!("{name}-{}", n - 1),
+        }
+    };
+    let mut body = String::new();
+    let mut index = Vec::new();
+    body.push_str(&format!(
+        "\n## The game\n\n### `game`\n\nstring; every game.\n\n{game_doc}\n"
+    ));
+    index.push(format!("The game: [`game`](#{})", anchor("game")));
+    for (section, doc, fields) in &sections {
+        body.push_str(&format!("\n## {}\n\n{doc}\n", section.title));
+        let mut keys = Vec::new();
+        for field in fields {
+            keys.push(format!("[`{}`](#{})", field.name, anchor(&field.name)));
+            body.push_str(&format!(
+                "\n### `{}`\n\n{}; {}.\n\n{}\n",
+                field.name,
+                toml_type(&field.ty),
+                games(section.game),
+                field.doc
+            ));
+        }
+        index.push(format!("{}: {}", section.title, keys.join(" · ")));
     }
+    page.push_str(&format!(
+        "Keys, by section:\n\n- {}.\n",
+        index.join(".\n- ")
+    ));
+    page.push_str(&body);
     page.push_str(
         "\n## The presets' values\n\nAs the program loads each preset (a key a preset leaves out \
-         has its default; `none`: not set).\n\n",
+         has its default; `none`: not set; `-`: not a key of the preset's game).\n\n",
     );
     let names: Vec<&str> = presets.iter().map(|(name, _)| *name).collect();
     page.push_str(&format!("| key | {} |\n", names.join(" | ")));
     page.push_str(&format!("|---|{}\n", "---|".repeat(names.len())));
-    for field in &fields {
+    let mut rows = vec![("game".to_string(), None)];
+    for (section, _, fields) in &sections {
+        rows.extend(fields.iter().map(|f| (f.name.clone(), section.game)));
+    }
+    for (key, game) in rows {
         let values: Vec<String> = presets
             .iter()
-            .map(|(_, table)| match table.get(&field.name) {
+            .map(|(_, table)| match table.get(&key) {
                 Some(value) => format!("`{value}`"),
+                None if game.is_some_and(|g| !is_of(table, g)) => "-".into(),
                 None => "none".into(),
             })
             .collect();
-        page.push_str(&format!("| `{}` | {} |\n", field.name, values.join(" | ")));
+        page.push_str(&format!("| `{key}` | {} |\n", values.join(" | ")));
     }
     page
+}
+
+/// Whether the preset whose values are `table` is of `game`.
+fn is_of(table: &toml::Table, game: GameKind) -> bool {
+    table.get("game").and_then(|g| g.as_str()) == Some(game.key_value())
+}
+
+/// The doc comment of `enum NAME` in `source` (its variants are not keys).
+fn parse_enum_doc(source: &str, name: &str) -> String {
+    let lines: Vec<&str> = source.lines().map(str::trim).collect();
+    let header = format!("pub enum {name} {{");
+    let start = lines
+        .iter()
+        .position(|l| *l == header)
+        .unwrap_or_else(|| panic!("the source defines no `{header}`"));
+    doc_above(&lines, start)
 }
 
 #[test]
 fn docs_config_md_is_generated_from_the_schema_and_the_presets() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let schema = std::fs::read_to_string(root.join("src/config/schema.rs")).unwrap();
-    let expected = render(&schema);
+    let expected = render(|file| std::fs::read_to_string(root.join(file)).unwrap());
     let page = root.join("docs/config.md");
     if std::env::var_os("A2C_BLESS").is_some_and(|v| v == "1") {
         std::fs::write(&page, &expected).unwrap();
@@ -195,7 +311,7 @@ fn docs_config_md_is_generated_from_the_schema_and_the_presets() {
     let actual = std::fs::read_to_string(&page).unwrap_or_default();
     assert!(
         actual == expected,
-        "docs/config.md differs from what src/config/schema.rs and the presets give; \
+        "docs/config.md differs from what src/config/schema/ and the presets give; \
          regenerate it with `{REGENERATE}`"
     );
 }
@@ -205,7 +321,7 @@ fn the_schema_reader_takes_every_documented_field_and_refuses_an_undocumented_on
     let source = "/// A config.\n#[derive(Debug)]\npub struct Config {\n    /// The seed,\n    \
                   /// of everything.\n    ///\n    /// Second paragraph.\n    #[serde(default)]\n    \
                   pub seed: u64,\n    /// A limit.\n    pub max_gross_exposure: Option<f64>,\n}\n";
-    let (intro, fields) = parse_schema(source);
+    let (intro, fields) = parse_struct(source, "Config");
     assert_eq!(intro, "A config.");
     let got: Vec<(&str, &str, &str)> = fields
         .iter()
@@ -224,7 +340,7 @@ fn the_schema_reader_takes_every_documented_field_and_refuses_an_undocumented_on
     );
     assert_eq!(toml_type("Option<f64>"), "number, optional");
     let undocumented = std::panic::catch_unwind(|| {
-        parse_schema("pub struct Config {\n    pub seed: u64,\n}\n");
+        parse_struct("pub struct Config {\n    pub seed: u64,\n}\n", "Config");
     });
     assert!(undocumented.is_err());
 }

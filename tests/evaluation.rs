@@ -27,9 +27,9 @@ fn train(dir: &Path, extra: &[&str]) -> run::RunFiles {
 fn reevaluate(metadata: &Path) -> f64 {
     let ckpt = pendulum::load(metadata).unwrap();
     let config = &ckpt.metadata.config;
-    let mut env = EnvSpec::pendulum_from(config).make();
-    let seed = derived_seed(config.seed, RngPurpose::Evaluation);
-    run::evaluate(&ckpt.model, &mut env, config.eval_episodes, true, seed)
+    let mut env = EnvSpec::pendulum_from(config).unwrap().make();
+    let seed = derived_seed(config.run.seed, RngPurpose::Evaluation);
+    run::evaluate(&ckpt.model, &mut env, config.run.eval_episodes, true, seed)
         .unwrap()
         .mean_return
 }

@@ -80,7 +80,7 @@ fn rank_of_the_gradient_equivalence_check() {
         .unwrap()
         .apply_override("n_envs=16")
         .unwrap();
-    let spec = EnvSpec::pendulum_from(&config);
+    let spec = EnvSpec::pendulum_from(&config).unwrap();
     let mut model = run::new_model(&spec.make(), &config).unwrap();
     let settings = config.a2c_settings();
     let envs = VecEnv::new((0..16).map(|_| spec.make()).collect());

@@ -27,10 +27,7 @@ fn train_args<'a>(dir: &'a Path, run: &[&'a str]) -> Vec<&'a str> {
 /// temporary file is left.
 fn assert_folder_complete(dir: &Path, killed: bool) {
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
-    Config::preset("book")
-        .unwrap()
-        .merge_toml(&config, "config.toml")
-        .unwrap();
+    toml::from_str::<Config>(&config).unwrap();
     let scores = std::fs::read_to_string(dir.join("scores.csv")).unwrap();
     let mut lines = scores.lines();
     assert_eq!(
@@ -624,4 +621,58 @@ fn a_trading_seeds_folder_resumes_its_unscored_and_unstarted_seeds() {
     let out = a2c(&["resume", cut.to_str().unwrap()]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert_same_seeds(&full, &cut, &[0, 1, 2]);
+}
+
+/// Run folders written before configs named their game (their `config.toml`, checkpoint and
+/// resume file hold every key of both games, and no `game`; `tests/data/legacy/`, written by
+/// `a2c train pendulum --preset a2c --set max_steps=512 --set 'hidden_layers=[8]'` and `a2c
+/// train trade --preset a2c --universe 3 --from 2015-01-01 --to 2015-12-31 --set
+/// max_steps=64` with a small LSTM) are evaluated, backtested and resumed as they were, and
+/// the resumed folder's config names its game and holds only its keys.
+#[test]
+fn run_folders_of_the_flat_config_of_earlier_versions_still_evaluate_backtest_and_resume() {
+    let legacy = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/legacy");
+    let tmp = tempfile::tempdir().unwrap();
+    for (name, other_key, steps) in [
+        ("pendulum", "data_from", "1024"),
+        ("trade", "pendulum_g", "128"),
+    ] {
+        let dir = tmp.path().join(name);
+        std::fs::create_dir(&dir).unwrap();
+        for file in std::fs::read_dir(legacy.join(name)).unwrap() {
+            let file = file.unwrap().path();
+            std::fs::copy(&file, dir.join(file.file_name().unwrap())).unwrap();
+        }
+        let before = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+        assert!(
+            before.contains(other_key) && !before.contains("game ="),
+            "{before}"
+        );
+        let folder = dir.to_str().unwrap();
+        let used = match name {
+            "pendulum" => a2c(&["eval", folder, "--episodes", "2"]),
+            _ => a2c(&[
+                "backtest",
+                folder,
+                "--from",
+                "2016-01-01",
+                "--to",
+                "2016-12-31",
+            ]),
+        };
+        assert!(used.status.success(), "{}", text(&used.stderr));
+        let resumed = a2c(&["resume", folder, "--max-steps", steps]);
+        assert!(resumed.status.success(), "{}", text(&resumed.stderr));
+        let after = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+        let game = match name {
+            "pendulum" => "game = \"control\"",
+            _ => "game = \"trading\"",
+        };
+        assert!(
+            after.contains(game) && !after.contains(other_key),
+            "{after}"
+        );
+        let config: Config = toml::from_str(&after).unwrap();
+        assert_eq!(config.run.max_steps.to_string(), steps);
+    }
 }

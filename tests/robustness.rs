@@ -184,7 +184,7 @@ fn bad_config_files_are_refused_with_file_line_key_and_expectation() {
             &[
                 "cfg.toml, line 1:",
                 "unknown key `zzzzzzzzzz`",
-                "the keys are: actor_hidden_units, actor_lr",
+                "the keys are: actor_lr, adam_beta1",
             ],
         ),
         (

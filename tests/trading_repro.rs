@@ -26,13 +26,12 @@ fn train(seed: u64) -> (Vec<(u64, f64)>, Vec<Vec<f32>>) {
     let game = Portfolio::new(market, settings).unwrap();
     let config = Config::preset("book")
         .unwrap()
-        .apply_override(&format!("seed={seed}"))
-        .unwrap()
-        .apply_override("max_episodes=3")
-        .unwrap()
-        .apply_override("reward_scale=1")
-        .unwrap()
-        .apply_override("solve_threshold=1e9")
+        .changed("a test", |c| {
+            c.run.seed = seed;
+            c.run.max_episodes = 3;
+            c.learner.reward_scale = 1.0;
+            c.run.solve_threshold = Some(1e9);
+        })
         .unwrap();
     let make_env = || TimeLimit::new(game.clone(), 60);
     let model = run::new_model(&make_env(), &config).unwrap();

@@ -53,26 +53,6 @@ BUILTIN_PENDULUM = "pendulum"
 EnvLike = Union[str, gym.Env, Callable[[], gym.Env], VectorEnv]
 
 
-def _toml(value: Any) -> str:
-    """A Python value as a TOML literal (the right-hand side of ``key = value``)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    if isinstance(value, (float, np.floating)):
-        value = float(value)
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    raise TypeError(f"a setting must be a bool, number, string or list, not {type(value).__name__}")
-
-
 def _check_box(space: gym.Space, what: str) -> gym.spaces.Box:
     """``space`` if it is a Box; otherwise a TypeError naming it."""
     if not isinstance(space, gym.spaces.Box):
@@ -385,7 +365,7 @@ class _Agent:
             self._eval_factory = eval_source.factory or (lambda: eval_source.instance)
         elif self._source.factory is not None:
             self._eval_factory = self._source.factory
-        assignments = [f"algorithm={_toml(self.algorithm)}", f"seed={_toml(seed)}"]
+        assignments: "list[tuple[str, Any]]" = [("algorithm", self.algorithm), ("seed", seed)]
         source = self._source
         if source.vector is not None:
             n_envs = source.vector.num_envs
@@ -397,10 +377,10 @@ class _Agent:
                 )
             n_envs = 1
         if n_envs is not None:
-            assignments.append(f"n_envs={_toml(n_envs)}")
+            assignments.append(("n_envs", n_envs))
         if not source.builtin:
             settings.setdefault("eval_every_steps", 0)
-        assignments += [f"{key}={_toml(value)}" for key, value in settings.items()]
+        assignments += list(settings.items())
         preset = preset or self.algorithm
         self._action_space: Optional[gym.spaces.Box] = None
         if source.builtin:

@@ -8,7 +8,7 @@ import numpy as np
 __version__: str
 
 def setting_names() -> list[str]:
-    """The names of every config key."""
+    """The names of every config key of the agents the package trains (continuous control)."""
 
 class Agent:
     """A config, the Gaussian MLP actor-critic, and what its last ``learn`` recorded."""
@@ -16,7 +16,7 @@ class Agent:
     def __init__(
         self,
         preset: str,
-        settings: Sequence[str],
+        settings: Sequence[tuple[str, Any]],
         env_id: str,
         observation_size: Optional[int] = None,
         action_low: Optional[Sequence[float]] = None,

@@ -67,14 +67,14 @@ pub struct Agent {
 
 #[pymethods]
 impl Agent {
-    /// A fresh agent of `preset` with `settings` (`key=value`, TOML values) for the built-in
+    /// A fresh agent of `preset` with `settings` (`(key, value)` pairs of Python values) for the built-in
     /// Pendulum (`env_id == "pendulum"`, no spaces) or a Gymnasium environment with
     /// observations of `observation_size` numbers and actions in `[action_low, action_high]`.
     #[new]
     #[pyo3(signature = (preset, settings, env_id, observation_size=None, action_low=None, action_high=None))]
     fn new(
         preset: &str,
-        settings: Vec<String>,
+        settings: Vec<(String, Bound<'_, PyAny>)>,
         env_id: &str,
         observation_size: Option<usize>,
         action_low: Option<Vec<f64>>,
@@ -95,9 +95,8 @@ impl Agent {
             _ => Environment::Pendulum,
         };
         let model = match &environment {
-            Environment::Pendulum => {
-                a2c::run::new_model(&EnvSpec::pendulum_from(&config).make(), &config)
-            }
+            Environment::Pendulum => EnvSpec::pendulum_from(&config)
+                .and_then(|spec| a2c::run::new_model(&spec.make(), &config)),
             Environment::Gymnasium(details) => details.empty_model(&config),
         }
         .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
@@ -134,11 +133,11 @@ impl Agent {
         let failure = Failure::default();
         let (mut config, environment, model, carry, before) = {
             let this = slf.borrow(py);
-            if !matches!(this.config.algorithm, Algorithm::A2c | Algorithm::Ppo) {
+            if !matches!(this.config.run.algorithm, Algorithm::A2c | Algorithm::Ppo) {
                 return Err(PyValueError::new_err(format!(
                     "this agent's config trains with \"{}\"; the Python package trains with \
                      \"a2c\" or \"ppo\" (continue it from the command line, `a2c resume`)",
-                    key_value(this.config.algorithm)
+                    key_value(this.config.run.algorithm)
                 )));
             }
             let model = this
@@ -167,18 +166,19 @@ impl Agent {
         let steps = start + total_timesteps;
         let origin = format!("max_steps={steps}");
         config = config
-            .changed(&origin, |c| c.max_steps = steps)
+            .changed(&origin, |c| c.run.max_steps = steps)
             .map_err(|e| setting_error(&origin, e))?;
         if let Some(envs) = &envs {
             let n: usize = envs.getattr("num_envs")?.extract()?;
             let origin = format!("n_envs={n}");
             config = config
-                .changed(&origin, |c| c.n_envs = n)
+                .changed(&origin, |c| c.learner.n_envs = n)
                 .map_err(|e| setting_error(&origin, e))?;
         }
         if live {
             // A regular checkpoint after every rollout: the snapshot the live agent takes.
-            config.checkpoint_every_steps = (config.n_envs * config.n_steps) as u64;
+            config.run.checkpoint_every_steps =
+                (config.learner.n_envs * config.learner.n_steps) as u64;
         }
         let tb_log = match tensorboard {
             None => None,
@@ -228,15 +228,15 @@ impl Agent {
         };
         let trained = match (&environment, envs) {
             (Environment::Pendulum, _) => {
-                let spec = EnvSpec::pendulum_from(&config);
-                let envs = VecEnv::new((0..config.n_envs).map(|_| spec.make()).collect());
+                let spec = EnvSpec::pendulum_from(&config).map_err(|e| to_python(e, &failure))?;
+                let envs = VecEnv::new((0..config.learner.n_envs).map(|_| spec.make()).collect());
                 py.detach(|| train_on(envs, || spec.make(), model, &config, &mut observer, course))
             }
             (Environment::Gymnasium(details), Some(envs)) => {
                 let envs = GymVectorEnv::new(&envs, failure.clone())?;
                 // The ledger makes its one evaluation environment only where the config
                 // evaluates; it is made here, holding the GIL.
-                let eval_env = match (config.eval_every_steps > 0, &make_eval_env) {
+                let eval_env = match (config.run.eval_every_steps > 0, &make_eval_env) {
                     (false, _) => None,
                     (true, Some(factory)) => {
                         let env = factory.bind(py).call0()?;
@@ -335,7 +335,8 @@ impl Agent {
     /// Returns of `episodes` deterministic episodes on the built-in Pendulum, the first
     /// reset with `seed` (as `a2c eval` plays them).
     fn evaluate_builtin(&self, py: Python<'_>, episodes: usize, seed: u64) -> PyResult<Vec<f64>> {
-        let spec = EnvSpec::pendulum_from(&self.config);
+        let spec = EnvSpec::pendulum_from(&self.config)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
         let summary = py
             .detach(|| evaluate(&self.model, &mut spec.make(), episodes, true, seed))
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
@@ -385,25 +386,25 @@ impl Agent {
     /// The learner, as the config's `algorithm` key says: `"a2c"` or `"ppo"`.
     #[getter]
     fn algorithm(&self) -> String {
-        key_value(self.config.algorithm)
+        key_value(self.config.run.algorithm)
     }
 
     /// Environments stepped together.
     #[getter]
     fn n_envs(&self) -> usize {
-        self.config.n_envs
+        self.config.learner.n_envs
     }
 
     /// Steps of each environment per rollout.
     #[getter]
     fn n_steps(&self) -> usize {
-        self.config.n_steps
+        self.config.learner.n_steps
     }
 
     /// Steps between evaluations during training (0: none).
     #[getter]
     fn eval_every_steps(&self) -> u64 {
-        self.config.eval_every_steps
+        self.config.run.eval_every_steps
     }
 
     /// The environment id: `"pendulum"` for the built-in one.
@@ -478,7 +479,7 @@ impl Agent {
 impl Agent {
     fn with_model(config: Config, environment: Environment, model: MlpActorCritic) -> Self {
         Self {
-            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            rng: ChaCha8Rng::seed_from_u64(config.run.seed),
             board: Scoreboard::new(&config),
             steps: 0,
             best: None,

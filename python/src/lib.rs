@@ -13,11 +13,12 @@ use pyo3::prelude::*;
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-/// The names of every config key (the keyword arguments of `a2c.A2C` and `a2c.PPO` beyond
-/// Stable-Baselines3's), for the Python side's suggestions of a mistyped one.
+/// The names of every config key of continuous control (the keyword arguments of `a2c.A2C`
+/// and `a2c.PPO` beyond Stable-Baselines3's), for the Python side's suggestions of a mistyped
+/// one.
 #[pyfunction]
 fn setting_names() -> Vec<String> {
-    a2c::config::Config::key_names()
+    a2c::config::Config::key_names(a2c::config::GameKind::Control)
 }
 
 /// The module `a2c._native`.

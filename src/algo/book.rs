@@ -466,7 +466,7 @@ mod tests {
         let v_s = values_of(&m.value(&s).unwrap()).unwrap()[0];
         let v_next =
             values_of(&m.value(&m.prepare(&t.next_observation).unwrap()).unwrap()).unwrap()[0];
-        let target = t.reward + config.gamma * v_next;
+        let target = t.reward + config.learner.gamma * v_next;
         actor_step(m, &config, &t, target - v_s);
         let moved = values_of(&m.value(&s).unwrap()).unwrap()[0];
         assert_ne!(
@@ -510,8 +510,8 @@ mod tests {
             &variance,
             &t.action,
             &[advantage],
-            config.entropy_coef,
-            config.log_density,
+            config.learner.entropy_coef,
+            config.learner.log_density,
         )
         .unwrap();
         opt.step(&loss.backward().unwrap()).unwrap();
@@ -524,7 +524,7 @@ mod tests {
         // the model's tape, through candle's graph of fused layers, and through candle's own
         // composed operations. The losses and the weights stay the same to the bit.
         let config = Config::preset("book").unwrap();
-        let spec = crate::run::EnvSpec::pendulum_from(&config);
+        let spec = crate::run::EnvSpec::pendulum_from(&config).unwrap();
         let learner = |tape: bool, fused: bool| {
             let mut model = crate::run::new_model(&spec.make(), &config).unwrap();
             model.set_fused(fused);
@@ -553,7 +553,7 @@ mod tests {
             let t = Transition {
                 observation,
                 action,
-                reward: step.reward * config.reward_scale,
+                reward: step.reward * config.learner.reward_scale,
                 next_observation: step.observation.clone(),
                 done: step.done(),
             };

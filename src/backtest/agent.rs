@@ -27,16 +27,18 @@ pub struct AgentPolicy {
 impl AgentPolicy {
     /// The policy of a loaded checkpoint, named `name` in tables and plots.
     pub fn new(checkpoint: TradingCheckpoint, name: &str) -> Self {
+        let trading = checkpoint.trading();
         let rules = TradingRules {
-            max_gross_exposure: checkpoint.metadata.config.max_gross_exposure,
+            max_gross_exposure: trading.max_gross_exposure,
             ..TradingRules::default()
         };
+        let (allocation, exposure_action) = (trading.allocation, trading.exposure_action);
         Self {
             name: name.to_string(),
             tickers: checkpoint.metadata.details.tickers,
             model: checkpoint.model,
-            allocation: checkpoint.metadata.config.allocation,
-            exposure_action: checkpoint.metadata.config.exposure_action,
+            allocation,
+            exposure_action,
             rules,
             last_action: Vec::new(),
         }

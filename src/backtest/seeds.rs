@@ -58,7 +58,7 @@ pub fn train_trade_seed(
     seed: u64,
     root: &Path,
 ) -> Result<TradeSeedResult> {
-    let config = config.changed(&format!("seed {seed}"), |c| c.seed = seed)?;
+    let config = config.changed(&format!("seed {seed}"), |c| c.run.seed = seed)?;
     let folder = seed_folder(root, seed, false)?;
     let game = trading::prepare_game(&config, market.clone())?;
     let start = Instant::now();
@@ -102,7 +102,7 @@ pub fn finish_trade_seed(
     let wall_seconds = resumed_wall_seconds(&outcome, start.elapsed().as_secs_f64());
     // The only writer again, for the backtest and the result.
     let _lock = FolderLock::take(&dir)?;
-    let config = config.changed(&format!("seed {seed}"), |c| c.seed = seed)?;
+    let config = config.changed(&format!("seed {seed}"), |c| c.run.seed = seed)?;
     score_trade_seed(&config, market, seed, &dir, &outcome, wall_seconds)
 }
 
@@ -123,8 +123,8 @@ fn score_trade_seed(
     let agent = trading::load(&dir.join(checkpoint::METADATA_FILE))?;
     let mut policy = AgentPolicy::new(agent, &format!("seed {seed}"));
     let settings = BacktestSettings {
-        trading: config.trading_rules(),
-        reward: config.reward,
+        trading: config.trading()?.trading_rules(),
+        reward: config.trading()?.reward,
         ..BacktestSettings::default()
     };
     let backtested = backtest(market, &mut policy, &settings, |_, _| {})?;

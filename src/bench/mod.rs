@@ -127,7 +127,7 @@ pub fn peak_matmul() -> Result<BenchResult> {
 /// policy), and the observation it would act on next: the state of a long book run.
 pub fn filled_book_learner() -> Result<(BookLearner, Vec<f64>)> {
     let config = Config::preset("book")?;
-    let mut env = EnvSpec::pendulum_from(&config).make();
+    let mut env = EnvSpec::pendulum_from(&config)?.make();
     let mut learner = BookLearner::new(
         run::new_model(&env, &config)?,
         config.book_settings(),
@@ -135,7 +135,7 @@ pub fn filled_book_learner() -> Result<(BookLearner, Vec<f64>)> {
     );
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut observation = env.reset(Some(0));
-    for _ in 0..config.replay_capacity {
+    for _ in 0..config.learner.replay_capacity {
         let (_, action) = learner.model.sample(&observation, &mut rng)?;
         let step = env.step(&action);
         let done = step.done();
@@ -147,7 +147,7 @@ pub fn filled_book_learner() -> Result<(BookLearner, Vec<f64>)> {
         learner.replay.push(Transition {
             observation,
             action,
-            reward: step.reward * config.reward_scale,
+            reward: step.reward * config.learner.reward_scale,
             next_observation: step.observation,
             done,
         });
@@ -254,8 +254,8 @@ pub fn lstm_train_step(stocks: usize) -> Result<Vec<BenchResult>> {
                     &f64s(tape.variance()),
                     &t.action,
                     &[0.3],
-                    config.entropy_coef,
-                    config.log_density,
+                    config.learner.entropy_coef,
+                    config.learner.log_density,
                 );
                 let d_values = critic_mse_gradient(&f64s(tape.values()), &[t.reward], 1.0);
                 let step = tape.gradients(Some((&d_mean, &d_variance)), Some(&d_values))?;
@@ -274,8 +274,8 @@ pub fn lstm_train_step(stocks: usize) -> Result<Vec<BenchResult>> {
                     &variance,
                     &t.action,
                     &[0.3],
-                    config.entropy_coef,
-                    config.log_density,
+                    config.learner.entropy_coef,
+                    config.learner.log_density,
                 )?;
                 let critic = critic_loss(&value, &[t.reward])?;
                 let grads = (&actor + &critic)?.backward()?;
@@ -338,13 +338,13 @@ pub fn throughput(
     composed: bool,
 ) -> Result<Vec<BenchResult>> {
     let mut config = Config::preset(preset)?.changed(&format!("{steps} steps"), |c| {
-        c.eval_every_steps = 0;
-        c.max_steps = steps;
+        c.run.eval_every_steps = 0;
+        c.run.max_steps = steps;
     })?;
     for o in overrides {
         config = config.apply_override(o)?;
     }
-    let spec = EnvSpec::pendulum_from(&config);
+    let spec = EnvSpec::pendulum_from(&config)?;
     let variants: &[bool] = if composed { &[true, false] } else { &[true] };
     let mut rates = vec![Vec::with_capacity(repeats); variants.len()];
     let mut multiply_adds = 0.0;
@@ -354,7 +354,7 @@ pub fn throughput(
             model.set_fused(fused);
             multiply_adds = work::on_policy_step(&model, &config);
             let start = Instant::now();
-            let (_, outcome) = match config.algorithm {
+            let (_, outcome) = match config.run.algorithm {
                 crate::config::Algorithm::A3c => run::drive::train_a3c(
                     || spec.make(),
                     model,

@@ -139,7 +139,7 @@ pub fn on_policy_step(model: &MlpActorCritic, config: &Config) -> f64 {
     );
     let act = actor.forward + critic.forward;
     let update = (actor + critic).total();
-    act + update + critic.forward / config.n_steps as f64
+    act + update + critic.forward / config.learner.n_steps as f64
 }
 
 #[cfg(test)]
@@ -150,7 +150,7 @@ mod tests {
     #[test]
     fn the_book_step_is_counted_from_the_layer_shapes_by_hand() {
         let config = Config::preset("book").unwrap();
-        let spec = crate::run::EnvSpec::pendulum_from(&config);
+        let spec = crate::run::EnvSpec::pendulum_from(&config).unwrap();
         let model = crate::run::new_model(&spec.make(), &config).unwrap();
         // Critic 3 -> 30 -> 1 on two rows: forward 2 (90 + 30); backward 2 (90 + 2 * 30).
         // Actor 3 -> 30 -> {mean 1, variance 1} on one row: forward 90 + 30 + 30, backward

@@ -63,7 +63,7 @@ fn trading_weights(
     path: &std::path::Path,
 ) -> Result<Vec<Vec<f64>>> {
     let model = &saved.model;
-    let config = &saved.metadata.config;
+    let config = saved.trading();
     let rules = TradingRules {
         max_gross_exposure: config.max_gross_exposure,
         ..TradingRules::default()

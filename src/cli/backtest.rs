@@ -230,9 +230,7 @@ impl Report {
         };
         let mut notes = Vec::new();
         // Every policy plays under the agent's exposure limit (an ensemble's members share it).
-        let max_gross_exposure = agents
-            .first()
-            .and_then(|c| c.metadata.config.max_gross_exposure);
+        let max_gross_exposure = agents.first().and_then(|c| c.trading().max_gross_exposure);
         let settings = BacktestSettings {
             trading: TradingRules {
                 cost_bps: args.cost_bps,
@@ -252,17 +250,18 @@ impl Report {
         }
         for checkpoint in &agents {
             let config = &checkpoint.metadata.config;
-            let trained_to = config.data_to.as_deref().unwrap_or("the end of its data");
+            let trading = checkpoint.trading();
+            let trained_to = trading.data_to.as_deref().unwrap_or("the end of its data");
             notes.push(format!(
                 "agent: {} ({}, seed {}), trained on {} from {} to {trained_to}, {} steps",
                 checkpoint.path.display(),
-                config.algorithm.name(),
-                config.seed,
+                config.run.algorithm.name(),
+                config.run.seed,
                 checkpoint.metadata.details.data_dir.display(),
-                config.data_from,
+                trading.data_from,
                 checkpoint.metadata.progress.steps,
             ));
-            let trained = config.date_range();
+            let trained = trading.date_range();
             let starts_before_training_ends = trained.to.is_none_or(|end| args.from <= end);
             let ends_after_training_starts = match (args.to, trained.from) {
                 (Some(to), Some(start)) => to >= start,
@@ -317,8 +316,8 @@ impl Report {
         let data = &loaded.market;
         let mut policies: Vec<Box<dyn AllocationPolicy>> = match chosen {
             Chosen::Agent(checkpoint) => {
-                let name =
-                    format!("agent-{}", checkpoint.metadata.config.algorithm.name()).to_lowercase();
+                let name = format!("agent-{}", checkpoint.metadata.config.run.algorithm.name())
+                    .to_lowercase();
                 vec![Box::new(AgentPolicy::new(*checkpoint, &name))]
             }
             Chosen::Ensemble(members) => {

@@ -34,7 +34,7 @@ pub fn run(args: ExportArgs) -> Result<()> {
     refuse_python_agent(&path, "export it there: `a2c.load(DIR).export_onnx(FILE)`")?;
     let (model, source) = if trading::is_trading_checkpoint(&path) {
         let saved = trading::load(&path)?;
-        let config = &saved.metadata.config;
+        let config = saved.trading();
         let model = trading_policy(&saved.model, config.allocation, config.max_gross_exposure)?;
         (model, saved.path)
     } else {

@@ -43,16 +43,16 @@ impl TrainingBar {
     /// The bar of a Pendulum run of `config`: steps when the run is bounded by steps,
     /// episodes otherwise.
     pub fn pendulum(config: &Config) -> Self {
-        let by_steps = config.max_steps > 0;
+        let by_steps = config.run.max_steps > 0;
         let (length, unit) = if by_steps {
-            (config.max_steps, "steps")
+            (config.run.max_steps, "steps")
         } else {
-            (config.max_episodes as u64, "episodes")
+            (config.run.max_episodes as u64, "episodes")
         };
         let status = Status::Pendulum {
             by_steps,
-            window: config.solve_window,
-            scale: ScoreScale::new(config.reward_scale, PendulumGame::SCORE_UNITS),
+            window: config.run.solve_window,
+            scale: ScoreScale::new(config.learner.reward_scale, PendulumGame::SCORE_UNITS),
             last_eval: String::new(),
         };
         Self::new(length, unit, status)

@@ -53,7 +53,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let (model, env, label) = if random {
         let cfg = Config::preset("book")?;
         let env = Pendulum::new(PendulumSettings::default());
-        let cfg = cfg.changed(&format!("--seed {seed}"), |c| c.seed = seed)?;
+        let cfg = cfg.changed(&format!("--seed {seed}"), |c| c.run.seed = seed)?;
         let model = run::new_model(&env, &cfg)?;
         (model, env, "untrained policy".to_string())
     } else {
@@ -65,7 +65,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             || path.display().to_string(),
             |n| n.to_string_lossy().into(),
         );
-        let label = run_label(&name, ckpt.metadata.config.algorithm, progress.steps);
+        let label = run_label(&name, ckpt.metadata.config.run.algorithm, progress.steps);
         (ckpt.model, Pendulum::new(settings), label)
     };
     let settings = RenderSettings {

@@ -74,11 +74,12 @@ pub fn run(args: ResumeArgs) -> Result<()> {
     let edit_config = |config: Config| -> Result<Config> {
         let mut config = config;
         if let Some(steps) = max_steps {
-            config = config.changed(&format!("--max-steps {steps}"), |c| c.max_steps = steps)?;
+            config =
+                config.changed(&format!("--max-steps {steps}"), |c| c.run.max_steps = steps)?;
         }
         if let Some(episodes) = episodes {
             config = config.changed(&format!("--episodes {episodes}"), |c| {
-                c.max_episodes = episodes
+                c.run.max_episodes = episodes
             })?;
         }
         Ok(config)
@@ -97,14 +98,14 @@ pub fn run(args: ResumeArgs) -> Result<()> {
     let trading = cluster::for_training().root_decides(run::trading::is_trading_checkpoint(&dir));
     let result = if trading {
         let on_market = |market: &Market, config: &Config| {
-            *bar.borrow_mut() = Some(train_trade::trading_bar(market, config));
+            *bar.borrow_mut() = train_trade::trading_bar(market, config).ok();
         };
         run::trading::resume_trade(&dir, edit_config, on_market, show)
     } else {
         let edit_config = |config: Config| {
             let config = edit_config(config)?;
             *bar.borrow_mut() = Some(TrainingBar::pendulum(&config));
-            reward_scale.set(config.reward_scale);
+            reward_scale.set(config.learner.reward_scale);
             Ok(config)
         };
         run::resume_pendulum(&dir, edit_config, show)

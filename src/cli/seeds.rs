@@ -216,7 +216,7 @@ fn trade_seeds(
             let curves: Vec<Vec<(u64, f64)>> = results.iter().map(|r| r.curve.clone()).collect();
             let axis = format!(
                 "training score: mean of the last {} episodes",
-                config.solve_window
+                config.run.solve_window
             );
             write_summary(
                 root,
@@ -245,7 +245,10 @@ fn print_out_of_sample_advice(results: &[TradeSeedResult], data: &DataSource, co
     let Some(first) = results.first() else {
         return;
     };
-    match OutOfSample::of(data, config) {
+    let Ok(trading) = config.trading() else {
+        return;
+    };
+    match OutOfSample::of(data, trading) {
         OutOfSample::From(day) => crate::say!(
             "judge them out of sample, on the dates after training: `a2c backtest {} --from {day} --cost-bps 10`",
             first.dir.display()

@@ -5,7 +5,7 @@ use super::outcome;
 use super::progress::TrainingBar;
 use super::train_trade::{self, TradeArgs};
 use super::{count, toml_integer, EnvName};
-use crate::config::{Config, PENDULUM_ONLY_KEYS, TRADING_ONLY_KEYS};
+use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::policy::ActorCritic;
 use crate::run::{self, folder};
@@ -92,29 +92,19 @@ impl TrainArgs {
                 }
                 Config::load(self.preset.as_deref(), self.config.as_deref())?
             }
-            EnvName::Trade => {
-                let (preset, cfg) =
-                    Config::load_trade(self.preset.as_deref(), self.config.as_deref())?;
-                if let (Some(file), Some(target)) = (&self.config, cfg.target_eval_return) {
-                    return Err(Error::Config {
-                        origin: file.display().to_string(),
-                        message: format!("target_eval_return = {target}: {NO_TRADING_TARGET}"),
-                    });
-                }
-                (preset, cfg)
-            }
+            EnvName::Trade => Config::load_trade(self.preset.as_deref(), self.config.as_deref())?,
         };
         cfg = self.trade.apply(cfg)?;
         if let Some(seed) = self.seed {
-            cfg = cfg.changed(&format!("--seed {seed}"), |c| c.seed = seed)?;
+            cfg = cfg.changed(&format!("--seed {seed}"), |c| c.run.seed = seed)?;
         }
         if let Some(episodes) = self.episodes {
             cfg = cfg.changed(&format!("--episodes {episodes}"), |c| {
-                c.max_episodes = episodes
+                c.run.max_episodes = episodes
             })?;
         }
         if let Some(steps) = self.max_steps {
-            cfg = cfg.changed(&format!("--max-steps {steps}"), |c| c.max_steps = steps)?;
+            cfg = cfg.changed(&format!("--max-steps {steps}"), |c| c.run.max_steps = steps)?;
         }
         if let Some(target) = self.target {
             if self.env == EnvName::Trade {
@@ -127,33 +117,14 @@ impl TrainArgs {
                     "--target {target} (target_eval_return): expected a finite mean return, e.g. -200"
                 )));
             }
-            cfg = cfg.changed(&format!("--target {target}"), |c| {
+            cfg = cfg.changed_control(&format!("--target {target}"), |c| {
                 c.target_eval_return = Some(target)
             })?;
         }
         for assignment in &self.overrides {
-            self.check_key_is_for_this_game(assignment)?;
             cfg = cfg.apply_override(assignment)?;
         }
         Ok((preset, cfg))
-    }
-
-    /// Refuses a `--set` of a key that means nothing for the chosen environment.
-    fn check_key_is_for_this_game(&self, assignment: &str) -> Result<()> {
-        let key = assignment.split('=').next().unwrap_or_default().trim();
-        let whose = match self.env {
-            EnvName::Pendulum if TRADING_ONLY_KEYS.contains(&key) => "the trading game's",
-            EnvName::Trade if PENDULUM_ONLY_KEYS.contains(&key) => "Pendulum's",
-            _ => return Ok(()),
-        };
-        let (this, other) = match self.env {
-            EnvName::Pendulum => ("Pendulum", "trade"),
-            EnvName::Trade => ("the trading game", "pendulum"),
-        };
-        Err(Error::Argument(format!(
-            "--set {}: `{key}` is {whose} setting (`a2c train {other}`); it means nothing for {this}",
-            crate::text::quote(assignment)
-        )))
     }
 }
 
@@ -190,7 +161,7 @@ fn train_pendulum(
     out: Option<&Path>,
     overwrite: bool,
 ) -> Result<()> {
-    let base = format!("pendulum-{preset}-seed{}", config.seed);
+    let base = format!("pendulum-{preset}-seed{}", config.run.seed);
     let folder = folder::create_run_folder(out, &base, overwrite)?;
     let dir = &folder.dir;
     let mut bar = TrainingBar::pendulum(config);
@@ -201,5 +172,5 @@ fn train_pendulum(
         |model| crate::say!("{}", model.summary()),
     );
     bar.finish();
-    outcome::print_pendulum_run(&result?, config.reward_scale)
+    outcome::print_pendulum_run(&result?, config.learner.reward_scale)
 }

@@ -3,7 +3,7 @@
 
 use super::outcome::{interrupted_is_an_error, print_outcome, print_written, resume_advice};
 use super::progress::TrainingBar;
-use crate::config::Config;
+use crate::config::{Config, TradingSettings};
 use crate::env::portfolio::LOOKBACK;
 use crate::error::{Error, Result};
 use crate::market::{DataSource, Market};
@@ -53,16 +53,19 @@ impl TradeArgs {
     /// `config` with the keys these options set.
     pub fn apply(&self, mut config: Config) -> Result<Config> {
         if let Some(n) = self.universe {
-            config = config.changed(&format!("--universe {n}"), |c| c.universe_size = Some(n))?;
+            config = config
+                .changed_trading(&format!("--universe {n}"), |t| t.universe_size = Some(n))?;
         }
         if let Some(from) = &self.from {
-            config = config.changed(&format!("--from {from}"), |c| c.data_from = from.clone())?;
+            config = config
+                .changed_trading(&format!("--from {from}"), |t| t.data_from = from.clone())?;
         }
         if let Some(to) = &self.to {
-            config = config.changed(&format!("--to {to}"), |c| c.data_to = Some(to.clone()))?;
+            config =
+                config.changed_trading(&format!("--to {to}"), |t| t.data_to = Some(to.clone()))?;
         }
         if let Some(bps) = self.cost_bps {
-            config = config.changed(&format!("--cost-bps {bps}"), |c| c.cost_bps = bps)?;
+            config = config.changed_trading(&format!("--cost-bps {bps}"), |t| t.cost_bps = bps)?;
         }
         Ok(config)
     }
@@ -88,8 +91,8 @@ pub fn train(
         return Err(Error::Argument(format!(
             "{}: {days} trading days from {} to {}; the game needs at least {}",
             data,
-            config.data_from,
-            config.data_to.as_deref().unwrap_or("the end"),
+            config.trading()?.data_from,
+            config.trading()?.data_to.as_deref().unwrap_or("the end"),
             LOOKBACK + 2
         )));
     }
@@ -101,9 +104,9 @@ pub fn train(
         market.dates()[days - 1],
         episode_steps(market, config),
     );
-    let mut bar = trading_bar(market, config);
+    let mut bar = trading_bar(market, config)?;
     let game = trading::prepare_game(config, loaded.market)?;
-    let base = format!("trade-{preset}-seed{}", config.seed);
+    let base = format!("trade-{preset}-seed{}", config.run.seed);
     let folder = folder::create_run_folder(out, &base, overwrite)?;
     let result = trading::train_trade(
         config,
@@ -120,17 +123,17 @@ pub fn train(
 /// Steps of one episode of `config`'s game on `market`.
 fn episode_steps(market: &Market, config: &Config) -> u64 {
     let windows = market.n_days().saturating_sub(LOOKBACK + 1);
-    windows.min(config.max_episode_steps) as u64
+    windows.min(config.run.max_episode_steps) as u64
 }
 
 /// The progress bar of a trading run of `config` on `market`: up to the step limit, or the
 /// episode limit's steps.
-pub fn trading_bar(market: &Market, config: &Config) -> TrainingBar {
-    let total = match config.max_steps {
-        0 => (config.max_episodes as u64).saturating_mul(episode_steps(market, config)),
+pub fn trading_bar(market: &Market, config: &Config) -> Result<TrainingBar> {
+    let total = match config.run.max_steps {
+        0 => (config.run.max_episodes as u64).saturating_mul(episode_steps(market, config)),
         limit => limit,
     };
-    TrainingBar::trading(total, config.reward)
+    Ok(TrainingBar::trading(total, config.trading()?.reward))
 }
 
 /// Prints how a trading run ended, where it wrote, and how to resume and backtest it (it
@@ -139,10 +142,10 @@ pub fn trading_bar(market: &Market, config: &Config) -> TrainingBar {
 pub fn print_trading_run(result: &RunFiles, data: &DataSource, config: &Config) -> Result<()> {
     let outcome = &result.outcome;
     let resume = resume_advice(result);
-    let scale = ScoreScale::new(config.reward_scale, TradingGame::SCORE_UNITS);
+    let scale = ScoreScale::new(config.learner.reward_scale, TradingGame::SCORE_UNITS);
     print_outcome(outcome, &resume, &scale);
     print_written(result);
-    match OutOfSample::of(data, config) {
+    match OutOfSample::of(data, config.trading()?) {
         OutOfSample::From(day) => crate::say!(
             "backtest it out of sample, on the dates after training: `a2c backtest {} --from {day} --cost-bps 10`",
             result.dir.display()
@@ -164,10 +167,10 @@ pub enum OutOfSample {
 }
 
 impl OutOfSample {
-    /// Where the out-of-sample backtest of a run trained with `config` on `data` can start.
-    pub fn of(data: &DataSource, config: &Config) -> OutOfSample {
+    /// Where the out-of-sample backtest of a run trained with `trading` on `data` can start.
+    pub fn of(data: &DataSource, trading: &TradingSettings) -> OutOfSample {
         let last = data.span(None).ok().flatten().map(|(_, last)| last);
-        let after = config.date_range().to.and_then(|to| to.succ_opt());
+        let after = trading.date_range().to.and_then(|to| to.succ_opt());
         match (after, last) {
             (Some(day), Some(last)) if day <= last => OutOfSample::From(day),
             _ => OutOfSample::None(last, data.to_string()),
@@ -200,22 +203,25 @@ mod tests {
             Config::load_trade(Some("a2c"), None)
                 .unwrap()
                 .1
-                .apply_override(&format!("data_to={to:?}"))
+                .changed_trading("a test", |t| t.data_to = Some(to.into()))
                 .unwrap()
         };
         let data = DataSource::Bundled;
         let day = |s: &str| NaiveDate::parse_from_str(s, "%Y-%m-%d").unwrap();
         assert_eq!(
-            OutOfSample::of(&data, &config("2016-12-31")),
+            OutOfSample::of(&data, config("2016-12-31").trading().unwrap()),
             OutOfSample::From(day("2017-01-01"))
         );
-        let last = OutOfSample::of(&data, &config("2022-12-28"));
+        let last = OutOfSample::of(&data, config("2022-12-28").trading().unwrap());
         assert_eq!(
             last.to_string(),
             "training reached the end of the bundled data (bundled:sp500), 2022-12-28, so no later data is left for an out-of-sample backtest; train with --to YYYY-MM-DD to keep later years out"
         );
-        assert_eq!(OutOfSample::of(&data, &config("2030-01-01")), last);
+        assert_eq!(
+            OutOfSample::of(&data, config("2030-01-01").trading().unwrap()),
+            last
+        );
         let whole = Config::load_trade(Some("a2c"), None).unwrap().1;
-        assert_eq!(OutOfSample::of(&data, &whole), last);
+        assert_eq!(OutOfSample::of(&data, whole.trading().unwrap()), last);
     }
 }

@@ -8,7 +8,7 @@ use crate::backtest::walk_forward::jobs::{self, Progress};
 use crate::backtest::walk_forward::plan::{Plan, Variant};
 use crate::backtest::walk_forward::{read_folds, report, yearly_folds, Fold};
 use crate::backtest::BacktestSettings;
-use crate::config::{Config, PENDULUM_ONLY_KEYS};
+use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::market::trading::TradingRules;
 use crate::market::DataSource;
@@ -150,20 +150,16 @@ impl WalkForwardArgs {
                 Some(base) => (base, true),
                 None => (preset.as_str(), false),
             };
-            let (name, mut config) = Config::load_trade(Some(base), None)?;
-            if let ExposureLimit(Some(limit)) = self.max_gross_exposure {
-                config.max_gross_exposure = Some(limit);
-            }
-            config.risk_free_rate = self.risk_free_rate;
-            config.financing_rate = self.financing_rate;
-            for assignment in &self.overrides {
-                let key = assignment.split_once('=').map_or("", |(k, _)| k.trim());
-                if PENDULUM_ONLY_KEYS.contains(&key) {
-                    return Err(Error::Argument(format!(
-                        "--set {assignment}: `{key}` is a Pendulum setting; the walk-forward \
-                         trains the trading agent"
-                    )));
+            let (name, config) = Config::load_trade(Some(base), None)?;
+            let rates = "--risk-free-rate and --financing-rate";
+            let mut config = config.changed_trading(rates, |t| {
+                if let ExposureLimit(Some(limit)) = self.max_gross_exposure {
+                    t.max_gross_exposure = Some(limit);
                 }
+                t.risk_free_rate = self.risk_free_rate;
+                t.financing_rate = self.financing_rate;
+            })?;
+            for assignment in &self.overrides {
                 config = config.apply_override(assignment)?;
             }
             let variant = Variant { name, config };
@@ -377,7 +373,7 @@ mod tests {
         // The book's preset has no limit; the walk-forward gives it and its twin one.
         for variant in args.variants().unwrap() {
             assert_eq!(
-                variant.config.max_gross_exposure,
+                variant.config.trading().unwrap().max_gross_exposure,
                 Some(1.0),
                 "{}",
                 variant.name
@@ -385,16 +381,31 @@ mod tests {
         }
         // `none` leaves each preset's own, and --set still has the last word.
         let own = parse(&["--preset", "book", "--max-gross-exposure", "none"]).unwrap();
-        assert_eq!(own.variants().unwrap()[0].config.max_gross_exposure, None);
+        assert_eq!(
+            own.variants().unwrap()[0]
+                .config
+                .trading()
+                .unwrap()
+                .max_gross_exposure,
+            None
+        );
         let set = parse(&["--preset", "a2c", "--set", "max_gross_exposure=2.0"]).unwrap();
         assert_eq!(
-            set.variants().unwrap()[0].config.max_gross_exposure,
+            set.variants().unwrap()[0]
+                .config
+                .trading()
+                .unwrap()
+                .max_gross_exposure,
             Some(2.0)
         );
         // The rates reach every variant's training, before --set.
         let rates = parse(&["--risk-free-rate", "0.02", "--financing-rate", "0.04"]).unwrap();
         let config = &rates.variants().unwrap()[0].config;
-        assert_eq!((config.risk_free_rate, config.financing_rate), (0.02, 0.04));
+        let trading = config.trading().unwrap();
+        assert_eq!(
+            (trading.risk_free_rate, trading.financing_rate),
+            (0.02, 0.04)
+        );
         let e = parse(&["--max-gross-exposure", "0"])
             .unwrap_err()
             .to_string();

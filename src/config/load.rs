@@ -1,10 +1,10 @@
 //! Loading settings: presets, partial TOML files and `--set key=value` overrides, merged in that
 //! order, with messages that name where a bad value came from and what was expected.
 
-use super::schema::{Config, PRESETS};
+use super::schema::{Config, ControlSettings, GameKind, TradingSettings, PRESETS};
+use super::stored::{keys, unknown_key_message, GAME_KEY};
 use crate::error::{Error, Result};
 use crate::text::{clip, one_line, quote};
-use serde::Deserialize;
 use std::path::Path;
 
 impl Config {
@@ -18,18 +18,44 @@ impl Config {
             )));
         };
         let origin = format!("preset {name}");
-        let table = parse_table(text, &origin)?;
-        let config = Config::deserialize(toml::Value::Table(table)).map_err(|e| Error::Config {
-            origin: origin.clone(),
-            message: e.to_string(),
+        let game = match name.starts_with("trade-") {
+            true => GameKind::Trading,
+            false => GameKind::Control,
+        };
+        let config = Config::from_stored(parse_table(text, &origin)?, game).map_err(|message| {
+            Error::Config {
+                origin: origin.clone(),
+                message,
+            }
         })?;
         config.validate(&origin)?;
         Ok(config)
     }
 
     /// Replaces the values that the TOML `text` sets; `origin` names the text in messages.
+    ///
+    /// A file without a `game` key that holds keys of both games (as a `config.toml` written
+    /// before configs named their game does) is read without the other game's, with a
+    /// warning; anywhere else a key of the other game is an error.
     pub fn merge_toml(&self, text: &str, origin: &str) -> Result<Self> {
-        let user = parse_table(text, origin)?;
+        let mut user = parse_table(text, origin)?;
+        let game = self.game_kind();
+        let only_of = |game: GameKind| -> Vec<String> {
+            let own = user
+                .keys()
+                .filter(|key| keys().only_other_than(game.other(), key));
+            own.cloned().collect()
+        };
+        let (own, other) = (only_of(game), only_of(game.other()));
+        if !user.contains_key(GAME_KEY) && !own.is_empty() && !other.is_empty() {
+            tracing::warn!(
+                "{origin}: left out the keys it holds of {} ({}): they mean nothing for {}",
+                game.other().name(),
+                other.join(", "),
+                game.name()
+            );
+            user.retain(|key, _| !other.iter().any(|o| o == key));
+        }
         let mut config = self.clone();
         for (key, value) in user {
             let line = line_of_key(text, &key);
@@ -51,14 +77,18 @@ impl Config {
     /// `algorithm` key (so that a run's own `config.toml` reads back exactly, keys it leaves
     /// out included), else `book`; then the values of `file`. Returns the preset's name too.
     pub fn load(preset: Option<&str>, file: Option<&Path>) -> Result<(String, Self)> {
-        let preset = preset.map(|p| game_preset(p, Game::Pendulum)).transpose()?;
+        let preset = preset
+            .map(|p| game_preset(p, GameKind::Control))
+            .transpose()?;
         Self::load_for("", preset.as_deref(), file)
     }
 
     /// The config of a trading run, as [`Config::load`] but from the `trade-` presets
     /// (`--preset book` is `trade-book`). Returns the short preset name (`book`).
     pub fn load_trade(preset: Option<&str>, file: Option<&Path>) -> Result<(String, Self)> {
-        let preset = preset.map(|p| game_preset(p, Game::Trading)).transpose()?;
+        let preset = preset
+            .map(|p| game_preset(p, GameKind::Trading))
+            .transpose()?;
         let (name, config) = Self::load_for("trade-", preset.as_deref(), file)?;
         Ok((name.trim_start_matches("trade-").to_string(), config))
     }
@@ -114,32 +144,81 @@ impl Config {
         Ok(config)
     }
 
-    /// The config with `key` set to `value`, checked for type and range.
-    fn with_value(&self, key: &str, value: toml::Value, origin: &str) -> Result<Self> {
-        let known = known_keys();
-        if !known.contains_key(key) {
-            return Err(Error::Config {
-                origin: origin.to_string(),
-                message: one_line(&unknown_key_message(key, &known)),
-            });
+    /// The config with `change` made to its trading settings, validated (see
+    /// [`changed`](Self::changed)); an error where the config is not the trading game's.
+    pub fn changed_trading(
+        &self,
+        origin: &str,
+        change: impl FnOnce(&mut TradingSettings),
+    ) -> Result<Self> {
+        let mut config = self.clone();
+        change(config.trading_mut()?);
+        config.validate(origin)?;
+        Ok(config)
+    }
+
+    /// The config with `change` made to its continuous-control settings, validated (see
+    /// [`changed`](Self::changed)); an error where the config is the trading game's.
+    pub fn changed_control(
+        &self,
+        origin: &str,
+        change: impl FnOnce(&mut ControlSettings),
+    ) -> Result<Self> {
+        let mut config = self.clone();
+        change(config.control_mut()?);
+        config.validate(origin)?;
+        Ok(config)
+    }
+
+    /// The config with `key` set to `value`, checked for type and range: the way to change a
+    /// setting by its name, as a person's `key=value` and the Python package's keyword
+    /// arguments do. `origin` names where the value came from.
+    pub fn with_value(&self, key: &str, value: toml::Value, origin: &str) -> Result<Self> {
+        let fail = |message: String| Error::Config {
+            origin: origin.to_string(),
+            message,
+        };
+        let game = self.game_kind();
+        if key == GAME_KEY {
+            return match value.as_str() == Some(game.key_value()) {
+                true => Ok(self.clone()),
+                false => Err(fail(format!(
+                    "`{GAME_KEY}` = {}: expected \"{}\" in a config of {} (`{}`)",
+                    quote(&value.to_string()),
+                    game.key_value(),
+                    game.name(),
+                    game.command()
+                ))),
+            };
+        }
+        if keys().only_other_than(game, key) {
+            let other = game.other();
+            return Err(fail(format!(
+                "`{key}` is {}'s setting (`{}`); it means nothing for {}",
+                other.name(),
+                other.command(),
+                game.name()
+            )));
+        }
+        if !keys().of(game).contains(key) {
+            return Err(fail(one_line(&unknown_key_message(key, keys().of(game)))));
         }
         let mut table = self.to_table();
         table.insert(key.to_string(), value.clone());
-        let config = Config::deserialize(toml::Value::Table(table)).map_err(|e| Error::Config {
-            origin: origin.to_string(),
-            // serde's message may quote the value whole.
-            message: format!(
+        // serde's message may quote the value whole.
+        let config = Config::try_from(table).map_err(|message| {
+            fail(format!(
                 "`{key}` = {}: {}",
                 quote(&value.to_string()),
-                clip(e.message(), 200)
-            ),
+                clip(&message, 200)
+            ))
         })?;
         config.validate(origin)?;
         Ok(config)
     }
 
     /// The config as a TOML table.
-    fn to_table(&self) -> toml::Table {
+    pub(super) fn to_table(&self) -> toml::Table {
         toml::Table::try_from(self).expect("a config always serialises")
     }
 
@@ -147,27 +226,6 @@ impl Config {
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a config always serialises")
     }
-}
-
-impl Config {
-    /// The name of every key a config can hold, optional ones included.
-    pub fn key_names() -> Vec<String> {
-        known_keys().keys().cloned().collect()
-    }
-}
-
-/// Every key a config can hold (optional ones included), as a table.
-fn known_keys() -> toml::Table {
-    let mut all = Config::preset("book").expect("the book preset is valid");
-    all.solve_threshold = Some(0.0);
-    all.target_eval_return = Some(0.0);
-    all.universe_size = Some(1);
-    all.data_to = Some(String::new());
-    all.max_gross_exposure = Some(1.0);
-    all.initial_variance = Some(1.0);
-    all.clip_range_vf = Some(1.0);
-    all.features = vec![crate::market::features::Feature::Volatility];
-    all.to_table()
 }
 
 /// The UTF-8 text of the file at `path`.
@@ -191,59 +249,35 @@ fn parse_table(text: &str, origin: &str) -> Result<toml::Table> {
     })
 }
 
-/// The games whose presets `--preset` names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Game {
-    Pendulum,
-    Trading,
-}
-
-impl Game {
-    /// The short names of the game's presets (the trading ones without `trade-`).
-    fn presets(self) -> Vec<&'static str> {
-        let trading = |n: &&str| n.starts_with("trade-");
-        match self {
-            Game::Pendulum => PRESETS
-                .iter()
-                .map(|(n, _)| *n)
-                .filter(|n| !trading(n))
-                .collect(),
-            Game::Trading => PRESETS
-                .iter()
-                .filter_map(|(n, _)| n.strip_prefix("trade-"))
-                .collect(),
-        }
-    }
-
-    fn name(self) -> &'static str {
-        match self {
-            Game::Pendulum => "Pendulum",
-            Game::Trading => "the trading game",
-        }
+/// The short names of the presets of `game` (the trading ones without `trade-`).
+fn presets_of(game: GameKind) -> Vec<&'static str> {
+    let names = PRESETS.iter().map(|(n, _)| *n);
+    match game {
+        GameKind::Control => names.filter(|n| !n.starts_with("trade-")).collect(),
+        GameKind::Trading => names.filter_map(|n| n.strip_prefix("trade-")).collect(),
     }
 }
 
 /// The short name of the `game`'s preset that `given` names, in any case (`A2C` is `a2c`;
 /// the trading game takes `trade-a2c` for `a2c` too), or a message that suggests the nearest
 /// one or says which game the preset belongs to.
-fn game_preset(given: &str, game: Game) -> Result<String> {
+fn game_preset(given: &str, game: GameKind) -> Result<String> {
     let lower = given.to_lowercase();
-    let own = game.presets();
+    let own = presets_of(game);
     let wanted = match game {
-        Game::Trading => lower.strip_prefix("trade-").unwrap_or(&lower).to_string(),
-        Game::Pendulum => lower.clone(),
+        GameKind::Trading => lower.strip_prefix("trade-").unwrap_or(&lower).to_string(),
+        GameKind::Control => lower.clone(),
     };
     if own.contains(&wanted.as_str()) {
         return Ok(wanted);
     }
     let listed = own.join(", ");
     let belongs_elsewhere = match game {
-        Game::Pendulum => lower
+        GameKind::Control => lower
             .strip_prefix("trade-")
-            .filter(|short| Game::Trading.presets().contains(short))
+            .filter(|short| presets_of(GameKind::Trading).contains(short))
             .map(|short| format!("the trading game's (`a2c train trade --preset {short}`)")),
-        Game::Trading => Game::Pendulum
-            .presets()
+        GameKind::Trading => presets_of(GameKind::Control)
             .contains(&wanted.as_str())
             .then(|| format!("Pendulum's only (`a2c train pendulum --preset {wanted}`)")),
     };
@@ -284,25 +318,6 @@ fn line_of_key(text: &str, key: &str) -> Option<usize> {
         .map(|i| i + 1)
 }
 
-fn unknown_key_message(key: &str, table: &toml::Table) -> String {
-    let nearest = table
-        .keys()
-        .map(|k| (strsim::levenshtein(key, k), k))
-        .min()
-        .filter(|(d, _)| *d <= 3);
-    match nearest {
-        Some((_, k)) => format!("unknown key `{}`; did you mean `{k}`?", quote(key)),
-        None => {
-            let keys: Vec<&str> = table.keys().map(String::as_str).collect();
-            format!(
-                "unknown key `{}`; the keys are: {}",
-                quote(key),
-                keys.join(", ")
-            )
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -323,21 +338,39 @@ mod tests {
     #[test]
     fn the_book_preset_has_the_reference_values() {
         let c = book();
-        assert_eq!(c.algorithm, Algorithm::Book);
-        assert_eq!((c.gamma, c.actor_lr, c.critic_lr), (0.9, 1e-4, 1e-3));
-        assert_eq!((c.adam_beta1, c.adam_beta2, c.adam_eps), (0.9, 0.999, 1e-7));
+        assert_eq!(c.run.algorithm, Algorithm::Book);
         assert_eq!(
-            (c.replay_capacity, c.batch_size, c.reward_scale),
+            (c.learner.gamma, c.learner.actor_lr, c.learner.critic_lr),
+            (0.9, 1e-4, 1e-3)
+        );
+        assert_eq!(
+            (
+                c.learner.adam_beta1,
+                c.learner.adam_beta2,
+                c.learner.adam_eps
+            ),
+            (0.9, 0.999, 1e-7)
+        );
+        assert_eq!(
+            (
+                c.learner.replay_capacity,
+                c.learner.batch_size,
+                c.learner.reward_scale
+            ),
             (2000, 1, 0.1)
         );
-        assert_eq!((c.max_episodes, c.max_episode_steps), (3000, 200));
-        assert!(c.time_limit_is_terminal && c.store_clipped_action);
-        assert_eq!(c.log_density, LogDensity::PdfPlusEpsilon);
-        assert_eq!((c.solve_threshold, c.solve_window), (Some(-20.0), 10));
-        assert_eq!(c.entropy_coef, 0.01);
-        assert_eq!(c.hidden_layers, vec![30]);
-        assert_eq!(c.policy_spread, Spread::VarianceHead);
-        assert_eq!(c.optimizer, OptimizerKind::Adam);
+        assert_eq!((c.run.max_episodes, c.run.max_episode_steps), (3000, 200));
+        assert!(c.learner.time_limit_is_terminal && c.learner.store_clipped_action);
+        assert_eq!(c.learner.log_density, LogDensity::PdfPlusEpsilon);
+        assert_eq!(
+            (c.run.solve_threshold, c.run.solve_window),
+            (Some(-20.0), 10)
+        );
+        assert_eq!(c.learner.entropy_coef, 0.01);
+        let network = &c.control().unwrap().network;
+        assert_eq!(network.hidden_layers, vec![30]);
+        assert_eq!(network.policy_spread, Spread::VarianceHead);
+        assert_eq!(c.learner.optimizer, OptimizerKind::Adam);
     }
 
     #[test]
@@ -351,10 +384,10 @@ mod tests {
             .unwrap()
             .apply_override("pendulum_version=\"v0\"")
             .unwrap();
-        assert_eq!(c.gamma, 0.95);
-        assert_eq!(c.log_density, LogDensity::Exact);
-        assert!(!c.time_limit_is_terminal);
-        assert_eq!(c.pendulum_version, PendulumVersion::V0);
+        assert_eq!(c.learner.gamma, 0.95);
+        assert_eq!(c.learner.log_density, LogDensity::Exact);
+        assert!(!c.learner.time_limit_is_terminal);
+        assert_eq!(c.control().unwrap().pendulum_version, PendulumVersion::V0);
     }
 
     #[test]
@@ -364,27 +397,172 @@ mod tests {
     }
 
     #[test]
-    fn every_key_is_named_optional_ones_included() {
-        let names = Config::key_names();
+    fn every_key_is_named_optional_ones_included_each_game_its_own() {
+        let trading = Config::key_names(GameKind::Trading);
+        let control = Config::key_names(GameKind::Control);
+        for key in ["game", "gamma", "seed", "mean_init_scale"] {
+            assert!(trading.iter().any(|n| n == key), "{key} in {trading:?}");
+            assert!(control.iter().any(|n| n == key), "{key} in {control:?}");
+        }
         for key in [
-            "gamma",
             "max_gross_exposure",
             "features",
             "exposure_action",
-            "seed",
+            "data_to",
         ] {
-            assert!(names.iter().any(|n| n == key), "{key} in {names:?}");
+            assert!(trading.iter().any(|n| n == key), "{key} in {trading:?}");
+            assert!(!control.iter().any(|n| n == key), "{key} in {control:?}");
         }
-        // One per field of the config, each once.
-        let fields = book().to_table().len();
-        assert!(
-            names.len() > fields,
-            "{} names, {fields} set in the book",
-            names.len()
-        );
-        let mut unique = names.clone();
+        for key in [
+            "pendulum_g",
+            "hidden_layers",
+            "target_eval_return",
+            "sde_sample_freq",
+        ] {
+            assert!(control.iter().any(|n| n == key), "{key} in {control:?}");
+            assert!(!trading.iter().any(|n| n == key), "{key} in {trading:?}");
+        }
+        // More names than the book sets (the optional ones), each once.
+        assert!(control.len() > book().to_table().len());
+        let mut unique = control.clone();
         unique.dedup();
-        assert_eq!(unique, names);
+        assert_eq!(unique, control);
+    }
+
+    /// A config as a file of an earlier version held it: every key of both games, no `game`.
+    fn legacy_text(config: &Config) -> String {
+        let other = match config.game_kind() {
+            GameKind::Control => Config::preset("trade-book").unwrap(),
+            GameKind::Trading => book(),
+        };
+        let own = Config::key_names(config.game_kind());
+        let mut table = other.to_table();
+        table.retain(|key, _| !own.iter().any(|k| k == key));
+        table.extend(config.to_table());
+        table.remove(GAME_KEY);
+        toml::to_string(&table).unwrap()
+    }
+
+    #[test]
+    fn files_of_earlier_versions_holding_both_games_keys_read_as_their_game() {
+        for (preset, game) in [
+            ("a2c", GameKind::Control),
+            ("trade-managed", GameKind::Trading),
+        ] {
+            let config = Config::preset(preset)
+                .unwrap()
+                .apply_override("seed=7")
+                .unwrap();
+            let text = legacy_text(&config);
+            assert!(
+                text.contains("pendulum_g") && text.contains("data_from"),
+                "{text}"
+            );
+            assert_eq!(Config::from_stored_toml(&text, game).unwrap(), config);
+            // A user's file: read on the preset, the other game's keys left out.
+            let base = Config::preset(preset).unwrap();
+            assert_eq!(base.merge_toml(&text, "old.toml").unwrap(), config);
+            // The same keys in JSON (a checkpoint's or resume file's config).
+            let mut json =
+                serde_json::to_value(toml::from_str::<toml::Table>(&text).unwrap()).unwrap();
+            Config::upgrade_stored_json(&mut json, game);
+            assert_eq!(serde_json::from_value::<Config>(json).unwrap(), config);
+        }
+    }
+
+    #[test]
+    fn a_config_names_its_game_and_refuses_the_other_games_keys() {
+        let text = book().to_toml();
+        assert!(text.starts_with("algorithm = \"book\"\n"), "{text}");
+        assert!(text.contains("\ngame = \"control\"\n"), "{text}");
+        let trade = Config::preset("trade-book").unwrap();
+        assert!(trade.to_toml().contains("\ngame = \"trading\"\n"));
+        assert!(!trade.to_toml().contains("pendulum_g"));
+        assert!(!text.contains("data_from"));
+        // A key of the other game, by `--set` or in a file that names its game.
+        let e = message(trade.apply_override("pendulum_g=9.8").unwrap_err());
+        assert!(
+            e.contains("`pendulum_g` is Pendulum's setting (`a2c train pendulum`)")
+                && e.contains("means nothing for the trading game"),
+            "{e}"
+        );
+        let e = message(book().apply_override("cost_bps=10").unwrap_err());
+        assert!(
+            e.contains("`cost_bps` is the trading game's setting"),
+            "{e}"
+        );
+        let e = message(
+            book()
+                .merge_toml("game = \"control\"\ndata_from = \"2010-01-01\"\n", "f.toml")
+                .unwrap_err(),
+        );
+        assert!(
+            e.starts_with("f.toml, line 2:") && e.contains("`data_from`"),
+            "{e}"
+        );
+        // A file of the other game only is refused, not read without its keys.
+        let e = message(
+            trade
+                .merge_toml("target_eval_return = 10.0\n", "t.toml")
+                .unwrap_err(),
+        );
+        assert!(
+            e.contains("`target_eval_return` is Pendulum's setting"),
+            "{e}"
+        );
+        // The `game` key of a file must be the config's.
+        let e = message(
+            book()
+                .merge_toml("game = \"trading\"\n", "g.toml")
+                .unwrap_err(),
+        );
+        assert!(e.contains("expected \"control\""), "{e}");
+        assert_eq!(
+            book().merge_toml("game = \"control\"\n", "g.toml").unwrap(),
+            book()
+        );
+        // A stored config without its game, or of an unknown one, does not read.
+        let mut table = book().to_table();
+        table.remove(GAME_KEY);
+        assert!(Config::try_from(table)
+            .unwrap_err()
+            .contains("no `game` key"));
+        let mut table = book().to_table();
+        table.insert(GAME_KEY.into(), "chess".into());
+        assert!(Config::try_from(table)
+            .unwrap_err()
+            .contains("\"control\" or \"trading\""));
+        let stored = Config::from_stored_toml(&text, GameKind::Trading).unwrap_err();
+        assert!(stored.contains("expected \"trading\""), "{stored}");
+    }
+
+    #[test]
+    fn typed_changes_reach_their_section_and_are_validated() {
+        let trade = Config::preset("trade-a2c").unwrap();
+        let changed = trade
+            .changed_trading("--cost-bps 25", |t| t.cost_bps = 25.0)
+            .unwrap();
+        assert_eq!(changed.trading().unwrap().cost_bps, 25.0);
+        let e = message(
+            trade
+                .changed_trading("--cost-bps -1", |t| t.cost_bps = -1.0)
+                .unwrap_err(),
+        );
+        assert!(
+            e.starts_with("--cost-bps -1:") && e.contains("`cost_bps`"),
+            "{e}"
+        );
+        assert!(book()
+            .changed_trading("--cost-bps 25", |t| t.cost_bps = 25.0)
+            .is_err());
+        assert!(trade
+            .changed_control("--target 1", |c| c.pendulum_g = 1.0)
+            .is_err());
+        let e = book().trading().unwrap_err().to_string();
+        assert!(
+            e.contains("game = \"control\"") && e.contains("game = \"trading\""),
+            "{e}"
+        );
     }
 
     #[test]
@@ -441,6 +619,7 @@ mod tests {
         assert!(
             a2c.apply_override("group_baseline=true")
                 .unwrap()
+                .learner
                 .group_baseline
         );
         let trade = Config::preset("trade-a2c").unwrap();
@@ -467,6 +646,7 @@ mod tests {
             assert!(e.contains(key) && e.contains("(0, 100]"), "{e}");
         }
         let managed = Config::preset("trade-managed").unwrap();
+        let managed = managed.trading().unwrap();
         assert_eq!(
             managed.allocation,
             crate::market::trading::Allocation::ManagedResidual { max_tilt: 1.0 }
@@ -477,21 +657,26 @@ mod tests {
     #[test]
     fn features_are_named_options_each_given_once() {
         use crate::market::features::Feature;
-        let c = book()
+        let trade = Config::preset("trade-book").unwrap();
+        let c = trade
             .apply_override(r#"features=["market", "volatility"]"#)
             .unwrap()
             .apply_override("exposure_action=true")
             .unwrap();
-        assert_eq!(c.features, vec![Feature::Market, Feature::Volatility]);
-        assert!(c.exposure_action);
-        assert_eq!(book().merge_toml(&c.to_toml(), "x").unwrap(), c);
+        let trading = c.trading().unwrap();
+        assert_eq!(
+            trading.network.features,
+            vec![Feature::Market, Feature::Volatility]
+        );
+        assert!(trading.exposure_action);
+        assert_eq!(trade.merge_toml(&c.to_toml(), "x").unwrap(), c);
         let e = message(
-            book()
+            trade
                 .apply_override(r#"features=["market", "market"]"#)
                 .unwrap_err(),
         );
         assert!(e.contains("`features`") && e.contains("distinct"), "{e}");
-        let e = message(book().apply_override(r#"features=["carry"]"#).unwrap_err());
+        let e = message(trade.apply_override(r#"features=["carry"]"#).unwrap_err());
         assert!(
             e.contains("`features`") && e.contains("momentum_rank"),
             "{e}"
@@ -501,7 +686,7 @@ mod tests {
     #[test]
     fn a_run_config_reads_back_exactly_on_the_preset_it_names() {
         let a2c = Config::preset("a2c").unwrap();
-        assert_eq!(a2c.solve_threshold, None);
+        assert_eq!(a2c.run.solve_threshold, None);
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("config.toml");
         std::fs::write(&path, a2c.to_toml()).unwrap();

@@ -8,7 +8,7 @@
 
 use super::scoreboard::Scoreboard;
 use super::tensor_file;
-use crate::config::Config;
+use crate::config::{Config, GameKind};
 use crate::error::{Error, Result};
 use crate::files::write_atomic;
 use crate::nn::RunningMeanStd;
@@ -82,6 +82,8 @@ pub trait GameDetails: Serialize + DeserializeOwned + Clone + std::fmt::Debug {
     /// The `format` field of the game's metadata files (`PENDULUM_FORMAT`, `TRADING_FORMAT`,
     /// `GYMNASIUM_FORMAT`).
     const FORMAT: &'static str;
+    /// The game whose configs the checkpoints hold.
+    const GAME: GameKind;
 
     /// Checks the details against each other and against `config`; the message names the
     /// field that is wrong.
@@ -270,6 +272,15 @@ pub fn format(path: &Path) -> Option<String> {
     format_of(&value).map(str::to_string)
 }
 
+/// The game of the checkpoints of `format`, if it is a format of this program.
+pub fn game_of_format(format: &str) -> Option<GameKind> {
+    match format {
+        PENDULUM_FORMAT | GYMNASIUM_FORMAT => Some(GameKind::Control),
+        TRADING_FORMAT => Some(GameKind::Trading),
+        _ => None,
+    }
+}
+
 /// Loads the checkpoint that `path` designates (see [`metadata_path`]), checking it whole.
 pub fn load<D: GameDetails>(path: &Path) -> Result<Checkpoint<D>> {
     let meta_path = metadata_path(path);
@@ -321,8 +332,22 @@ fn parse_metadata<D: GameDetails>(
     text: &[u8],
     value: &serde_json::Value,
 ) -> std::result::Result<Metadata<D>, String> {
-    // Parsed from the text, not from `value`, so that a message names the line and column.
-    let metadata: Metadata<D> = serde_json::from_slice(text).map_err(|e| e.to_string())?;
+    let legacy = value
+        .get("config")
+        .and_then(|config| config.get("game"))
+        .is_none();
+    let metadata: Metadata<D> = match legacy {
+        // Parsed from the text, not from `value`, so that a message names the line and column.
+        false => serde_json::from_slice(text).map_err(|e| e.to_string())?,
+        // Written before configs named their game: read as one written now.
+        true => {
+            let mut value = value.clone();
+            if let Some(config) = value.get_mut("config") {
+                Config::upgrade_stored_json(config, D::GAME);
+            }
+            serde_json::from_value(value).map_err(|e| e.to_string())?
+        }
+    };
     let known = serde_json::to_value(&metadata).expect("metadata always serialises");
     if let (Some(given), Some(known)) = (value.as_object(), known.as_object()) {
         if let Some(extra) = given.keys().find(|k| !known.contains_key(*k)) {
@@ -349,6 +374,16 @@ fn check_metadata<D: GameDetails>(meta: &Metadata<D>, path: &Path) -> Result<()>
         return bad(format!(
             "format version {} is not supported by this build (it reads version {FORMAT_VERSION})",
             meta.format_version
+        ));
+    }
+    let game = meta.config.game_kind();
+    if game != D::GAME {
+        return bad(format!(
+            "its config is one of {} (game = \"{}\"); a `{}` checkpoint holds one of {}",
+            game.name(),
+            game.key_value(),
+            D::FORMAT,
+            D::GAME.name()
         ));
     }
     if let Err(message) = meta.details.check(&meta.config) {

@@ -198,7 +198,7 @@ mod tests {
         use crate::config::Config;
         use crate::env::EnvSpec;
         let config = Config::preset("a2c").unwrap();
-        let spec = EnvSpec::pendulum_from(&config);
+        let spec = EnvSpec::pendulum_from(&config).unwrap();
         let model = crate::run::pendulum::new_model(&spec.make(), &config).unwrap();
         let one_by_one = evaluate(&model, &mut spec.make(), 7, true, 42).unwrap();
         let mut envs = EvalEnvs::new(|| spec.make(), 7);

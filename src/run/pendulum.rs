@@ -4,7 +4,7 @@
 use super::checkpoint::{self, Checkpoint, GameDetails};
 use super::drive::Event;
 use super::pipeline::{self, Game, RunFiles};
-use crate::config::Config;
+use crate::config::{Config, GameKind};
 use crate::env::{Env, EnvSpec, Pendulum, TimeLimit};
 use crate::error::Result;
 use crate::nn::RunningMeanStd;
@@ -21,11 +21,11 @@ pub struct PendulumGame {
 }
 
 impl PendulumGame {
-    /// The Pendulum that `config` describes.
-    pub fn new(config: &Config) -> Self {
-        Self {
-            spec: EnvSpec::pendulum_from(config),
-        }
+    /// The Pendulum that `config` describes; an error where it is the trading game's.
+    pub fn new(config: &Config) -> Result<Self> {
+        Ok(Self {
+            spec: EnvSpec::pendulum_from(config)?,
+        })
     }
 }
 
@@ -37,8 +37,8 @@ impl Game for PendulumGame {
     const TITLE: &'static str = "Pendulum";
     const SCORE_UNITS: &'static str = "Pendulum's units";
 
-    fn check(&self, _config: &Config) -> Result<()> {
-        Ok(())
+    fn check(&self, config: &Config) -> Result<()> {
+        config.control().map(|_| ())
     }
 
     fn make_env(&self) -> Self::Env {
@@ -54,7 +54,8 @@ impl Game for PendulumGame {
     }
 
     fn goals(&self, config: &Config) -> (Option<f64>, Option<f64>) {
-        (config.solve_threshold, config.target_eval_return)
+        let target = config.control().ok().and_then(|c| c.target_eval_return);
+        (config.run.solve_threshold, target)
     }
 }
 
@@ -74,12 +75,13 @@ pub fn new_mlp_model(
     action_bound: f64,
     config: &Config,
 ) -> Result<MlpActorCritic> {
-    let shape = config.mlp_shape(obs_size, action_size, action_bound);
-    let mut rng = run_rng(config.seed, RngPurpose::Weights);
+    let network = &config.control()?.network;
+    let shape = network.shape(obs_size, action_size, action_bound);
+    let mut rng = run_rng(config.run.seed, RngPurpose::Weights);
     let mut model = MlpActorCritic::new(shape, &mut rng, DType::F32, &Device::Cpu)?;
-    if config.normalize_observations {
+    if network.normalize_observations {
         model.observation_normalizer = Some(RunningMeanStd::new(obs_size));
-        model.observation_clip = config.observation_clip;
+        model.observation_clip = network.observation_clip;
     }
     Ok(model)
 }
@@ -92,7 +94,7 @@ pub fn train_pendulum(
     on_event: impl FnMut(Event<'_>),
     on_start: impl FnOnce(&MlpActorCritic),
 ) -> Result<RunFiles> {
-    pipeline::train(&PendulumGame::new(config), config, dir, on_event, on_start)
+    pipeline::train(&PendulumGame::new(config)?, config, dir, on_event, on_start)
 }
 
 /// Continues the Pendulum run in `dir` from its resume file, with the saved config as
@@ -102,7 +104,7 @@ pub fn resume_pendulum(
     edit_config: impl FnOnce(Config) -> Result<Config>,
     on_event: impl FnMut(Event<'_>),
 ) -> Result<RunFiles> {
-    let make_game = |config: &Config| Ok(PendulumGame::new(config));
+    let make_game = |config: &Config| PendulumGame::new(config);
     pipeline::resume(dir, edit_config, make_game, on_event)
 }
 
@@ -147,6 +149,7 @@ impl PendulumDetails {
 impl GameDetails for PendulumDetails {
     type Model = MlpActorCritic;
     const FORMAT: &'static str = checkpoint::PENDULUM_FORMAT;
+    const GAME: GameKind = GameKind::Control;
 
     fn check(&self, config: &Config) -> std::result::Result<(), String> {
         let actual = Self::of(&self.env);
@@ -171,7 +174,7 @@ impl GameDetails for PendulumDetails {
         }
         let differences = self.env.differences(
             "the checkpoint",
-            &EnvSpec::pendulum_from(config),
+            &EnvSpec::pendulum_from(config).map_err(|e| e.to_string())?,
             "its config",
         );
         if !differences.is_empty() {

@@ -83,7 +83,7 @@ pub fn train<G: Game>(
     check_distributed(config)?;
     let model = game.new_model(config)?;
     on_start(&model);
-    let writer = RunWriter::new(dir, &resume::new_run_id(), config.keep_checkpoints);
+    let writer = RunWriter::new(dir, &resume::new_run_id(), config.run.keep_checkpoints);
     if cluster::for_training().is_root() {
         writer.run_config(config, G::COMMAND)?;
     }
@@ -122,7 +122,7 @@ pub fn resume<G: Game>(
         resume::check_belongs(dir, &state, &config)?;
     }
     check_new_limits(dir, &state, &config)?;
-    if config.algorithm == Algorithm::A3c {
+    if config.run.algorithm == Algorithm::A3c {
         return Err(Error::Argument(format!(
             "{}: A3C runs cannot be resumed (their workers are not reproducible); start a new run",
             dir.display()
@@ -139,7 +139,7 @@ pub fn resume<G: Game>(
             dir.display(),
             board.stop_reason(
                 state.steps,
-                &ScoreScale::new(config.reward_scale, G::SCORE_UNITS)
+                &ScoreScale::new(config.learner.reward_scale, G::SCORE_UNITS)
             )
         )));
     }
@@ -150,7 +150,7 @@ pub fn resume<G: Game>(
     let model = restored_model(&game, &config, tensors, &state, &path)?;
     // What the run now uses (new limits included), so the folder keeps describing its run.
     let run_id = state.run_id.clone().unwrap_or_else(resume::new_run_id);
-    let writer = RunWriter::new(dir, &run_id, config.keep_checkpoints);
+    let writer = RunWriter::new(dir, &run_id, config.run.keep_checkpoints);
     if cluster.is_root() {
         writer.run_config(&config, G::COMMAND)?;
     }
@@ -169,23 +169,25 @@ pub fn resume<G: Game>(
 fn check_new_limits(dir: &Path, state: &ResumeState, config: &Config) -> Result<()> {
     let (steps, episodes) = (state.steps, state.board.records.len());
     let run = &state.config;
-    let passed =
-        if config.max_steps != run.max_steps && config.max_steps > 0 && config.max_steps <= steps {
-            Some(format!(
-                "--max-steps {}: the run has already taken {steps} steps",
-                config.max_steps
-            ))
-        } else if config.max_episodes != run.max_episodes
-            && config.max_episodes > 0
-            && config.max_episodes <= episodes
-        {
-            Some(format!(
-                "--episodes {}: the run has already played {episodes} episodes",
-                config.max_episodes
-            ))
-        } else {
-            None
-        };
+    let passed = if config.run.max_steps != run.run.max_steps
+        && config.run.max_steps > 0
+        && config.run.max_steps <= steps
+    {
+        Some(format!(
+            "--max-steps {}: the run has already taken {steps} steps",
+            config.run.max_steps
+        ))
+    } else if config.run.max_episodes != run.run.max_episodes
+        && config.run.max_episodes > 0
+        && config.run.max_episodes <= episodes
+    {
+        Some(format!(
+            "--episodes {}: the run has already played {episodes} episodes",
+            config.run.max_episodes
+        ))
+    } else {
+        None
+    };
     match passed {
         Some(what) => Err(Error::Argument(format!(
             "{what} in {}; give a larger limit to train it further",
@@ -199,12 +201,12 @@ fn check_new_limits(dir: &Path, state: &ResumeState, config: &Config) -> Result<
 /// deque) and A3C (its own threads) have no ranks to average over.
 fn check_distributed(config: &Config) -> Result<()> {
     let ranks = cluster::for_training().size();
-    match config.algorithm {
+    match config.run.algorithm {
         Algorithm::Book | Algorithm::A3c if ranks > 1 => Err(Error::Argument(format!(
             "algorithm \"{}\" does not train on {ranks} MPI processes; data-parallel runs are \
              for a2c and ppo (run the others without mpirun, or give seeds to the ranks with \
              --seeds)",
-            config.algorithm.name()
+            config.run.algorithm.name()
         ))),
         _ => Ok(()),
     }
@@ -247,7 +249,7 @@ fn run<G: Game>(
         Start::Fresh(_) => Vec::new(),
         Start::Resumed(_, state) => state.board.evals.clone(),
     };
-    let log = match config.tensorboard && root {
+    let log = match config.run.tensorboard && root {
         true => Some(TensorBoardLog::create(dir)?),
         false => None,
     };
@@ -289,7 +291,7 @@ fn run<G: Game>(
     };
     let resume_error = |e: String| Error::bad_file(&dir.join(resume::RESUME_FILE), e);
     let make_env = || game.make_env();
-    let trained = match (config.algorithm, start) {
+    let trained = match (config.run.algorithm, start) {
         (Algorithm::Book, Start::Fresh(model)) => {
             drive::BookRun::new(make_env, model, config).run(&mut observer, &mut saver)
         }

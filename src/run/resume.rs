@@ -10,6 +10,7 @@
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::policy::ActorCritic;
+use crate::run::checkpoint;
 use crate::run::drive::{ResumeState, RESUME_FORMAT_VERSION};
 use crate::text::{clip, quote};
 use candle_core::{DType, Device, Tensor};
@@ -83,7 +84,7 @@ const LIMIT_KEYS: [&str; 2] = ["max_steps", "max_episodes"];
 /// the resume runs with) leaves as the run had it: an edited limit is not silently undone.
 pub fn check_belongs(dir: &Path, state: &ResumeState, resumed: &Config) -> Result<()> {
     let resume_path = dir.join(RESUME_FILE);
-    let metadata_path = dir.join(crate::run::checkpoint::METADATA_FILE);
+    let metadata_path = dir.join(checkpoint::METADATA_FILE);
     let metadata = std::fs::read(&metadata_path)
         .ok()
         .and_then(|text| serde_json::from_slice::<serde_json::Value>(&text).ok());
@@ -110,10 +111,10 @@ pub fn check_belongs(dir: &Path, state: &ResumeState, resumed: &Config) -> Resul
     };
     // Read as a config, so that a key added since the file was written takes its default,
     // as it did when the resume file was read; then both are compared key by key.
-    let written: Config = toml::from_str(&text).map_err(|e| {
+    let written = Config::from_stored_toml(&text, state.config.game_kind()).map_err(|e| {
         Error::bad_file(
             &config_path,
-            format!("not a valid config: {}", clip(e.message(), 200)),
+            format!("not a valid config: {}", clip(&e, 200)),
         )
     })?;
     let table = |config: &Config| -> toml::Table {
@@ -215,12 +216,19 @@ pub fn read(path: &Path) -> Result<Vec<u8>> {
 
 /// Why the run folder `dir` has no resume file, as far as its files tell, and what to do.
 fn no_resume_file(dir: &Path) -> String {
-    let config = std::fs::read_to_string(dir.join("config.toml"))
+    // The learner's name, as the folder's `config.toml` gives it.
+    let algorithm = std::fs::read_to_string(dir.join("config.toml"))
         .ok()
-        .and_then(|text| toml::from_str::<Config>(&text).ok());
-    let has_checkpoint = dir.join(crate::run::checkpoint::METADATA_FILE).is_file();
-    match config {
-        Some(config) if config.algorithm == crate::config::Algorithm::A3c => {
+        .and_then(|text| text.parse::<toml::Table>().ok())
+        .map(|table| {
+            table
+                .get("algorithm")
+                .and_then(|a| a.as_str())
+                .map(str::to_string)
+        });
+    let has_checkpoint = dir.join(checkpoint::METADATA_FILE).is_file();
+    match algorithm {
+        Some(Some(algorithm)) if algorithm == "a3c" => {
             "there is no resume file: A3C runs keep none (their workers are not reproducible); start a new run".into()
         }
         Some(_) if !has_checkpoint => {
@@ -245,8 +253,26 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<(HashMap<String, Tensor>, Resu
         ));
     }
     let json: Vec<u8> = json.flatten_all()?.to_vec1()?;
-    let mut state: ResumeState = serde_json::from_slice(&json)
-        .map_err(|e| Error::bad_file(path, format!("the resume state does not parse: {e}")))?;
+    let does_not_parse = |e: serde_json::Error| {
+        Error::bad_file(path, format!("the resume state does not parse: {e}"))
+    };
+    let mut value: serde_json::Value = serde_json::from_slice(&json).map_err(does_not_parse)?;
+    if let Some(config) = value.get_mut("config").filter(|c| c.get("game").is_none()) {
+        // Written before configs named their game: the run's checkpoint, written before its
+        // resume file, says which game it is.
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let game = checkpoint::format(dir)
+            .and_then(|format| checkpoint::game_of_format(&format))
+            .ok_or_else(|| {
+                Error::bad_file(
+                    path,
+                    "the resume state's config names no game, and no checkpoint of the run \
+                     says which it is",
+                )
+            })?;
+        Config::upgrade_stored_json(config, game);
+    }
+    let mut state: ResumeState = serde_json::from_value(value).map_err(does_not_parse)?;
     // The moments stored as tensors (files of earlier builds hold them in the JSON).
     for (k, optimizer) in state.optimizers.iter_mut().enumerate() {
         for (which, moments) in [
@@ -345,7 +371,7 @@ mod tests {
             .unwrap()
             .apply_override("max_steps=256")
             .unwrap();
-        let spec = crate::env::EnvSpec::pendulum_from(&config);
+        let spec = crate::env::EnvSpec::pendulum_from(&config).unwrap();
         let model = crate::run::pendulum::new_model(&spec.make(), &config).unwrap();
         let mut last = None;
         let mut saver = |snapshot: &crate::run::drive::Snapshot<'_, MlpActorCritic>| {

@@ -34,12 +34,12 @@ impl Scoreboard {
     /// An empty scoreboard with the stopping rules of `config`; the clock starts now.
     pub fn new(config: &Config) -> Self {
         Self {
-            window: VecDeque::with_capacity(config.solve_window.min(4096)),
-            solve_window: config.solve_window,
-            solve_threshold: config.solve_threshold,
-            target_eval_return: config.target_eval_return,
-            max_episodes: config.max_episodes,
-            max_steps: config.max_steps,
+            window: VecDeque::with_capacity(config.run.solve_window.min(4096)),
+            solve_window: config.run.solve_window,
+            solve_threshold: config.run.solve_threshold,
+            target_eval_return: config.control().ok().and_then(|c| c.target_eval_return),
+            max_episodes: config.run.max_episodes,
+            max_steps: config.run.max_steps,
             start: Instant::now(),
             earlier_seconds: 0.0,
             records: Vec::new(),
@@ -278,7 +278,7 @@ mod tests {
             .unwrap()
             .apply_override("max_steps=400")
             .unwrap();
-        let unscaled = ScoreScale::new(a2c.reward_scale, "Pendulum's units");
+        let unscaled = ScoreScale::new(a2c.learner.reward_scale, "Pendulum's units");
         let mut board = Scoreboard::new(&a2c);
         board.episode(-100.0, 200);
         board.episode(-90.0, 400);
@@ -290,7 +290,7 @@ mod tests {
             .unwrap()
             .apply_override("max_episodes=1")
             .unwrap();
-        let book_scale = ScoreScale::new(book.reward_scale, "Pendulum's units");
+        let book_scale = ScoreScale::new(book.learner.reward_scale, "Pendulum's units");
         let mut board = Scoreboard::new(&book);
         board.episode(-100.0, 200);
         assert_eq!(

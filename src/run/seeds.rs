@@ -185,7 +185,7 @@ pub fn train_pendulum_seed(
     root: &Path,
     evaluation: FinalEvaluation,
 ) -> Result<SeedResult> {
-    let config = config.changed(&format!("seed {seed}"), |c| c.seed = seed)?;
+    let config = config.changed(&format!("seed {seed}"), |c| c.run.seed = seed)?;
     let folder = seed_folder(root, seed, false)?;
     let start = Instant::now();
     let run = train_pendulum(&config, &folder.dir, |_: Event<'_>| {}, |_| {})?;
@@ -227,7 +227,7 @@ pub fn finish_pendulum_seed(
     let wall_seconds = resumed_wall_seconds(&outcome, start.elapsed().as_secs_f64());
     // The only writer again, for the final evaluations and the result.
     let _lock = FolderLock::take(&dir)?;
-    let config = config.changed(&format!("seed {seed}"), |c| c.seed = seed)?;
+    let config = config.changed(&format!("seed {seed}"), |c| c.run.seed = seed)?;
     score_pendulum_seed(&config, seed, &dir, &outcome, wall_seconds, evaluation)
 }
 
@@ -245,7 +245,7 @@ fn score_pendulum_seed(
     if outcome.interrupted {
         return Err(Error::Interrupted);
     }
-    let spec = EnvSpec::pendulum_from(config);
+    let spec = EnvSpec::pendulum_from(config)?;
     let mut envs = EvalEnvs::new(|| spec.make(), evaluation.episodes);
     let mut final_evaluation = |metadata: &Path| -> Result<EvalSummary> {
         let ckpt = pendulum::load(metadata)?;

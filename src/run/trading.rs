@@ -12,11 +12,11 @@ use super::checkpoint::{self, Checkpoint, GameDetails};
 use super::drive::Event;
 use super::pipeline::{self, Game, RunFiles};
 use crate::cluster;
-use crate::config::Config;
+use crate::config::{Config, GameKind, TradingSettings};
 use crate::env::portfolio::{Portfolio, LOOKBACK};
 use crate::error::{Error, Result};
 use crate::market::{DataSource, LoadOptions, Loaded, Market};
-use crate::policy::{LstmActorCritic, Spread};
+use crate::policy::LstmActorCritic;
 use crate::rng::{run_rng, RngPurpose};
 use candle_core::{DType, Device};
 use serde::{Deserialize, Serialize};
@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 pub fn load_market(data: &DataSource, config: &Config) -> Result<Loaded> {
     check_data(data)?;
     let options = LoadOptions {
-        range: config.date_range(),
+        range: config.trading()?.date_range(),
         ..LoadOptions::default()
     };
     // Dates outside the data are named with the data's own first or last day.
@@ -40,9 +40,9 @@ pub fn load_market(data: &DataSource, config: &Config) -> Result<Loaded> {
 /// A freshly initialised trading agent for `stocks` stocks, its weights drawn from the run's
 /// seed.
 pub fn new_model(config: &Config, stocks: usize) -> Result<LstmActorCritic> {
-    let mut rng = run_rng(config.seed, RngPurpose::Weights);
+    let mut rng = run_rng(config.run.seed, RngPurpose::Weights);
     Ok(LstmActorCritic::new(
-        config.lstm_shape(stocks, LOOKBACK),
+        config.trading()?.lstm_shape(stocks, LOOKBACK),
         &mut rng,
         DType::F32,
         &Device::Cpu,
@@ -52,7 +52,11 @@ pub fn new_model(config: &Config, stocks: usize) -> Result<LstmActorCritic> {
 /// The game of `config` on `market`, after refusing the settings a trading run cannot honour.
 pub fn prepare_game(config: &Config, market: Market) -> Result<Portfolio> {
     check_config(config)?;
-    Portfolio::new(market, config.portfolio_settings())
+    let settings = config.trading()?;
+    Portfolio::new(
+        market,
+        settings.portfolio_settings(config.run.max_episode_steps),
+    )
 }
 
 /// Refuses a data folder whose path the checkpoint's metadata (JSON text) cannot record.
@@ -67,20 +71,10 @@ fn check_data(data: &DataSource) -> Result<()> {
     }
 }
 
-/// Refuses the settings a trading run cannot honour.
+/// Refuses a config of another game: the trading agent's settings are the trading section's
+/// (its spread is its variance head, its inputs scaled by `input_scale`).
 fn check_config(config: &Config) -> Result<()> {
-    let refuse = |what: &str| Err(Error::Argument(what.to_string()));
-    match config.algorithm {
-        _ if config.normalize_observations => refuse(
-            "normalize_observations = true is not supported by the trading agent (input_scale \
-             scales its returns instead)",
-        ),
-        _ if config.policy_spread == Spread::StateDependent => refuse(
-            "policy_spread = \"state_dependent\" (gSDE) is for the Pendulum actor; the trading \
-             agent's spread is its variance head (initial_variance)",
-        ),
-        _ => Ok(()),
-    }
+    config.trading().map(|_| ())
 }
 
 /// The portfolio game on the prices of a data folder, as a game of the run pipeline.
@@ -197,6 +191,7 @@ pub struct TradingDetails {
 impl GameDetails for TradingDetails {
     type Model = LstmActorCritic;
     const FORMAT: &'static str = checkpoint::TRADING_FORMAT;
+    const GAME: GameKind = GameKind::Trading;
 
     fn check(&self, _config: &Config) -> std::result::Result<(), String> {
         if self.lookback != LOOKBACK {
@@ -218,6 +213,16 @@ impl GameDetails for TradingDetails {
 
 /// A loaded trading checkpoint.
 pub type TradingCheckpoint = Checkpoint<TradingDetails>;
+
+impl TradingCheckpoint {
+    /// The trading settings the agent was trained with.
+    pub fn trading(&self) -> &TradingSettings {
+        self.metadata
+            .config
+            .trading()
+            .expect("checkpoint::load refuses a trading checkpoint of another game's config")
+    }
+}
 
 /// Whether `path` (a run folder, or its `checkpoint.json` or `checkpoint.safetensors`)
 /// holds a trading checkpoint's metadata.

@@ -1,7 +1,7 @@
 //! The game part of a checkpoint of an agent trained on a Gymnasium environment.
 
 use crate::bridge::check_action_bounds;
-use a2c::config::Config;
+use a2c::config::{Config, GameKind};
 use a2c::policy::MlpActorCritic;
 use a2c::run::checkpoint::{GameDetails, GYMNASIUM_FORMAT};
 use a2c::run::new_mlp_model;
@@ -23,6 +23,7 @@ pub struct GymnasiumDetails {
 impl GameDetails for GymnasiumDetails {
     type Model = MlpActorCritic;
     const FORMAT: &'static str = GYMNASIUM_FORMAT;
+    const GAME: GameKind = GameKind::Control;
 
     fn check(&self, _config: &Config) -> Result<(), String> {
         if self.action_low.len() != self.action_high.len() || self.action_low.is_empty() {

@@ -21,7 +21,7 @@ impl Agent {
         match &self.environment {
             Environment::Pendulum => {
                 writer.run_config(&self.config, "pendulum")?;
-                let details = PendulumDetails::of(&EnvSpec::pendulum_from(&self.config));
+                let details = PendulumDetails::of(&EnvSpec::pendulum_from(&self.config)?);
                 self.write_checkpoints(&writer, details, progress)?;
             }
             Environment::Gymnasium(details) => {

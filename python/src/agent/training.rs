@@ -149,7 +149,7 @@ pub(super) fn train_on<E: Env, V: VectorEnv>(
         carry: course.carry,
         stop: course.stop,
     };
-    let (model, outcome, carried) = match config.algorithm {
+    let (model, outcome, carried) = match config.run.algorithm {
         Algorithm::Ppo => start
             .run::<E, PpoLearner<_>>(config)?
             .run_carrying(observer, &mut saver)?,

@@ -6,7 +6,7 @@
 use super::plan::{Plan, Variant};
 use super::{select_by_validation, Fold, FoldMarkets};
 use crate::backtest::{backtest, AgentPolicy, AllocationPolicy, BacktestResult, Metrics};
-use crate::config::Config;
+use crate::config::{Config, GameKind};
 use crate::env::portfolio::LOOKBACK;
 use crate::error::{Error, Result};
 use crate::files::write_atomic;
@@ -77,6 +77,15 @@ struct JobRecord {
     result: JobResult,
 }
 
+impl JobRecord {
+    /// Whether the run trained with `config`: the record's TOML read back as a config (so a
+    /// record written before configs named their game, or with its keys in another order,
+    /// still matches).
+    fn config_is(&self, config: &Config) -> bool {
+        Config::from_stored_toml(&self.config, GameKind::Trading).is_ok_and(|c| c == *config)
+    }
+}
+
 /// The folder of a run: `OUT/fold-TEST/VARIANT/seedN`.
 pub fn job_dir(plan: &Plan, fold: &Fold, variant: &Variant, seed: u64) -> PathBuf {
     plan.out
@@ -92,12 +101,16 @@ fn job_config(fold: &Fold, variant: &Variant, seed: u64) -> Result<Config> {
         "seed {seed}, training {} to {}",
         fold.train.from, fold.train.to
     );
-    variant.config.changed(&origin, |c| {
-        c.seed = seed;
-        c.data_from = fold.train.from.to_string();
-        c.data_to = Some(fold.train.to.to_string());
-        c.keep_checkpoints = true;
-    })
+    variant
+        .config
+        .changed(&origin, |c| {
+            c.run.seed = seed;
+            c.run.keep_checkpoints = true;
+        })?
+        .changed_trading(&origin, |t| {
+            t.data_from = fold.train.from.to_string();
+            t.data_to = Some(fold.train.to.to_string());
+        })
 }
 
 /// Trains (or reuses) one run, then selects and tests its checkpoint.
@@ -116,7 +129,7 @@ pub(super) fn run_job(
     let steps = expected_steps(&config, &loaded.market);
     let every = steps.div_ceil(plan.candidates.max(1) as u64).max(1);
     let config = config.changed(&format!("a checkpoint every {every} steps"), |c| {
-        c.checkpoint_every_steps = every
+        c.run.checkpoint_every_steps = every
     })?;
     // What the scores depend on besides the weights: the rules, the prices of the periods,
     // and what the scores hold.
@@ -129,7 +142,7 @@ pub(super) fn run_job(
     let prices = loaded.market.fingerprint();
     let record_path = dir.join(JOB_FILE);
     let earlier = read_record(&record_path)
-        .filter(|r| r.fold == *fold && r.config == config.to_toml() && r.prices == prices);
+        .filter(|r| r.fold == *fold && r.config_is(&config) && r.prices == prices);
     // The run's folder stays locked from its training to its record: no `a2c resume` or
     // other command writes it while its checkpoints are scored.
     let (wall_seconds, _folder) = match earlier {
@@ -192,9 +205,9 @@ fn read_record(path: &Path) -> Option<JobRecord> {
 /// times the episode's length, whichever comes first.
 fn expected_steps(config: &Config, market: &Market) -> u64 {
     let windows = market.n_days().saturating_sub(LOOKBACK + 1) as u64;
-    let episode = windows.min(config.max_episode_steps as u64).max(1);
-    let by_episodes = episode.saturating_mul(config.max_episodes as u64);
-    match config.max_steps {
+    let episode = windows.min(config.run.max_episode_steps as u64).max(1);
+    let by_episodes = episode.saturating_mul(config.run.max_episodes as u64);
+    match config.run.max_steps {
         0 => by_episodes,
         limit => limit.min(by_episodes),
     }

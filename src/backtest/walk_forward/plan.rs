@@ -29,9 +29,9 @@ impl Variant {
     pub fn residual_twin(&self, max_tilt: f64) -> Result<Variant> {
         let config = self
             .config
-            .changed(&format!("--max-tilt {max_tilt}"), |c| {
-                c.allocation = Allocation::Residual { max_tilt };
-                c.reward = Reward::ExcessLogReturn;
+            .changed_trading(&format!("--max-tilt {max_tilt}"), |t| {
+                t.allocation = Allocation::Residual { max_tilt };
+                t.reward = Reward::ExcessLogReturn;
             })?;
         Ok(Variant {
             name: format!("{}+residual", self.name),

@@ -70,7 +70,7 @@ pub fn train_a3c<E: Env + Send, M: ActorCritic>(
     let mut failure: Option<Error> = None;
     std::thread::scope(|scope| {
         let (tx, rx) = mpsc::channel();
-        for worker in 0..config.workers {
+        for worker in 0..config.learner.workers {
             let tx = tx.clone();
             let (shared, make_env) = (&shared, &make_env);
             scope.spawn(move || {
@@ -124,9 +124,10 @@ fn run_worker<E: Env, M: ActorCritic>(
     tx: &mpsc::Sender<Message>,
 ) -> Result<()> {
     let mut local = lock(shared).model.deep_copy()?;
-    let envs = VecEnv::new((0..config.n_envs).map(|_| make_env()).collect());
-    let env_seed = derived_seed(config.seed, RngPurpose::Environments).wrapping_add(worker as u64);
-    let rng = worker_rng(config.seed, worker);
+    let envs = VecEnv::new((0..config.learner.n_envs).map(|_| make_env()).collect());
+    let env_seed =
+        derived_seed(config.run.seed, RngPurpose::Environments).wrapping_add(worker as u64);
+    let rng = worker_rng(config.run.seed, worker);
     let mut collector = RolloutCollector::new(envs, env_seed, rng, settings);
     loop {
         {
@@ -140,14 +141,14 @@ fn run_worker<E: Env, M: ActorCritic>(
         let (gradients, _) = compute_gradients(&local, &rollout, &settings)?;
         let steps = {
             let mut state = lock(shared);
-            if state.stop || (config.max_steps > 0 && state.steps >= config.max_steps) {
+            if state.stop || (config.run.max_steps > 0 && state.steps >= config.run.max_steps) {
                 return Ok(());
             }
             if let Some(stats) = state.model.observation_normalizer_mut() {
                 stats.update(&rollout.raw_observations);
             }
-            if config.max_steps > 0 {
-                let progress = state.steps as f64 / config.max_steps as f64;
+            if config.run.max_steps > 0 {
+                let progress = state.steps as f64 / config.run.max_steps as f64;
                 state.optimizers.set_progress(progress);
             }
             state.optimizers.apply(&gradients)?;

@@ -35,8 +35,8 @@ impl<E: Env, M: ActorCritic + Tapes> BookRun<E, M> {
         Self {
             env: make_env(),
             learner: BookLearner::new(model, config.book_settings(), &config.optimization()),
-            replay_keys: ReplayKeys::new(config.replay_capacity),
-            rng: run_rng(config.seed, RngPurpose::Learner),
+            replay_keys: ReplayKeys::new(config.learner.replay_capacity),
+            rng: run_rng(config.run.seed, RngPurpose::Learner),
             steps: 0,
             episode: None,
             ledger: Ledger::new(&make_env, config),
@@ -65,7 +65,7 @@ impl<E: Env, M: ActorCritic + Tapes> BookRun<E, M> {
         let replay = match &keyed_replay {
             Some(keyed) => {
                 let (transitions, keys) =
-                    ReplayKeys::restore(keyed, &run.env, config.replay_capacity)?;
+                    ReplayKeys::restore(keyed, &run.env, config.learner.replay_capacity)?;
                 run.replay_keys = keys;
                 transitions
             }
@@ -117,7 +117,12 @@ impl<E: Env, M: ActorCritic + Tapes> BookRun<E, M> {
             let (mut observation, mut score) = match self.episode.take() {
                 Some(episode) => (episode.observation, episode.score),
                 None => {
-                    let seed = self.ledger.board.records.is_empty().then_some(config.seed);
+                    let seed = self
+                        .ledger
+                        .board
+                        .records
+                        .is_empty()
+                        .then_some(config.run.seed);
                     (self.env.reset(seed), 0.0)
                 }
             };
@@ -129,14 +134,15 @@ impl<E: Env, M: ActorCritic + Tapes> BookRun<E, M> {
                     return Err(self.ledger.checkpoints.error(e, self.steps));
                 }
                 let step = self.env.step(&clipped);
-                let reward = step.reward * config.reward_scale;
+                let reward = step.reward * config.learner.reward_scale;
                 score += reward;
                 self.steps += 1;
-                let done = step.terminated || (step.truncated && config.time_limit_is_terminal);
+                let done =
+                    step.terminated || (step.truncated && config.learner.time_limit_is_terminal);
                 let ended = step.done();
                 let transition = Transition {
                     observation,
-                    action: if config.store_clipped_action {
+                    action: if config.learner.store_clipped_action {
                         clipped
                     } else {
                         raw
@@ -176,7 +182,7 @@ impl<E: Env, M: ActorCritic + Tapes> BookRun<E, M> {
                     saver,
                     stop_requested,
                 )?;
-                if ended || (config.max_steps > 0 && self.steps >= config.max_steps) {
+                if ended || (config.run.max_steps > 0 && self.steps >= config.run.max_steps) {
                     break;
                 }
                 if next != Next::Continue {

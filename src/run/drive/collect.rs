@@ -371,7 +371,7 @@ mod tests {
         assert_eq!(rollout.rewards[0], raw[0]);
         assert_abs_diff_eq!(
             rollout.rewards[1],
-            raw[1] + Config::preset("a2c").unwrap().gamma * final_value,
+            raw[1] + Config::preset("a2c").unwrap().learner.gamma * final_value,
             epsilon = 1e-9
         );
     }
@@ -382,8 +382,9 @@ mod tests {
         use crate::policy::Spread;
         use rand::SeedableRng;
         let mut config = Config::preset("a2c").unwrap();
-        config.policy_spread = Spread::StateDependent;
-        config.log_std_init = -1.0;
+        let network = &mut config.control_mut().unwrap().network;
+        network.policy_spread = Spread::StateDependent;
+        network.log_std_init = -1.0;
         let make = || TimeLimit::new(Pendulum::new(PendulumSettings::default()), 200);
         let settings = A2cSettings {
             n_steps: 6,

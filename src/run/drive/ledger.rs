@@ -31,12 +31,12 @@ impl<E: Env> Evaluator<E> {
     /// The evaluations that `config` asks for, on environments from `make_env`, the first
     /// due after `steps` steps.
     pub(crate) fn new(make_env: impl Fn() -> E, config: &Config, steps: u64) -> Self {
-        let every = config.eval_every_steps;
+        let every = config.run.eval_every_steps;
         Self {
-            envs: (every > 0).then(|| EvalEnvs::new(make_env, config.eval_episodes)),
-            seed: derived_seed(config.seed, RngPurpose::Evaluation),
+            envs: (every > 0).then(|| EvalEnvs::new(make_env, config.run.eval_episodes)),
+            seed: derived_seed(config.run.seed, RngPurpose::Evaluation),
             every,
-            episodes: config.eval_episodes,
+            episodes: config.run.eval_episodes,
             next: steps.checked_div(every).map_or(0, |k| (k + 1) * every),
         }
     }
@@ -88,7 +88,7 @@ pub(crate) struct Checkpoints {
 
 impl Checkpoints {
     pub(crate) fn new(config: &Config, steps: u64, resumed: bool) -> Self {
-        let every = config.checkpoint_every_steps;
+        let every = config.run.checkpoint_every_steps;
         Self {
             every,
             next: steps

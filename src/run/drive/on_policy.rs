@@ -113,7 +113,7 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>> OnPolicyRun<E, M, L> {
     /// A fresh run of `model` on `config.n_envs` environments from `make_env`, on the ranks of
     /// [`cluster::for_training`] (this process alone outside `mpirun`).
     pub fn new(make_env: impl Fn() -> E, model: M, config: &Config) -> Self {
-        let envs = VecEnv::new((0..config.n_envs).map(|_| make_env()).collect());
+        let envs = VecEnv::new((0..config.learner.n_envs).map(|_| make_env()).collect());
         Self::with_envs(envs, make_env, model, config)
     }
 
@@ -189,9 +189,9 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>, V: VectorEnv> OnPolicyRun<E, 
         Self {
             collector: RolloutCollector::for_rank(
                 envs,
-                derived_seed(config.seed, RngPurpose::Environments),
+                derived_seed(config.run.seed, RngPurpose::Environments),
                 // Rank 0's is the one-process run's generator.
-                worker_rng(config.seed, cluster.rank()),
+                worker_rng(config.run.seed, cluster.rank()),
                 config.a2c_settings(),
                 cluster.clone(),
             ),
@@ -274,7 +274,7 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>, V: VectorEnv> OnPolicyRun<E, 
     fn train(&mut self, observer: &mut Observer<'_>, saver: &mut Saver<'_, M>) -> Result<bool> {
         let config = self.ledger.config.clone();
         // Every rollout has the same size, so the steps before one number it.
-        let rollout_size = (config.n_envs * config.n_steps) as u64;
+        let rollout_size = (config.learner.n_envs * config.learner.n_steps) as u64;
         let mut interrupted = false;
         // Rank 0 alone records the episodes and evaluations, so its stopping rules decide.
         while !self
@@ -282,8 +282,8 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>, V: VectorEnv> OnPolicyRun<E, 
             .root_decides(self.ledger.board.should_stop(self.steps()))
         {
             let before = self.steps();
-            if config.max_steps > 0 {
-                let progress = before as f64 / config.max_steps as f64;
+            if config.run.max_steps > 0 {
+                let progress = before as f64 / config.run.max_steps as f64;
                 self.learner.optimizers_mut().set_progress(progress);
             }
             let (rollout, finished) = self
@@ -302,7 +302,7 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>, V: VectorEnv> OnPolicyRun<E, 
             let update = self.collector.steps() / rollout_size;
             let losses = self
                 .learner
-                .update(&rollout, update - 1, config.seed)
+                .update(&rollout, update - 1, config.run.seed)
                 .map_err(|e| self.ledger.checkpoints.error(e, steps))?;
             ranks::check_parameters(&self.cluster, self.learner.model(), update)?;
             let update = UpdateReport {

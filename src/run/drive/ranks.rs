@@ -125,7 +125,7 @@ mod tests {
 
     fn model() -> crate::policy::MlpActorCritic {
         let config = crate::config::Config::preset("a2c").unwrap();
-        let spec = crate::env::EnvSpec::pendulum_from(&config);
+        let spec = crate::env::EnvSpec::pendulum_from(&config).unwrap();
         crate::run::pendulum::new_model(&spec.make(), &config).unwrap()
     }
 

@@ -175,11 +175,11 @@ impl ResumeState {
             finite(&format!("board.records[{i}]"), values)?;
         }
         let episodes = board.records.len();
-        if board.window.len() > episodes || board.window.len() > self.config.solve_window {
+        if board.window.len() > episodes || board.window.len() > self.config.run.solve_window {
             return Err(format!(
                 "board.window holds {} scores, more than the {episodes} episodes or the solve window of {}",
                 board.window.len(),
-                self.config.solve_window
+                self.config.run.solve_window
             ));
         }
         finite("board.window", &board.window)?;

@@ -109,13 +109,17 @@ impl RunWriter {
         name: &str,
         goals: (Option<f64>, Option<f64>),
     ) -> Result<()> {
-        let title = format!("{name}, {}, seed {}", config.algorithm.name(), config.seed);
+        let title = format!(
+            "{name}, {}, seed {}",
+            config.run.algorithm.name(),
+            config.run.seed
+        );
         crate::report::plot::learning_curve(
             &board.records,
             &board.evals,
             goals.0,
             goals.1,
-            config.reward_scale,
+            config.learner.reward_scale,
             &title,
             &self.dir.join("learning_curve.png"),
         )
@@ -140,7 +144,7 @@ mod tests {
     fn a_checkpoint_is_stamped_with_the_run_id_and_kept_where_asked() {
         let dir = tempfile::tempdir().unwrap();
         let config = Config::preset("a2c").unwrap();
-        let spec = EnvSpec::pendulum_from(&config);
+        let spec = EnvSpec::pendulum_from(&config).unwrap();
         let model = crate::run::new_model(&spec.make(), &config).unwrap();
         let board = Scoreboard::new(&config);
         let progress = TrainingProgress::of(&board, 7);

@@ -3,7 +3,7 @@
 //! ([`SEED_RESULT`]), and where each seed stands ([`seed_progress`]).
 
 use super::seed_dir;
-use crate::config::Config;
+use crate::config::{Config, GameKind};
 use crate::error::{Error, Result};
 use crate::files::write_atomic;
 use crate::run::drive::TrainingOutcome;
@@ -57,12 +57,22 @@ impl SeedsRecord {
     pub fn read(root: &Path) -> Result<SeedsRecord> {
         let path = root.join(SEEDS_RECORD);
         let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-        serde_json::from_slice(&bytes).map_err(|e| {
+        let damaged = |e: serde_json::Error| {
             Error::bad_file(
                 &path,
                 format!("not the record of a `--seeds` command ({e}); it was edited or damaged, so the seeds cannot be resumed"),
             )
-        })
+        };
+        let mut value: serde_json::Value = serde_json::from_slice(&bytes).map_err(damaged)?;
+        // A record written before configs named their game: the record names it.
+        let game = match value.get("game").and_then(|g| g.as_str()) {
+            Some("trade") => GameKind::Trading,
+            _ => GameKind::Control,
+        };
+        if let Some(config) = value.get_mut("config") {
+            Config::upgrade_stored_json(config, game);
+        }
+        serde_json::from_value(value).map_err(damaged)
     }
 }
 
@@ -118,12 +128,10 @@ pub fn write_seed_result(dir: &Path, result: &impl Serialize) -> Result<()> {
 
 /// `config` with the step and episode limits of `limits` (the saved config of a seed resumed
 /// by its `--seeds` folder, which trains every seed to the limits of its command).
-pub fn with_limits_of(config: Config, limits: &Config) -> Config {
-    Config {
-        max_steps: limits.max_steps,
-        max_episodes: limits.max_episodes,
-        ..config
-    }
+pub fn with_limits_of(mut config: Config, limits: &Config) -> Config {
+    config.run.max_steps = limits.run.max_steps;
+    config.run.max_episodes = limits.run.max_episodes;
+    config
 }
 
 /// The outcome of the seed in `dir` resumed by `resume`; a seed that had trained to the end
