@@ -15,10 +15,12 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 /// The names of every config key of continuous control (the keyword arguments of `a2c.A2C`
 /// and `a2c.PPO` beyond Stable-Baselines3's), for the Python side's suggestions of a mistyped
-/// one.
+/// one; `game` is none of them (the package's agents are continuous control's).
 #[pyfunction]
 fn setting_names() -> Vec<String> {
-    a2c::config::Config::key_names(a2c::config::GameKind::Control)
+    let mut names = a2c::config::Config::key_names(a2c::config::GameKind::Control);
+    names.retain(|name| name != "game");
+    names
 }
 
 /// The module `a2c._native`.

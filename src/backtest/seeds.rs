@@ -1,26 +1,22 @@
-//! Many seeds of the trading agent in one command (`a2c train trade --seeds A-B`): each seed
-//! trained as `a2c train trade` trains it (concurrently, by [`crate::run::seeds`]'s runner),
-//! then its mean action played over its own training dates with its own costs and exposure
-//! limit: an *in-sample* backtest, which says how well each seed fitted the years it saw and
-//! ranks the seeds, but says nothing of later years (that is `a2c backtest RUN --from ...`
-//! on dates after training).
+//! The trading agent's seeds (`a2c train trade --seeds A-B`), scored by a backtest: each seed
+//! trained as `a2c train trade` trains it (by [`crate::run::seeds`]'s runner, which serves
+//! both games), then its mean action played over its own training dates with its own costs
+//! and exposure limit: an *in-sample* backtest, which says how well each seed fitted the years
+//! it saw and ranks the seeds, but says nothing of later years (that is `a2c backtest RUN
+//! --from ...` on dates after training).
 
 use super::{backtest, AgentPolicy, BacktestSettings, Metrics};
 use crate::config::Config;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::market::{DataSource, Market};
 use crate::records::{csv_text, Plain, Seconds};
 use crate::run::drive::TrainingOutcome;
-use crate::run::folder::FolderLock;
-use crate::run::seeds::{
-    resumed_outcome, resumed_wall_seconds, seed_dir, seed_folder, seed_progress, summary_line,
-    with_limits_of, write_seed_result, HasDir, SeedProgress,
-};
+use crate::run::pipeline::RunFiles;
+use crate::run::seeds::{summary_line, with_limits_of, HasDir, SeedGame};
 use crate::run::{checkpoint, trading};
 use chrono::NaiveDate;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// Points of each seed's learning curve in `seeds.png` (the rolling training score sampled
 /// at the same steps for every seed, so their mean and band can be drawn).
@@ -49,105 +45,94 @@ pub struct TradeSeedResult {
     pub curve: Vec<(u64, f64)>,
 }
 
-/// Trains one seed of the trading `config` on `market` (the prices of `data` over the
-/// config's dates) into `root/seedN`, then backtests it over those dates.
-pub fn train_trade_seed(
-    config: &Config,
-    data: &DataSource,
-    market: &Market,
-    seed: u64,
-    root: &Path,
-) -> Result<TradeSeedResult> {
-    let config = config.changed(&format!("seed {seed}"), |c| c.run.seed = seed)?;
-    let folder = seed_folder(root, seed, false)?;
-    let game = trading::prepare_game(&config, market.clone())?;
-    let start = Instant::now();
-    let run = trading::train_trade(&config, data, game, &folder.dir, |_| {}, |_| {})?;
-    let wall_seconds = start.elapsed().as_secs_f64();
-    score_trade_seed(
-        &config,
-        market,
-        seed,
-        &folder.dir,
-        &run.outcome,
-        wall_seconds,
-    )
+/// The trading game as a [`SeedGame`]: each seed trained on `market` (the prices of `data`
+/// over the config's dates), then its mean action backtested over those dates.
+#[derive(Debug, Clone, Copy)]
+pub struct TradingSeeds<'a> {
+    /// The data source, as the seeds' checkpoints name it.
+    pub data: &'a DataSource,
+    /// The prices of the config's dates.
+    pub market: &'a Market,
 }
 
-/// Finishes one seed of the trading `config` in the `--seeds` folder `root`, as
-/// [`train_trade_seed`] would have: a finished seed is kept, a resumable one resumed (to the
-/// limits of `config`) and backtested, and one without a resume point trained afresh.
-pub fn finish_trade_seed(
-    config: &Config,
-    data: &DataSource,
-    market: &Market,
-    seed: u64,
-    root: &Path,
-) -> Result<TradeSeedResult> {
-    match seed_progress(root, seed)? {
-        SeedProgress::Finished(result) => return Ok(result),
-        SeedProgress::Unstarted => {
-            // Whatever a seed stopped before its first checkpoint wrote is trained again.
-            drop(seed_folder(root, seed, true)?);
-            return train_trade_seed(config, data, market, seed, root);
-        }
-        SeedProgress::Resumable => {}
-    }
-    let dir = seed_dir(root, seed);
-    let start = Instant::now();
-    let outcome = resumed_outcome(&dir, || {
-        let edit = |saved: Config| Ok(with_limits_of(saved, config));
-        trading::resume_trade(&dir, edit, |_, _| {}, |_| {})
-    })?;
-    let wall_seconds = resumed_wall_seconds(&outcome, start.elapsed().as_secs_f64());
-    // The only writer again, for the backtest and the result.
-    let _lock = FolderLock::take(&dir)?;
-    let config = config.changed(&format!("seed {seed}"), |c| c.run.seed = seed)?;
-    score_trade_seed(&config, market, seed, &dir, &outcome, wall_seconds)
-}
+impl SeedGame for TradingSeeds<'_> {
+    type Result = TradeSeedResult;
+    const NAME: &'static str = "Trading";
 
-/// The result of the trading seed `seed` (its `config`), trained on `market` into `dir` to
-/// `outcome` in `wall_seconds`: its mean action backtested over its training dates, and
-/// written into `dir`. An interrupted seed is [`Error::Interrupted`].
-fn score_trade_seed(
-    config: &Config,
-    market: &Market,
-    seed: u64,
-    dir: &Path,
-    outcome: &TrainingOutcome,
-    wall_seconds: f64,
-) -> Result<TradeSeedResult> {
-    if outcome.interrupted {
-        return Err(Error::Interrupted);
+    fn train(&self, config: &Config, dir: &Path) -> Result<TrainingOutcome> {
+        let game = trading::prepare_game(config, self.market.clone())?;
+        let run = trading::train_trade(config, self.data, game, dir, |_| {}, |_| {})?;
+        Ok(run.outcome)
     }
-    let agent = trading::load(&dir.join(checkpoint::METADATA_FILE))?;
-    let mut policy = AgentPolicy::new(agent, &format!("seed {seed}"));
-    let settings = BacktestSettings {
-        trading: config.trading()?.trading_rules(),
-        reward: config.trading()?.reward,
-        ..BacktestSettings::default()
-    };
-    let backtested = backtest(market, &mut policy, &settings, |_, _| {})?;
-    let episodes = &outcome.scoreboard.records;
-    let result = TradeSeedResult {
-        seed,
-        dir: dir.to_path_buf(),
-        steps: outcome.steps,
-        episodes: episodes.len(),
-        wall_seconds,
-        final_score: episodes.last().map(|e| e.rolling_mean),
-        in_sample: backtested.metrics,
-        ruined_on: backtested.ruined_on,
-        curve: sampled_curve(
-            &episodes
-                .iter()
-                .map(|e| (e.steps, e.rolling_mean))
-                .collect::<Vec<_>>(),
-            outcome.steps,
-        ),
-    };
-    write_seed_result(dir, &result)?;
-    Ok(result)
+
+    fn resume(&self, dir: &Path, limits: &Config) -> Result<RunFiles> {
+        let edit = |saved: Config| Ok(with_limits_of(saved, limits));
+        trading::resume_trade(dir, edit, |_, _| {}, |_| {})
+    }
+
+    fn score(
+        &self,
+        config: &Config,
+        seed: u64,
+        dir: &Path,
+        outcome: &TrainingOutcome,
+        wall_seconds: f64,
+    ) -> Result<TradeSeedResult> {
+        let agent = trading::load(&dir.join(checkpoint::METADATA_FILE))?;
+        let mut policy = AgentPolicy::new(agent, &format!("seed {seed}"));
+        let settings = BacktestSettings {
+            trading: config.trading()?.trading_rules(),
+            reward: config.trading()?.reward,
+            ..BacktestSettings::default()
+        };
+        let backtested = backtest(self.market, &mut policy, &settings, |_, _| {})?;
+        let episodes = &outcome.scoreboard.records;
+        let result = TradeSeedResult {
+            seed,
+            dir: dir.to_path_buf(),
+            steps: outcome.steps,
+            episodes: episodes.len(),
+            wall_seconds,
+            final_score: episodes.last().map(|e| e.rolling_mean),
+            in_sample: backtested.metrics,
+            ruined_on: backtested.ruined_on,
+            curve: sampled_curve(
+                &episodes
+                    .iter()
+                    .map(|e| (e.steps, e.rolling_mean))
+                    .collect::<Vec<_>>(),
+                outcome.steps,
+            ),
+        };
+        Ok(result)
+    }
+
+    fn progress_message(result: &TradeSeedResult) -> String {
+        let sharpe = result
+            .in_sample
+            .sharpe
+            .map_or("n/a".into(), |s| format!("{s:.3}"));
+        format!("seed {}: in-sample Sharpe {sharpe}", result.seed)
+    }
+
+    fn csv(results: &[TradeSeedResult]) -> String {
+        trade_seeds_csv(results)
+    }
+
+    fn markdown(results: &[TradeSeedResult], title: &str) -> String {
+        trade_seeds_markdown(results, title)
+    }
+
+    fn curve(result: &TradeSeedResult) -> &[(u64, f64)] {
+        &result.curve
+    }
+
+    fn curve_axis(config: &Config) -> String {
+        format!(
+            "training score: mean of the last {} episodes",
+            config.run.solve_window
+        )
+    }
 }
 
 impl HasDir for TradeSeedResult {
@@ -187,7 +172,7 @@ struct TradeSeedRow {
 }
 
 /// `seeds.csv` of a trading run: one row per seed.
-pub fn trade_seeds_csv(results: &[TradeSeedResult]) -> String {
+fn trade_seeds_csv(results: &[TradeSeedResult]) -> String {
     csv_text(results.iter().map(|r| {
         let m = &r.in_sample;
         TradeSeedRow {
@@ -209,7 +194,7 @@ pub fn trade_seeds_csv(results: &[TradeSeedResult]) -> String {
 
 /// `seeds.md` of a trading run: the table of `seeds.csv` for people, and the Sharpe ratios'
 /// summary over seeds.
-pub fn trade_seeds_markdown(results: &[TradeSeedResult], title: &str) -> String {
+fn trade_seeds_markdown(results: &[TradeSeedResult], title: &str) -> String {
     let mut out = format!(
         "# {title}\n\nIn sample: each seed's mean action over its own training dates, with its costs and exposure limit.\n\n\
          | seed | steps | episodes | wall s | final training score | in-sample total return | Sharpe | volatility | max drawdown | daily turnover |\n\

@@ -2,9 +2,7 @@
 //! concurrently, and their summary.
 
 use super::train_trade::OutOfSample;
-use crate::backtest::seeds::{
-    finish_trade_seed, trade_seeds_csv, trade_seeds_markdown, train_trade_seed, TradeSeedResult,
-};
+use crate::backtest::seeds::{TradeSeedResult, TradingSeeds};
 use crate::cluster;
 use crate::config::Config;
 use crate::error::{Error, Result};
@@ -13,9 +11,8 @@ use crate::market::{DataSource, Market};
 use crate::report::plot::seed_curves;
 use crate::run::folder::{self, FolderLock};
 use crate::run::seeds::{
-    finish_pendulum_seed, seed_dir, seed_list_text, seeds_csv, seeds_markdown, train_pendulum_seed,
-    train_seeds, FinalEvaluation, SeedResult, SeedsGame, SeedsOutcome, SeedsRecord, SEEDS_RECORD,
-    SEED_RESULT,
+    finish_seed, seed_dir, seed_list_text, train_seed, train_seeds, FinalEvaluation, PendulumSeeds,
+    SeedGame, SeedResult, SeedsGame, SeedsOutcome, SeedsRecord, SEEDS_RECORD, SEED_RESULT,
 };
 use crate::run::trading;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -138,42 +135,10 @@ fn write_record(root: &Path, record: &SeedsRecord) -> Result<()> {
 /// Trains (or with [`Start::Continue`], finishes) the Pendulum seeds of `record` in `root`,
 /// and writes and prints the summary.
 fn pendulum_seeds(record: &SeedsRecord, root: &Path, start: Start) -> Result<()> {
-    let SeedsRecord {
-        preset,
-        seeds,
-        config,
-        ..
-    } = record;
-    let outcome = run_seeds(
-        preset,
-        seeds,
-        root,
-        |seed| match start {
-            Start::Fresh => train_pendulum_seed(config, seed, root, FINAL_EVALUATION),
-            Start::Continue => finish_pendulum_seed(config, seed, root, FINAL_EVALUATION),
-        },
-        |r| format!("seed {}: eval {:.1}", r.seed, r.latest.mean_return),
-    );
-    let results = outcome.done;
-    let summary = match results.is_empty() {
-        true => Ok(()),
-        false => {
-            let title = format!("Pendulum, preset {preset}, {} seeds", results.len());
-            let markdown = seeds_markdown(&results, &title);
-            let curves: Vec<Vec<(u64, f64)>> = results.iter().map(|r| r.curve.clone()).collect();
-            let axis = "deterministic eval: mean return";
-            write_summary(root, &seeds_csv(&results), &markdown, &curves, &title, axis)
-                .map(|()| print_eval_command(&results))
-        }
+    let game = PendulumSeeds {
+        evaluation: FINAL_EVALUATION,
     };
-    finish(
-        outcome.failed,
-        &outcome.not_started,
-        root,
-        seeds.len(),
-        results.len(),
-        summary,
-    )
+    game_seeds(&game, record, root, start, print_eval_command)
 }
 
 /// Trains (or with [`Start::Continue`], finishes) the trading seeds of `record` in `root` on
@@ -184,6 +149,21 @@ fn trade_seeds(
     market: &Market,
     root: &Path,
     start: Start,
+) -> Result<()> {
+    let game = TradingSeeds { data, market };
+    game_seeds(&game, record, root, start, |results| {
+        print_out_of_sample_advice(results, data, &record.config)
+    })
+}
+
+/// Trains (or with [`Start::Continue`], finishes) the seeds of `record` in `root`, each a
+/// seed of `game`, writes and prints the summary, and then `advise`s on the results.
+fn game_seeds<G: SeedGame>(
+    game: &G,
+    record: &SeedsRecord,
+    root: &Path,
+    start: Start,
+    advise: impl FnOnce(&[G::Result]),
 ) -> Result<()> {
     let SeedsRecord {
         preset,
@@ -196,37 +176,22 @@ fn trade_seeds(
         seeds,
         root,
         |seed| match start {
-            Start::Fresh => train_trade_seed(config, data, market, seed, root),
-            Start::Continue => finish_trade_seed(config, data, market, seed, root),
+            Start::Fresh => train_seed(game, config, seed, root),
+            Start::Continue => finish_seed(game, config, seed, root),
         },
-        |r| {
-            let sharpe = r
-                .in_sample
-                .sharpe
-                .map_or("n/a".into(), |s| format!("{s:.3}"));
-            format!("seed {}: in-sample Sharpe {sharpe}", r.seed)
-        },
+        G::progress_message,
     );
     let results = outcome.done;
     let summary = match results.is_empty() {
         true => Ok(()),
         false => {
-            let title = format!("Trading, preset {preset}, {} seeds", results.len());
-            let markdown = trade_seeds_markdown(&results, &title);
-            let curves: Vec<Vec<(u64, f64)>> = results.iter().map(|r| r.curve.clone()).collect();
-            let axis = format!(
-                "training score: mean of the last {} episodes",
-                config.run.solve_window
-            );
-            write_summary(
-                root,
-                &trade_seeds_csv(&results),
-                &markdown,
-                &curves,
-                &title,
-                &axis,
-            )
-            .map(|()| print_out_of_sample_advice(&results, data, config))
+            let title = format!("{}, preset {preset}, {} seeds", G::NAME, results.len());
+            let markdown = G::markdown(&results, &title);
+            let curves: Vec<Vec<(u64, f64)>> =
+                results.iter().map(|r| G::curve(r).to_vec()).collect();
+            let axis = G::curve_axis(config);
+            write_summary(root, &G::csv(&results), &markdown, &curves, &title, &axis)
+                .map(|()| advise(&results))
         }
     };
     finish(

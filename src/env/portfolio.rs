@@ -79,18 +79,46 @@ pub struct Portfolio {
     columns: Vec<usize>,
     /// The market of the episode's universe; `None` when it is all of `market`.
     universe: Option<Market>,
+    /// The episode in play.
+    episode: Episode,
+}
+
+/// The episode in play: where it is, the account, and what the reward and the status track;
+/// all of it is saved with the game (`saved.rs`), the universe beside it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Episode {
     /// The window to be scored next.
     window: usize,
     /// The window at which the episode stops.
     end: usize,
     account: Account,
     /// The equal-weight portfolio traded alongside, where the reward compares with it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     benchmark: Option<EqualWeightBenchmark>,
     tracker: RewardTracker,
     /// The portfolio's Sharpe ratio and value this episode, for [`Env::status`].
     status: PortfolioStatus,
     last_trade: Option<Trade>,
     done: bool,
+}
+
+impl Episode {
+    /// An episode of `stocks` stocks from window `start` to window `end`, nothing traded yet,
+    /// with an equal-weight benchmark where `reward` compares with one.
+    fn new(start: usize, end: usize, stocks: usize, reward: Reward) -> Self {
+        Self {
+            window: start,
+            end,
+            account: Account::new(stocks),
+            benchmark: reward
+                .needs_benchmark()
+                .then(|| EqualWeightBenchmark::new(stocks)),
+            tracker: RewardTracker::new(reward),
+            status: PortfolioStatus::new(),
+            last_trade: None,
+            done: false,
+        }
+    }
 }
 
 /// What a person watching the training wants to know about the episode so far, whatever the
@@ -176,14 +204,7 @@ impl Portfolio {
             rng: ChaCha8Rng::seed_from_u64(0),
             columns: Vec::new(),
             universe: None,
-            window: 0,
-            end: 0,
-            account: Account::new(universe_size),
-            benchmark: None,
-            tracker: RewardTracker::new(settings.reward),
-            status: PortfolioStatus::new(),
-            last_trade: None,
-            done: false,
+            episode: Episode::new(0, 0, universe_size, settings.reward),
         };
         let first: Vec<usize> = (0..universe_size).collect();
         game.start_episode(&first, false);
@@ -222,12 +243,12 @@ impl Portfolio {
 
     /// Returns, turnover and cost of the last step; `None` right after a reset.
     pub fn last_trade(&self) -> Option<&Trade> {
-        self.last_trade.as_ref()
+        self.episode.last_trade.as_ref()
     }
 
     fn observation(&self) -> Vec<f64> {
         self.universe()
-            .rows(self.window..self.window + LOOKBACK)
+            .rows(self.episode.window..self.episode.window + LOOKBACK)
             .to_vec()
     }
 
@@ -249,18 +270,7 @@ impl Portfolio {
         } else {
             0
         };
-        self.window = start;
-        self.end = start + length;
-        self.account = Account::new(columns.len());
-        self.benchmark = self
-            .settings
-            .reward
-            .needs_benchmark()
-            .then(|| EqualWeightBenchmark::new(columns.len()));
-        self.tracker = RewardTracker::new(self.settings.reward);
-        self.status = PortfolioStatus::new();
-        self.last_trade = None;
-        self.done = false;
+        self.episode = Episode::new(start, start + length, columns.len(), self.settings.reward);
     }
 }
 
@@ -308,12 +318,12 @@ impl Env for Portfolio {
     /// entry per stock of the universe (and one for the exposure, if the settings ask for it).
     fn step(&mut self, action: &[f64]) -> Step {
         assert!(
-            !self.done,
+            !self.episode.done,
             "Portfolio::step called after the episode ended; call reset first"
         );
         // Borrow the fields one by one, so that the account can change while the row is read.
         let universe = self.universe.as_ref().unwrap_or(&self.market);
-        let day = self.window + LOOKBACK;
+        let day = self.episode.window + LOOKBACK;
         // Which stocks have had a price by the close at which the agent decides.
         let available: Vec<bool> = (0..self.universe_size)
             .map(|col| universe.has_price(day - 1, col))
@@ -325,21 +335,21 @@ impl Env for Portfolio {
             self.settings.exposure_action,
             action,
             &available,
-            universe.rows(self.window..day),
+            universe.rows(self.episode.window..day),
         );
         let scored = universe.row(day);
-        let trade = self.account.trade(&target, scored, rules);
-        let benchmark = match &mut self.benchmark {
+        let trade = self.episode.account.trade(&target, scored, rules);
+        let benchmark = match &mut self.episode.benchmark {
             Some(b) => b.trade(&available, scored, rules),
             None => 0.0,
         };
-        let reward = self.tracker.push(trade.net_return, benchmark);
-        self.status.push(trade.net_return);
-        self.last_trade = Some(trade);
-        self.window += 1;
-        let terminated = self.window == self.windows();
-        let truncated = !terminated && self.window == self.end;
-        self.done = terminated || truncated;
+        let reward = self.episode.tracker.push(trade.net_return, benchmark);
+        self.episode.status.push(trade.net_return);
+        self.episode.last_trade = Some(trade);
+        self.episode.window += 1;
+        let terminated = self.episode.window == self.windows();
+        let truncated = !terminated && self.episode.window == self.episode.end;
+        self.episode.done = terminated || truncated;
         Step {
             observation: self.observation(),
             reward,
@@ -350,7 +360,7 @@ impl Env for Portfolio {
 
     /// The portfolio's 20-day Sharpe ratio of net daily returns and its value this episode.
     fn status(&self) -> Option<String> {
-        Some(self.status.describe())
+        Some(self.episode.status.describe())
     }
 
     /// The game in play, with its generator, universe, window, holdings and reward state
@@ -376,9 +386,9 @@ impl Env for Portfolio {
     }
 
     fn metrics(&self) -> Vec<(&'static str, f64)> {
-        let mut metrics = vec![("portfolio/value", self.status.value)];
-        if self.status.days >= SHARPE_WINDOW {
-            metrics.push(("portfolio/sharpe_20d", self.status.last_sharpe));
+        let mut metrics = vec![("portfolio/value", self.episode.status.value)];
+        if self.episode.status.days >= SHARPE_WINDOW {
+            metrics.push(("portfolio/sharpe_20d", self.episode.status.last_sharpe));
         }
         metrics
     }

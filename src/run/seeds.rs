@@ -1,21 +1,18 @@
 //! Many seeds in one command: the same config trained once per seed, the seeds run
-//! concurrently over the machine's cores ([`train_seeds`]), each in a run folder of its own.
-//! A Pendulum seed is scored at the end by one long deterministic evaluation of its latest
-//! and of its best-evaluated weights on the same start states, so that the seeds can be
-//! compared and summarised (the trading agent's seeds are judged by a backtest, in
-//! `crate::backtest::seeds`).
+//! concurrently over the machine's cores ([`train_seeds`]), each in a run folder of its own,
+//! then scored and summarised. One path serves both games: a [`SeedGame`] says how its seed
+//! trains, resumes and is scored, and what the summary shows. A Pendulum seed is scored by one
+//! long deterministic evaluation of its latest and of its best-evaluated weights on the same
+//! start states ([`pendulum`]); a trading seed by a backtest over its training dates
+//! (`crate::backtest::seeds`).
 
-use super::checkpoint::{self, BEST};
+use super::drive::stop_requested;
 use super::drive::TrainingOutcome;
-use super::drive::{stop_requested, Event};
-use super::eval::{EvalEnvs, EvalSummary};
 use super::folder::{create_run_folder, FolderLock, RunFolder};
-use super::pendulum::{self, train_pendulum};
+use super::pipeline::RunFiles;
 use crate::cluster;
 use crate::config::Config;
-use crate::env::EnvSpec;
 use crate::error::{Error, Result};
-use crate::records::{csv_text, Plain, Seconds};
 use crate::stats::Sample;
 use serde::{de::DeserializeOwned, Serialize};
 use std::path::{Path, PathBuf};
@@ -23,40 +20,116 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
+pub mod pendulum;
 mod progress;
 
+pub use pendulum::{FinalEvaluation, PendulumSeeds, SeedResult};
 pub use progress::{
     resumed_outcome, resumed_wall_seconds, seed_progress, with_limits_of, write_seed_result,
     HasDir, SeedProgress, SeedsGame, SeedsRecord, SEEDS_RECORD, SEED_RESULT,
 };
 
-/// How the seeds' final evaluations are made.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FinalEvaluation {
-    /// Episodes of each final evaluation.
-    pub episodes: usize,
-    /// Seed of its first reset (the `a2c eval` default, 1000, differs from every training
-    /// seed's evaluation start states).
-    pub seed: u64,
+/// A game whose seeds a `--seeds` command trains and summarises: how one seed trains and
+/// resumes, how a trained seed is scored, and what the summary shows of the scores.
+pub trait SeedGame: Sync {
+    /// A seed's score, written into its folder ([`SEED_RESULT`]) and read back by a resume of
+    /// the `--seeds` folder.
+    type Result: Send + Serialize + DeserializeOwned + HasDir;
+    /// The game's name in the summary's title.
+    const NAME: &'static str;
+
+    /// Trains `config` (the seed's) into the fresh run folder `dir`.
+    fn train(&self, config: &Config, dir: &Path) -> Result<TrainingOutcome>;
+
+    /// Resumes the run in `dir` to the limits of `limits`.
+    fn resume(&self, dir: &Path, limits: &Config) -> Result<RunFiles>;
+
+    /// The score of the seed `seed` (its `config`), trained into `dir` to `outcome` in
+    /// `wall_seconds`.
+    fn score(
+        &self,
+        config: &Config,
+        seed: u64,
+        dir: &Path,
+        outcome: &TrainingOutcome,
+        wall_seconds: f64,
+    ) -> Result<Self::Result>;
+
+    /// What the progress bar says of a finished seed.
+    fn progress_message(result: &Self::Result) -> String;
+
+    /// `seeds.csv`: one row per seed.
+    fn csv(results: &[Self::Result]) -> String;
+
+    /// `seeds.md`: the table of `seeds.csv` for people, and the summary over seeds.
+    fn markdown(results: &[Self::Result], title: &str) -> String;
+
+    /// The seed's learning curve in `seeds.png`: (steps, value).
+    fn curve(result: &Self::Result) -> &[(u64, f64)];
+
+    /// What the curves of seeds trained with `config` show, the y axis of `seeds.png`.
+    fn curve_axis(config: &Config) -> String;
 }
 
-/// One Pendulum seed's run and its final evaluations.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct SeedResult {
-    /// The seed.
-    pub seed: u64,
-    /// Its run folder.
-    pub dir: PathBuf,
-    /// Environment steps it trained.
-    pub steps: u64,
-    /// Seconds it trained (its final evaluations excluded).
-    pub wall_seconds: f64,
-    /// The latest weights, evaluated.
-    pub latest: EvalSummary,
-    /// The best-evaluated weights, evaluated, where the run evaluates during training.
-    pub best: Option<EvalSummary>,
-    /// The run's evaluations during training: (steps, mean return).
-    pub curve: Vec<(u64, f64)>,
+/// Trains one seed of `config` into `root/seedN` and scores it.
+pub fn train_seed<G: SeedGame>(
+    game: &G,
+    config: &Config,
+    seed: u64,
+    root: &Path,
+) -> Result<G::Result> {
+    let config = config.changed(&format!("seed {seed}"), |c| c.run.seed = seed)?;
+    let folder = seed_folder(root, seed, false)?;
+    let start = Instant::now();
+    let outcome = game.train(&config, &folder.dir)?;
+    let wall_seconds = start.elapsed().as_secs_f64();
+    scored(game, &config, seed, &folder.dir, &outcome, wall_seconds)
+}
+
+/// Finishes one seed of `config` in the `--seeds` folder `root`, as [`train_seed`] would
+/// have: a finished seed is kept, a resumable one resumed (to the limits of `config`) and
+/// scored, and one without a resume point trained afresh.
+pub fn finish_seed<G: SeedGame>(
+    game: &G,
+    config: &Config,
+    seed: u64,
+    root: &Path,
+) -> Result<G::Result> {
+    match seed_progress(root, seed)? {
+        SeedProgress::Finished(result) => return Ok(result),
+        SeedProgress::Unstarted => {
+            // Whatever a seed stopped before its first checkpoint wrote is trained again.
+            drop(seed_folder(root, seed, true)?);
+            return train_seed(game, config, seed, root);
+        }
+        SeedProgress::Resumable => {}
+    }
+    let dir = seed_dir(root, seed);
+    let start = Instant::now();
+    let outcome = resumed_outcome(&dir, || game.resume(&dir, config))?;
+    let wall_seconds = resumed_wall_seconds(&outcome, start.elapsed().as_secs_f64());
+    // The only writer again, for the scoring and the result.
+    let _lock = FolderLock::take(&dir)?;
+    let config = config.changed(&format!("seed {seed}"), |c| c.run.seed = seed)?;
+    scored(game, &config, seed, &dir, &outcome, wall_seconds)
+}
+
+/// The score of a seed trained into `dir` to `outcome`, written into `dir`
+/// ([`SEED_RESULT`]); an interrupted seed is [`Error::Interrupted`].
+fn scored<G: SeedGame>(
+    game: &G,
+    config: &Config,
+    seed: u64,
+    dir: &Path,
+    outcome: &TrainingOutcome,
+    wall_seconds: f64,
+) -> Result<G::Result> {
+    if outcome.interrupted {
+        return Err(Error::Interrupted);
+    }
+    let result = game.score(config, seed, dir, outcome, wall_seconds)?;
+    write_seed_result(dir, &result)?;
+    Ok(result)
 }
 
 /// What became of the seeds of [`train_seeds`], each seed's result an `R`.
@@ -171,111 +244,6 @@ pub fn seed_folder(root: &Path, seed: u64, replace: bool) -> Result<RunFolder> {
     create_run_folder(Some(&dir), "", replace)
 }
 
-impl HasDir for SeedResult {
-    fn set_dir(&mut self, dir: PathBuf) {
-        self.dir = dir;
-    }
-}
-
-/// Trains one seed of the Pendulum `config` into `root/seedN` and evaluates its latest and
-/// best-evaluated weights as `evaluation` says.
-pub fn train_pendulum_seed(
-    config: &Config,
-    seed: u64,
-    root: &Path,
-    evaluation: FinalEvaluation,
-) -> Result<SeedResult> {
-    let config = config.changed(&format!("seed {seed}"), |c| c.run.seed = seed)?;
-    let folder = seed_folder(root, seed, false)?;
-    let start = Instant::now();
-    let run = train_pendulum(&config, &folder.dir, |_: Event<'_>| {}, |_| {})?;
-    let wall_seconds = start.elapsed().as_secs_f64();
-    score_pendulum_seed(
-        &config,
-        seed,
-        &folder.dir,
-        &run.outcome,
-        wall_seconds,
-        evaluation,
-    )
-}
-
-/// Finishes one seed of the Pendulum `config` in the `--seeds` folder `root`, as
-/// [`train_pendulum_seed`] would have: a finished seed is kept, a resumable one resumed (to
-/// the limits of `config`) and scored, and one without a resume point trained afresh.
-pub fn finish_pendulum_seed(
-    config: &Config,
-    seed: u64,
-    root: &Path,
-    evaluation: FinalEvaluation,
-) -> Result<SeedResult> {
-    match seed_progress(root, seed)? {
-        SeedProgress::Finished(result) => return Ok(result),
-        SeedProgress::Unstarted => {
-            // Whatever a seed stopped before its first checkpoint wrote is trained again.
-            drop(seed_folder(root, seed, true)?);
-            return train_pendulum_seed(config, seed, root, evaluation);
-        }
-        SeedProgress::Resumable => {}
-    }
-    let dir = seed_dir(root, seed);
-    let start = Instant::now();
-    let outcome = resumed_outcome(&dir, || {
-        let edit = |saved: Config| Ok(with_limits_of(saved, config));
-        pendulum::resume_pendulum(&dir, edit, |_: Event<'_>| {})
-    })?;
-    let wall_seconds = resumed_wall_seconds(&outcome, start.elapsed().as_secs_f64());
-    // The only writer again, for the final evaluations and the result.
-    let _lock = FolderLock::take(&dir)?;
-    let config = config.changed(&format!("seed {seed}"), |c| c.run.seed = seed)?;
-    score_pendulum_seed(&config, seed, &dir, &outcome, wall_seconds, evaluation)
-}
-
-/// The result of the Pendulum seed `seed` (its `config`), trained into `dir` to `outcome` in
-/// `wall_seconds`: its latest and best-evaluated weights evaluated as `evaluation` says, and
-/// written into `dir` ([`SEED_RESULT`]). An interrupted seed is [`Error::Interrupted`].
-fn score_pendulum_seed(
-    config: &Config,
-    seed: u64,
-    dir: &Path,
-    outcome: &TrainingOutcome,
-    wall_seconds: f64,
-    evaluation: FinalEvaluation,
-) -> Result<SeedResult> {
-    if outcome.interrupted {
-        return Err(Error::Interrupted);
-    }
-    let spec = EnvSpec::pendulum_from(config)?;
-    let mut envs = EvalEnvs::new(|| spec.make(), evaluation.episodes);
-    let mut final_evaluation = |metadata: &Path| -> Result<EvalSummary> {
-        let ckpt = pendulum::load(metadata)?;
-        envs.evaluate(&ckpt.model, evaluation.episodes, evaluation.seed)
-    };
-    let latest = final_evaluation(&dir.join(checkpoint::METADATA_FILE))?;
-    let best_path = dir.join(BEST.metadata);
-    let best = if best_path.exists() {
-        Some(final_evaluation(&best_path)?)
-    } else {
-        None
-    };
-    let board = &outcome.scoreboard;
-    let result = SeedResult {
-        seed,
-        dir: dir.to_path_buf(),
-        steps: outcome.steps,
-        wall_seconds,
-        latest,
-        best,
-        curve: board
-            .evals
-            .iter()
-            .map(|e| (e.steps, e.mean_return))
-            .collect(),
-    };
-    write_seed_result(dir, &result)?;
-    Ok(result)
-}
-
 /// Reads a list of seeds: `A-B` (both included), `A,B,C`, or a mix (`0-4,9`). A bad item is
 /// named, with the form expected.
 pub fn parse_seeds(text: &str) -> std::result::Result<Vec<u64>, String> {
@@ -335,63 +303,6 @@ pub fn seed_list_text(seeds: &[u64]) -> String {
     runs.iter().map(run_text).collect::<Vec<_>>().join(",")
 }
 
-/// One row of `seeds.csv`.
-#[derive(Serialize, Default)]
-struct SeedRow {
-    seed: u64,
-    steps: u64,
-    wall_seconds: Seconds,
-    eval_episodes: usize,
-    eval_mean: Plain,
-    eval_standard_error: Option<Plain>,
-    best_eval_mean: Option<Plain>,
-    best_eval_standard_error: Option<Plain>,
-}
-
-/// `seeds.csv`: one row per seed.
-pub fn seeds_csv(results: &[SeedResult]) -> String {
-    csv_text(results.iter().map(|r| SeedRow {
-        seed: r.seed,
-        steps: r.steps,
-        wall_seconds: Seconds(r.wall_seconds),
-        eval_episodes: r.latest.episodes,
-        eval_mean: Plain(r.latest.mean_return),
-        eval_standard_error: r.latest.standard_error.map(Plain),
-        best_eval_mean: r.best.as_ref().map(|b| Plain(b.mean_return)),
-        best_eval_standard_error: r.best.as_ref().and_then(|b| b.standard_error).map(Plain),
-    }))
-}
-
-/// `seeds.md`: the table of `seeds.csv` for people, and the summary over seeds.
-pub fn seeds_markdown(results: &[SeedResult], title: &str) -> String {
-    let episodes = results.first().map_or(0, |r| r.latest.episodes);
-    let mut out = format!(
-        "# {title}\n\n| seed | steps | wall s | eval mean +- s.e. ({episodes} ep.) | best-checkpoint eval mean +- s.e. |\n|---:|---:|---:|---:|---:|\n"
-    );
-    let cell = |s: &EvalSummary| match s.standard_error {
-        Some(se) => format!("{:.1} +- {se:.1}", s.mean_return),
-        None => format!("{:.1}", s.mean_return),
-    };
-    for r in results {
-        out.push_str(&format!(
-            "| {} | {} | {:.1} | {} | {} |\n",
-            r.seed,
-            r.steps,
-            r.wall_seconds,
-            cell(&r.latest),
-            r.best.as_ref().map_or("-".into(), cell)
-        ));
-    }
-    out.push('\n');
-    let latest = mean_returns(results, |r| Some(&r.latest));
-    out.push_str(&summary_line("latest weights", &latest, 1));
-    if results.iter().all(|r| r.best.is_some()) {
-        let best = mean_returns(results, |r| r.best.as_ref());
-        out.push_str(&summary_line("best-evaluated weights", &best, 1));
-    }
-    out
-}
-
 /// One line: the mean over seeds of one figure per seed (`(seed, value)`), its standard
 /// error across seeds, and the worst (lowest) seed, with `decimals` decimals.
 pub fn summary_line(what: &str, values: &[(u64, f64)], decimals: usize) -> String {
@@ -408,17 +319,6 @@ pub fn summary_line(what: &str, values: &[(u64, f64)], decimals: usize) -> Strin
         values.len(),
         summary.mean
     )
-}
-
-/// The mean returns that `pick` finds in `results`, by seed.
-fn mean_returns(
-    results: &[SeedResult],
-    pick: impl Fn(&SeedResult) -> Option<&EvalSummary>,
-) -> Vec<(u64, f64)> {
-    results
-        .iter()
-        .filter_map(|r| pick(r).map(|s| (r.seed, s.mean_return)))
-        .collect()
 }
 
 #[cfg(test)]
@@ -458,41 +358,6 @@ mod tests {
         assert_eq!(
             parse_seeds(&seed_list_text(&[2, 3, 4, 8])).unwrap(),
             [2, 3, 4, 8]
-        );
-    }
-
-    fn result(seed: u64, latest: f64) -> SeedResult {
-        SeedResult {
-            seed,
-            dir: PathBuf::from(format!("seed{seed}")),
-            steps: 100,
-            wall_seconds: 1.0,
-            latest: EvalSummary::from_returns(vec![latest - 10.0, latest + 10.0]),
-            best: None,
-            curve: vec![],
-        }
-    }
-
-    #[test]
-    fn the_summary_gives_the_mean_its_standard_error_and_the_worst_seed() {
-        // Means -150, -200, -250: mean -200, sample std 50, standard error 50 / sqrt(3).
-        let results = [result(0, -150.0), result(1, -200.0), result(2, -250.0)];
-        let line = summary_line("latest", &mean_returns(&results, |r| Some(&r.latest)), 1);
-        let se = 50.0 / 3f64.sqrt();
-        assert_eq!(
-            line,
-            format!("latest: mean over 3 seeds -200.0 +- {se:.1} (standard error across seeds); worst seed 2: -250.0\n")
-        );
-        let csv = seeds_csv(&results);
-        assert!(csv
-            .lines()
-            .nth(1)
-            .unwrap()
-            .starts_with("0,100,1.000,2,-150,"));
-        let md = seeds_markdown(&results, "t");
-        assert!(
-            md.contains("| 1 | 100 | 1.0 | -200.0 +- 10.0 | - |"),
-            "{md}"
         );
     }
 }

@@ -4,8 +4,7 @@
 //! universe per entry rather than as every return of every window
 //! ([`Env::observation_key`](crate::env::Env::observation_key)).
 
-use super::{Portfolio, PortfolioStatus, RewardTracker, LOOKBACK};
-use crate::market::trading::{Account, EqualWeightBenchmark, Trade};
+use super::{Episode, Portfolio, LOOKBACK};
 use crate::market::Market;
 use crate::rng::RngState;
 use serde::{Deserialize, Serialize};
@@ -20,16 +19,10 @@ struct PortfolioState {
     rng: RngState,
     /// The columns of the market in the episode's universe.
     stocks: Vec<usize>,
-    window: usize,
-    end: usize,
-    account: Account,
-    /// The equal-weight benchmark, where the reward compares with it.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    benchmark: Option<EqualWeightBenchmark>,
-    tracker: RewardTracker,
-    status: PortfolioStatus,
-    last_trade: Option<Trade>,
-    done: bool,
+    /// The episode in play, its fields inlined (as files written before it was one struct
+    /// hold them).
+    #[serde(flatten)]
+    episode: Episode,
 }
 
 /// Which window of which universe an observation is.
@@ -49,14 +42,7 @@ impl Portfolio {
             market: self.market.fingerprint(),
             rng: RngState::of(&self.rng),
             stocks: self.columns.clone(),
-            window: self.window,
-            end: self.end,
-            account: self.account.clone(),
-            benchmark: self.benchmark.clone(),
-            tracker: self.tracker.clone(),
-            status: self.status.clone(),
-            last_trade: self.last_trade,
-            done: self.done,
+            episode: self.episode.clone(),
         };
         serde_json::to_value(state).expect("a portfolio state serialises")
     }
@@ -78,21 +64,22 @@ impl Portfolio {
         let rng = state.rng.restore()?;
         self.start_episode(&state.stocks, false);
         let windows = self.windows();
-        if state.window > windows || state.end > windows || state.window > state.end {
+        let episode = &state.episode;
+        if episode.window > windows || episode.end > windows || episode.window > episode.end {
             return Err(format!(
                 "window {} of an episode ending at {}: the universe has {windows} windows",
-                state.window, state.end
+                episode.window, episode.end
             ));
         }
-        if state.account.holdings().len() != state.stocks.len() {
+        if episode.account.holdings().len() != state.stocks.len() {
             return Err(format!(
                 "{} holdings for a universe of {} stocks",
-                state.account.holdings().len(),
+                episode.account.holdings().len(),
                 state.stocks.len()
             ));
         }
         let wanted = self.settings.reward.needs_benchmark();
-        match &state.benchmark {
+        match &episode.benchmark {
             Some(b) if !wanted || b.stocks() != state.stocks.len() => {
                 return Err(format!(
                 "an equal-weight benchmark of {} stocks, which this game's reward (reward = {}) \
@@ -108,14 +95,7 @@ impl Portfolio {
             _ => {}
         }
         self.rng = rng;
-        self.window = state.window;
-        self.end = state.end;
-        self.account = state.account;
-        self.benchmark = state.benchmark;
-        self.tracker = state.tracker;
-        self.status = state.status;
-        self.last_trade = state.last_trade;
-        self.done = state.done;
+        self.episode = state.episode;
         Ok(())
     }
 
@@ -123,7 +103,7 @@ impl Portfolio {
     pub(super) fn current_key(&self) -> serde_json::Value {
         let whole = self.universe.is_none();
         let key = ObservationKey {
-            window: self.window,
+            window: self.episode.window,
             stocks: (!whole).then(|| self.columns.clone()),
         };
         serde_json::to_value(key).expect("an observation key serialises")
