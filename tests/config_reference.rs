@@ -31,11 +31,7 @@ fn paragraphs(lines: &[String]) -> String {
 /// `#[serde(flatten)]`, another section), read from the source text.
 fn parse_struct(source: &str, name: &str) -> (String, Vec<Field>) {
     let lines: Vec<&str> = source.lines().map(str::trim).collect();
-    let header = format!("pub struct {name} {{");
-    let start = lines
-        .iter()
-        .position(|l| *l == header)
-        .unwrap_or_else(|| panic!("the source defines no `{header}`"));
+    let start = line_of(&lines, &format!("pub struct {name} {{"));
     let mut fields = Vec::new();
     let mut doc: Vec<String> = Vec::new();
     let mut in_attribute = false;
@@ -291,12 +287,15 @@ fn is_of(table: &toml::Table, game: GameKind) -> bool {
 /// The doc comment of `enum NAME` in `source` (its variants are not keys).
 fn parse_enum_doc(source: &str, name: &str) -> String {
     let lines: Vec<&str> = source.lines().map(str::trim).collect();
-    let header = format!("pub enum {name} {{");
-    let start = lines
+    doc_above(&lines, line_of(&lines, &format!("pub enum {name} {{")))
+}
+
+/// The index of the line `header` in `lines`.
+fn line_of(lines: &[&str], header: &str) -> usize {
+    lines
         .iter()
         .position(|l| *l == header)
-        .unwrap_or_else(|| panic!("the source defines no `{header}`"));
-    doc_above(&lines, start)
+        .unwrap_or_else(|| panic!("the source defines no `{header}`"))
 }
 
 #[test]

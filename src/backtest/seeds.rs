@@ -12,7 +12,7 @@ use crate::market::{DataSource, Market};
 use crate::records::{csv_text, Plain, Seconds};
 use crate::run::drive::TrainingOutcome;
 use crate::run::pipeline::RunFiles;
-use crate::run::seeds::{summary_line, with_limits_of, HasDir, SeedGame};
+use crate::run::seeds::{summary_line, HasDir, SeedGame};
 use crate::run::{checkpoint, trading};
 use chrono::NaiveDate;
 use serde::Serialize;
@@ -65,8 +65,7 @@ impl SeedGame for TradingSeeds<'_> {
         Ok(run.outcome)
     }
 
-    fn resume(&self, dir: &Path, limits: &Config) -> Result<RunFiles> {
-        let edit = |saved: Config| Ok(with_limits_of(saved, limits));
+    fn resume(&self, dir: &Path, edit: impl FnOnce(Config) -> Result<Config>) -> Result<RunFiles> {
         trading::resume_trade(dir, edit, |_, _| {}, |_| {})
     }
 
@@ -116,11 +115,73 @@ impl SeedGame for TradingSeeds<'_> {
     }
 
     fn csv(results: &[TradeSeedResult]) -> String {
-        trade_seeds_csv(results)
+        csv_text(results.iter().map(|r| {
+            let m = &r.in_sample;
+            TradeSeedRow {
+                seed: r.seed,
+                steps: r.steps,
+                episodes: r.episodes,
+                wall_seconds: Seconds(r.wall_seconds),
+                final_score: r.final_score.map(Plain),
+                in_sample_days: m.days,
+                in_sample_total_return: Plain(m.total_return),
+                in_sample_sharpe: m.sharpe.map(Plain),
+                in_sample_volatility: m.annualised_volatility.map(Plain),
+                in_sample_max_drawdown: Plain(m.max_drawdown),
+                in_sample_turnover: Plain(m.average_turnover),
+                in_sample_ruined_on: r.ruined_on.map(|d| d.to_string()),
+            }
+        }))
     }
 
     fn markdown(results: &[TradeSeedResult], title: &str) -> String {
-        trade_seeds_markdown(results, title)
+        let mut out = format!(
+            "# {title}\n\nIn sample: each seed's mean action over its own training dates, with its costs and exposure limit.\n\n\
+             | seed | steps | episodes | wall s | final training score | in-sample total return | Sharpe | volatility | max drawdown | daily turnover |\n\
+             |---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+        );
+        let percent = |x: f64| format!("{:.2}%", 100.0 * x);
+        for r in results {
+            let m = &r.in_sample;
+            out.push_str(&format!(
+                "| {} | {} | {} | {:.1} | {} | {} | {} | {} | {} | {} |\n",
+                r.seed,
+                r.steps,
+                r.episodes,
+                r.wall_seconds,
+                r.final_score.map_or("-".into(), |s| format!("{s:.2}")),
+                percent(m.total_return),
+                match (r.ruined_on, m.sharpe) {
+                    (Some(day), _) => format!("ruined {day}"),
+                    (None, Some(s)) => format!("{s:.3}"),
+                    (None, None) => "n/a".into(),
+                },
+                m.annualised_volatility.map_or("n/a".into(), percent),
+                percent(m.max_drawdown),
+                percent(m.average_turnover),
+            ));
+        }
+        out.push('\n');
+        let sharpes: Vec<(u64, f64)> = results
+            .iter()
+            .filter_map(|r| r.in_sample.sharpe.map(|s| (r.seed, s)))
+            .collect();
+        out.push_str(&summary_line("in-sample Sharpe ratio", &sharpes, 3));
+        let without: Vec<String> = results
+            .iter()
+            .filter(|r| r.in_sample.sharpe.is_none())
+            .map(|r| match r.ruined_on {
+                Some(day) => format!("seed {} (ruined {day})", r.seed),
+                None => format!("seed {}", r.seed),
+            })
+            .collect();
+        if !without.is_empty() {
+            out.push_str(&format!(
+                "without a Sharpe ratio, so not in that mean: {}\n",
+                without.join(", ")
+            ));
+        }
+        out
     }
 
     fn curve(result: &TradeSeedResult) -> &[(u64, f64)] {
@@ -169,79 +230,6 @@ struct TradeSeedRow {
     in_sample_max_drawdown: Plain,
     in_sample_turnover: Plain,
     in_sample_ruined_on: Option<String>,
-}
-
-/// `seeds.csv` of a trading run: one row per seed.
-fn trade_seeds_csv(results: &[TradeSeedResult]) -> String {
-    csv_text(results.iter().map(|r| {
-        let m = &r.in_sample;
-        TradeSeedRow {
-            seed: r.seed,
-            steps: r.steps,
-            episodes: r.episodes,
-            wall_seconds: Seconds(r.wall_seconds),
-            final_score: r.final_score.map(Plain),
-            in_sample_days: m.days,
-            in_sample_total_return: Plain(m.total_return),
-            in_sample_sharpe: m.sharpe.map(Plain),
-            in_sample_volatility: m.annualised_volatility.map(Plain),
-            in_sample_max_drawdown: Plain(m.max_drawdown),
-            in_sample_turnover: Plain(m.average_turnover),
-            in_sample_ruined_on: r.ruined_on.map(|d| d.to_string()),
-        }
-    }))
-}
-
-/// `seeds.md` of a trading run: the table of `seeds.csv` for people, and the Sharpe ratios'
-/// summary over seeds.
-fn trade_seeds_markdown(results: &[TradeSeedResult], title: &str) -> String {
-    let mut out = format!(
-        "# {title}\n\nIn sample: each seed's mean action over its own training dates, with its costs and exposure limit.\n\n\
-         | seed | steps | episodes | wall s | final training score | in-sample total return | Sharpe | volatility | max drawdown | daily turnover |\n\
-         |---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
-    );
-    let percent = |x: f64| format!("{:.2}%", 100.0 * x);
-    for r in results {
-        let m = &r.in_sample;
-        out.push_str(&format!(
-            "| {} | {} | {} | {:.1} | {} | {} | {} | {} | {} | {} |\n",
-            r.seed,
-            r.steps,
-            r.episodes,
-            r.wall_seconds,
-            r.final_score.map_or("-".into(), |s| format!("{s:.2}")),
-            percent(m.total_return),
-            match (r.ruined_on, m.sharpe) {
-                (Some(day), _) => format!("ruined {day}"),
-                (None, Some(s)) => format!("{s:.3}"),
-                (None, None) => "n/a".into(),
-            },
-            m.annualised_volatility.map_or("n/a".into(), percent),
-            percent(m.max_drawdown),
-            percent(m.average_turnover),
-        ));
-    }
-    out.push('\n');
-    let sharpes: Vec<(u64, f64)> = results
-        .iter()
-        .filter_map(|r| r.in_sample.sharpe.map(|s| (r.seed, s)))
-        .collect();
-    out.push_str(&summary_line("in-sample Sharpe ratio", &sharpes, 3));
-    let without: Vec<String> = results
-        .iter()
-        .filter(|r| r.in_sample.sharpe.is_none())
-        .map(|r| match r.ruined_on {
-            Some(day) => format!("seed {} (ruined {day})", r.seed),
-            None => format!("seed {}", r.seed),
-        })
-        .collect();
-    if !without.is_empty() {
-        out.push_str(&format!(
-            "without a Sharpe ratio, so not in that mean: {}\n",
-            without.join(", ")
-        ));
-    }
-    out
 }
 
 #[cfg(test)]

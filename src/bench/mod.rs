@@ -15,10 +15,11 @@
 //! operations; V(s) and V(s') in two passes of the trunk), measured alternately with the
 //! current way in the same process, so that the two are compared under the same conditions.
 
+mod ppo;
 pub mod work;
 
 use crate::algo::{BookLearner, Gradients, NetworkOptimizers, Transition, TrunkUpdates};
-use crate::config::Config;
+use crate::config::{Algorithm, Config};
 use crate::env::portfolio::LOOKBACK;
 use crate::env::Env;
 use crate::error::Result;
@@ -326,7 +327,7 @@ pub fn lstm_book_update(stocks: usize) -> Result<Vec<BenchResult>> {
     ])
 }
 
-/// Training throughput of `preset` (`a2c` or `a3c`) on Pendulum with the given overrides,
+/// Training throughput of `preset` (`a2c`, `a3c` or `ppo`) on Pendulum with the given overrides,
 /// `steps` environment steps per repeat, median of `repeats`; with `composed`, a second row
 /// with the dense layers composed of candle's operations, its repeats alternating with the
 /// first row's.
@@ -354,15 +355,14 @@ pub fn throughput(
             model.set_fused(fused);
             multiply_adds = work::on_policy_step(&model, &config);
             let start = Instant::now();
+            let make = || spec.make();
             let (_, outcome) = match config.run.algorithm {
-                crate::config::Algorithm::A3c => run::drive::train_a3c(
-                    || spec.make(),
-                    model,
-                    &config,
-                    &mut |_| Ok(()),
-                    &mut |_| Ok(()),
-                )?,
-                _ => run::train_a2c(|| spec.make(), model, &config, &mut |_| Ok(()))?,
+                Algorithm::A3c => {
+                    run::drive::train_a3c(make, model, &config, &mut |_| Ok(()), &mut |_| Ok(()))?
+                }
+                Algorithm::Ppo => run::drive::PpoRun::new(make, model, &config)
+                    .run(&mut |_| Ok(()), &mut |_| Ok(()))?,
+                _ => run::train_a2c(make, model, &config, &mut |_| Ok(()))?,
             };
             rates.push(outcome.steps as f64 / start.elapsed().as_secs_f64());
         }
@@ -428,6 +428,12 @@ pub fn run_all(
         let set = vec![format!("n_envs={envs}")];
         rows.extend(throughput(&name, "a2c", &set, runs, envs == 32)?);
     }
+    if wanted("ppo_4_envs") {
+        rows.extend(throughput("ppo_4_envs", "ppo", &[], runs, false)?);
+    }
+    if wanted("ppo_update") {
+        rows.push(ppo::ppo_update()?);
+    }
     for workers in [1, 2] {
         let name = format!("a3c_{workers}_workers");
         if !wanted(&name) {
@@ -438,7 +444,7 @@ pub fn run_all(
     }
     if rows.is_empty() {
         return Err(crate::Error::Argument(format!(
-            "--only {only}: no benchmark starts with it (they are lstm_*, book_train_step, act, a2c_*, a3c_*)"
+            "--only {only}: no benchmark starts with it (they are lstm_*, book_train_step, act, a2c_*, ppo_*, a3c_*)"
         )));
     }
     progress("peak_matmul_256");

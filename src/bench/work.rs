@@ -10,7 +10,7 @@
 //! ways (the gradient flows back through time), its input projection only for the weights
 //! when its input is data.
 
-use crate::config::Config;
+use crate::config::{Algorithm, Config};
 use crate::nn::{Dense, Lstm};
 use crate::policy::{LstmActorCritic, MlpActorCritic};
 use std::ops::Add;
@@ -129,17 +129,39 @@ pub fn lstm_book_update(model: &LstmActorCritic) -> f64 {
     pair + actor_backward + critic_step
 }
 
-/// One environment step of A2C or A3C training with `config`'s rollouts: the act (actor and
-/// critic on the observation), its share of the update (forward and backward on the
-/// transition) and of the bootstrap value (the critic once per rollout).
+/// One environment step of on-policy training with `config`'s rollouts: the act (actor and
+/// critic on the observation), its share of the update and of the bootstrap value (the critic
+/// once per rollout). A2C's and A3C's update is one forward and backward pass on the
+/// transition; PPO's, the collecting policy's forward pass on it, then `ppo_epochs` forward
+/// and backward passes.
 pub fn on_policy_step(model: &MlpActorCritic, config: &Config) -> f64 {
     let (actor, critic) = (
         dense_stack(&model.actor.layers(), 1),
         dense_stack(&model.critic.layers(), 1),
     );
     let act = actor.forward + critic.forward;
-    let update = (actor + critic).total();
+    let update = match config.run.algorithm {
+        Algorithm::Ppo => ppo_update(model, config) / rollout_rows(config),
+        _ => (actor + critic).total(),
+    };
     act + update + critic.forward / config.learner.n_steps as f64
+}
+
+/// One PPO update on a rollout of `config`'s shape: the collecting policy's forward pass on
+/// every transition, then `ppo_epochs` forward and backward passes of actor and critic on every
+/// transition (in minibatches, which do not change the count).
+pub fn ppo_update(model: &MlpActorCritic, config: &Config) -> f64 {
+    let (actor, critic) = (
+        dense_stack(&model.actor.layers(), 1),
+        dense_stack(&model.critic.layers(), 1),
+    );
+    let epochs = config.learner.ppo_epochs as f64;
+    rollout_rows(config) * (actor.forward + epochs * (actor + critic).total())
+}
+
+/// Transitions of one rollout of `config`.
+fn rollout_rows(config: &Config) -> f64 {
+    (config.learner.n_envs * config.learner.n_steps) as f64
 }
 
 #[cfg(test)]
@@ -159,6 +181,30 @@ mod tests {
         let actor = (90.0 + 60.0) + (90.0 + 120.0);
         assert_eq!(book_step(&model), critic + actor);
         assert_eq!(act(&model), 150.0);
+    }
+
+    #[test]
+    fn a_ppo_update_counts_the_collecting_pass_and_every_epoch_by_hand() {
+        let config = Config::preset("ppo")
+            .unwrap()
+            .changed("a test", |c| {
+                c.learner.n_envs = 2;
+                c.learner.n_steps = 8;
+                c.learner.ppo_epochs = 3;
+            })
+            .unwrap()
+            .changed_control("a test", |c| c.network.hidden_layers = vec![4])
+            .unwrap();
+        let spec = crate::run::EnvSpec::pendulum_from(&config).unwrap();
+        let model = crate::run::new_model(&spec.make(), &config).unwrap();
+        // Actor 3 -> 4 -> mean 1 (gSDE: its noise reads the hidden features, no head of its
+        // own): forward 12 + 4, backward 12 + 2 * 4. Critic 3 -> 4 -> 1: the same.
+        let (forward, backward) = (16.0, 20.0);
+        let per_row = forward + 3.0 * 2.0 * (forward + backward);
+        assert_eq!(ppo_update(&model, &config), 16.0 * per_row);
+        // An environment step: the act, a sixteenth of the update, an eighth of a bootstrap.
+        let step = 2.0 * forward + per_row + forward / 8.0;
+        assert_eq!(on_policy_step(&model, &config), step);
     }
 
     #[test]

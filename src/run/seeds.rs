@@ -41,8 +41,12 @@ pub trait SeedGame: Sync {
     /// Trains `config` (the seed's) into the fresh run folder `dir`.
     fn train(&self, config: &Config, dir: &Path) -> Result<TrainingOutcome>;
 
-    /// Resumes the run in `dir` to the limits of `limits`.
-    fn resume(&self, dir: &Path, limits: &Config) -> Result<RunFiles>;
+    /// Resumes the run in `dir`, its saved config changed by `edit_config`.
+    fn resume(
+        &self,
+        dir: &Path,
+        edit_config: impl FnOnce(Config) -> Result<Config>,
+    ) -> Result<RunFiles>;
 
     /// The score of the seed `seed` (its `config`), trained into `dir` to `outcome` in
     /// `wall_seconds`.
@@ -106,7 +110,8 @@ pub fn finish_seed<G: SeedGame>(
     }
     let dir = seed_dir(root, seed);
     let start = Instant::now();
-    let outcome = resumed_outcome(&dir, || game.resume(&dir, config))?;
+    let to_limits = |saved: Config| Ok(with_limits_of(saved, config));
+    let outcome = resumed_outcome(&dir, || game.resume(&dir, to_limits))?;
     let wall_seconds = resumed_wall_seconds(&outcome, start.elapsed().as_secs_f64());
     // The only writer again, for the scoring and the result.
     let _lock = FolderLock::take(&dir)?;

@@ -12,7 +12,6 @@ use crate::run::drive::{Event, TrainingOutcome};
 use crate::run::eval::{EvalEnvs, EvalSummary};
 use crate::run::pendulum::{self, train_pendulum};
 use crate::run::pipeline::RunFiles;
-use crate::run::seeds::with_limits_of;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -68,8 +67,7 @@ impl SeedGame for PendulumSeeds {
         Ok(run.outcome)
     }
 
-    fn resume(&self, dir: &Path, limits: &Config) -> Result<RunFiles> {
-        let edit = |saved: Config| Ok(with_limits_of(saved, limits));
+    fn resume(&self, dir: &Path, edit: impl FnOnce(Config) -> Result<Config>) -> Result<RunFiles> {
         pendulum::resume_pendulum(dir, edit, |_: Event<'_>| {})
     }
 
@@ -119,11 +117,45 @@ impl SeedGame for PendulumSeeds {
     }
 
     fn csv(results: &[SeedResult]) -> String {
-        seeds_csv(results)
+        csv_text(results.iter().map(|r| SeedRow {
+            seed: r.seed,
+            steps: r.steps,
+            wall_seconds: Seconds(r.wall_seconds),
+            eval_episodes: r.latest.episodes,
+            eval_mean: Plain(r.latest.mean_return),
+            eval_standard_error: r.latest.standard_error.map(Plain),
+            best_eval_mean: r.best.as_ref().map(|b| Plain(b.mean_return)),
+            best_eval_standard_error: r.best.as_ref().and_then(|b| b.standard_error).map(Plain),
+        }))
     }
 
     fn markdown(results: &[SeedResult], title: &str) -> String {
-        seeds_markdown(results, title)
+        let episodes = results.first().map_or(0, |r| r.latest.episodes);
+        let mut out = format!(
+            "# {title}\n\n| seed | steps | wall s | eval mean +- s.e. ({episodes} ep.) | best-checkpoint eval mean +- s.e. |\n|---:|---:|---:|---:|---:|\n"
+        );
+        let cell = |s: &EvalSummary| match s.standard_error {
+            Some(se) => format!("{:.1} +- {se:.1}", s.mean_return),
+            None => format!("{:.1}", s.mean_return),
+        };
+        for r in results {
+            out.push_str(&format!(
+                "| {} | {} | {:.1} | {} | {} |\n",
+                r.seed,
+                r.steps,
+                r.wall_seconds,
+                cell(&r.latest),
+                r.best.as_ref().map_or("-".into(), cell)
+            ));
+        }
+        out.push('\n');
+        let latest = mean_returns(results, |r| Some(&r.latest));
+        out.push_str(&summary_line("latest weights", &latest, 1));
+        if results.iter().all(|r| r.best.is_some()) {
+            let best = mean_returns(results, |r| r.best.as_ref());
+            out.push_str(&summary_line("best-evaluated weights", &best, 1));
+        }
+        out
     }
 
     fn curve(result: &SeedResult) -> &[(u64, f64)] {
@@ -146,50 +178,6 @@ struct SeedRow {
     eval_standard_error: Option<Plain>,
     best_eval_mean: Option<Plain>,
     best_eval_standard_error: Option<Plain>,
-}
-
-/// `seeds.csv`: one row per seed.
-fn seeds_csv(results: &[SeedResult]) -> String {
-    csv_text(results.iter().map(|r| SeedRow {
-        seed: r.seed,
-        steps: r.steps,
-        wall_seconds: Seconds(r.wall_seconds),
-        eval_episodes: r.latest.episodes,
-        eval_mean: Plain(r.latest.mean_return),
-        eval_standard_error: r.latest.standard_error.map(Plain),
-        best_eval_mean: r.best.as_ref().map(|b| Plain(b.mean_return)),
-        best_eval_standard_error: r.best.as_ref().and_then(|b| b.standard_error).map(Plain),
-    }))
-}
-
-/// `seeds.md`: the table of `seeds.csv` for people, and the summary over seeds.
-fn seeds_markdown(results: &[SeedResult], title: &str) -> String {
-    let episodes = results.first().map_or(0, |r| r.latest.episodes);
-    let mut out = format!(
-        "# {title}\n\n| seed | steps | wall s | eval mean +- s.e. ({episodes} ep.) | best-checkpoint eval mean +- s.e. |\n|---:|---:|---:|---:|---:|\n"
-    );
-    let cell = |s: &EvalSummary| match s.standard_error {
-        Some(se) => format!("{:.1} +- {se:.1}", s.mean_return),
-        None => format!("{:.1}", s.mean_return),
-    };
-    for r in results {
-        out.push_str(&format!(
-            "| {} | {} | {:.1} | {} | {} |\n",
-            r.seed,
-            r.steps,
-            r.wall_seconds,
-            cell(&r.latest),
-            r.best.as_ref().map_or("-".into(), cell)
-        ));
-    }
-    out.push('\n');
-    let latest = mean_returns(results, |r| Some(&r.latest));
-    out.push_str(&summary_line("latest weights", &latest, 1));
-    if results.iter().all(|r| r.best.is_some()) {
-        let best = mean_returns(results, |r| r.best.as_ref());
-        out.push_str(&summary_line("best-evaluated weights", &best, 1));
-    }
-    out
 }
 
 /// The mean returns that `pick` finds in `results`, by seed.
@@ -229,13 +217,13 @@ mod tests {
             line,
             format!("latest: mean over 3 seeds -200.0 +- {se:.1} (standard error across seeds); worst seed 2: -250.0\n")
         );
-        let csv = seeds_csv(&results);
+        let csv = PendulumSeeds::csv(&results);
         assert!(csv
             .lines()
             .nth(1)
             .unwrap()
             .starts_with("0,100,1.000,2,-150,"));
-        let md = seeds_markdown(&results, "t");
+        let md = PendulumSeeds::markdown(&results, "t");
         assert!(
             md.contains("| 1 | 100 | 1.0 | -200.0 +- 10.0 | - |"),
             "{md}"
