@@ -117,6 +117,20 @@ def test_bad_settings_are_refused_with_the_config_s_messages():
         a2c.PPO(Recorder(), n_envs=4)
 
 
+def test_settings_reach_the_config_as_values_of_python_and_numpy_types():
+    model = a2c.A2C("pendulum", gamma=np.float64(0.95), n_steps=np.int64(8), normalize_advantage=True,
+                    hidden_layers=(16, 16), log_density="exact", progress_bar=False)
+    lines = model.config.splitlines()
+    for line in ['game = "control"', "gamma = 0.95", "n_steps = 8", "normalize_advantage = true",
+                 "hidden_layers = [16, 16]", 'log_density = "exact"']:
+        assert line in lines, (line, lines)
+    assert not any(line.startswith("data_from") for line in lines)
+    with pytest.raises(TypeError, match="a setting must be a bool, number, string or list, not dict"):
+        a2c.A2C("pendulum", hidden_layers={"a": 1}, progress_bar=False)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'cost_bps'"):
+        a2c.A2C("pendulum", cost_bps=10.0)
+
+
 @pytest.mark.parametrize(
     "env, error, message",
     [

@@ -55,9 +55,7 @@ impl Config {
             }
         }
     }
-}
 
-impl Config {
     /// The name of every key a config of `game` can hold, optional ones included.
     pub fn key_names(game: GameKind) -> Vec<String> {
         keys().of(game).iter().cloned().collect()
@@ -75,16 +73,15 @@ impl TryFrom<toml::Table> for Config {
     fn try_from(table: toml::Table) -> std::result::Result<Self, String> {
         let game = match table.get(GAME_KEY) {
             None => return Err(format!("no `{GAME_KEY}` key (\"control\" or \"trading\")")),
-            Some(value) => match value.as_str() {
-                Some("control") => GameKind::Control,
-                Some("trading") => GameKind::Trading,
-                _ => {
-                    return Err(format!(
+            Some(value) => [GameKind::Control, GameKind::Trading]
+                .into_iter()
+                .find(|game| value.as_str() == Some(game.key_value()))
+                .ok_or_else(|| {
+                    format!(
                         "`{GAME_KEY}` = {}: expected \"control\" or \"trading\"",
                         quote(&value.to_string())
-                    ))
-                }
-            },
+                    )
+                })?,
         };
         if let Some(key) = table.keys().find(|key| !keys().of(game).contains(*key)) {
             return Err(match keys().only_other_than(game, key) {
