@@ -138,10 +138,10 @@ impl Config {
     /// where [`apply_override`](Self::apply_override) reads a person's `key=value`. An error
     /// names `origin`, where the value came from (`--universe 0`).
     pub fn changed(&self, origin: &str, change: impl FnOnce(&mut Config)) -> Result<Self> {
-        let mut config = self.clone();
-        change(&mut config);
-        config.validate(origin)?;
-        Ok(config)
+        self.changed_where(origin, |config| {
+            change(config);
+            Ok(())
+        })
     }
 
     /// The config with `change` made to its trading settings, validated (see
@@ -151,10 +151,7 @@ impl Config {
         origin: &str,
         change: impl FnOnce(&mut TradingSettings),
     ) -> Result<Self> {
-        let mut config = self.clone();
-        change(config.trading_mut()?);
-        config.validate(origin)?;
-        Ok(config)
+        self.changed_where(origin, |config| config.trading_mut().map(change))
     }
 
     /// The config with `change` made to its continuous-control settings, validated (see
@@ -164,8 +161,18 @@ impl Config {
         origin: &str,
         change: impl FnOnce(&mut ControlSettings),
     ) -> Result<Self> {
+        self.changed_where(origin, |config| config.control_mut().map(change))
+    }
+
+    /// The config with `change` made, which fails where the part it changes is not there,
+    /// then validated.
+    fn changed_where(
+        &self,
+        origin: &str,
+        change: impl FnOnce(&mut Config) -> Result<()>,
+    ) -> Result<Self> {
         let mut config = self.clone();
-        change(config.control_mut()?);
+        change(&mut config)?;
         config.validate(origin)?;
         Ok(config)
     }

@@ -226,6 +226,14 @@ impl Config {
         self.game.kind()
     }
 
+    /// The mean evaluation return at which the run stops: continuous control's
+    /// `target_eval_return` (the trading game has none).
+    pub fn target_eval_return(&self) -> Option<f64> {
+        self.control()
+            .ok()
+            .and_then(|control| control.target_eval_return)
+    }
+
     /// The continuous-control settings, or an error where the config is the trading game's.
     pub fn control(&self) -> crate::error::Result<&ControlSettings> {
         match &self.game {

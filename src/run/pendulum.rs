@@ -54,8 +54,7 @@ impl Game for PendulumGame {
     }
 
     fn goals(&self, config: &Config) -> (Option<f64>, Option<f64>) {
-        let target = config.control().ok().and_then(|c| c.target_eval_return);
-        (config.run.solve_threshold, target)
+        (config.run.solve_threshold, config.target_eval_return())
     }
 }
 

@@ -37,7 +37,7 @@ impl Scoreboard {
             window: VecDeque::with_capacity(config.run.solve_window.min(4096)),
             solve_window: config.run.solve_window,
             solve_threshold: config.run.solve_threshold,
-            target_eval_return: config.control().ok().and_then(|c| c.target_eval_return),
+            target_eval_return: config.target_eval_return(),
             max_episodes: config.run.max_episodes,
             max_steps: config.run.max_steps,
             start: Instant::now(),
