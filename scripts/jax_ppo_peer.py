@@ -21,12 +21,10 @@ Usage (scripts/jax_ppo_peer.sh installs the peer): python scripts/jax_ppo_peer.p
 
 import argparse
 import os
-import statistics
-import subprocess
-import tempfile
 import time
 
 import jax
+from interleaved import rounds, train_ppo
 from rejax import PPO
 
 TOTAL_STEPS = 102_400
@@ -67,18 +65,8 @@ def rejax_train(eval_freq: int, skip_initial: bool):
 
 def ours(a2c: str, no_eval: bool):
     """One whole `a2c train pendulum --preset ppo`, timed: a function of a seed."""
-
-    def run(seed: int) -> float:
-        with tempfile.TemporaryDirectory() as out:
-            command = [a2c, "train", "pendulum", "--preset", "ppo", "--seed", str(seed)]
-            command += ["--out", os.path.join(out, "run")]
-            if no_eval:
-                command += ["--set", "eval_every_steps=0"]
-            start = time.perf_counter()
-            subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            return time.perf_counter() - start
-
-    return run
+    extra = ["--set", "eval_every_steps=0"] if no_eval else []
+    return lambda seed: train_ppo(a2c, seed, extra)
 
 
 def main() -> None:
@@ -94,23 +82,8 @@ def main() -> None:
     eval_freq = TOTAL_STEPS if args.no_eval else args.eval_freq
     peer = rejax_train(eval_freq, skip_initial=args.no_eval)
     mine = ours(args.a2c, args.no_eval)
-    rows = []
-    for k in range(args.rounds):
-        # Alternate which side goes first.
-        if k % 2 == 0:
-            a, j = mine(k), peer(k)
-        else:
-            j, a = peer(k), mine(k)
-        rows.append((a, j))
-        print(f"round {k + 1}: a2c {a:.2f} s, rejax {j:.2f} s, ratio {a / j:.3f}", flush=True)
-    ratios = [a / j for a, j in rows]
-    print(
-        f"median: a2c {statistics.median(a for a, _ in rows):.2f} s, "
-        f"rejax {statistics.median(j for _, j in rows):.2f} s, "
-        f"ratio a2c / rejax {statistics.median(ratios):.3f} "
-        f"(from {min(ratios):.3f} to {max(ratios):.3f}; {args.rounds} rounds, one core, "
-        f"{'no evaluations' if args.no_eval else 'evaluations included'})"
-    )
+    rounds(args.rounds, ("a2c", mine), ("rejax", peer))
+    print(f"; one core, {'no evaluations' if args.no_eval else 'evaluations included'}")
 
 
 if __name__ == "__main__":
