@@ -256,25 +256,38 @@ fn render(read: impl Fn(&str) -> String) -> String {
     page.push_str(&body);
     page.push_str(
         "\n## The presets' values\n\nAs the program loads each preset (a key a preset leaves out \
-         has its default; `none`: not set; `-`: not a key of the preset's game).\n\n",
+         has its default; `none`: not set), one table for each game.\n",
     );
-    let names: Vec<&str> = presets.iter().map(|(name, _)| *name).collect();
-    page.push_str(&format!("| key | {} |\n", names.join(" | ")));
-    page.push_str(&format!("|---|{}\n", "---|".repeat(names.len())));
-    let mut rows = vec![("game".to_string(), None)];
-    for (section, _, fields) in &sections {
-        rows.extend(fields.iter().map(|f| (f.name.clone(), section.game)));
-    }
-    for (key, game) in rows {
-        let values: Vec<String> = presets
-            .iter()
-            .map(|(_, table)| match table.get(&key) {
-                Some(value) => format!("`{value}`"),
-                None if game.is_some_and(|g| !is_of(table, g)) => "-".into(),
-                None => "none".into(),
-            })
-            .collect();
-        page.push_str(&format!("| `{key}` | {} |\n", values.join(" | ")));
+    for game in [GameKind::Control, GameKind::Trading] {
+        let of_game: Vec<&(&str, toml::Table)> =
+            presets.iter().filter(|(_, t)| is_of(t, game)).collect();
+        let names: Vec<&str> = of_game.iter().map(|(name, _)| *name).collect();
+        let title = match game {
+            GameKind::Control => "Continuous control",
+            GameKind::Trading => "Trading",
+        };
+        page.push_str(&format!(
+            "\n### {title} (`game = \"{}\"`)\n\n",
+            game.key_value()
+        ));
+        page.push_str(&format!("| key | {} |\n", names.join(" | ")));
+        page.push_str(&format!("|---|{}\n", "---|".repeat(names.len())));
+        let mut rows = vec!["game".to_string()];
+        for (section, _, fields) in &sections {
+            if section.game.is_none_or(|g| g == game) {
+                rows.extend(fields.iter().map(|f| f.name.clone()));
+            }
+        }
+        for key in rows {
+            let values: Vec<String> = of_game
+                .iter()
+                .map(|(_, table)| match table.get(&key) {
+                    Some(value) => format!("`{value}`"),
+                    None => "none".into(),
+                })
+                .collect();
+            page.push_str(&format!("| `{key}` | {} |\n", values.join(" | ")));
+        }
     }
     page
 }

@@ -6,7 +6,7 @@ use crate::common::{a2c, text};
 use a2c::config::Config;
 use a2c::export::{encode, mlp_policy, ActionBox};
 use a2c::nn::RunningMeanStd;
-use a2c::policy::ActorCritic;
+use a2c::policy::{ActorCritic, HiddenActivation};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
@@ -146,6 +146,24 @@ fn exported_book_and_a3c_runs_compute_what_act_prints() {
     // A variance head; a learned log standard deviation.
     exported_run_matches_act("book");
     exported_run_matches_act("a3c");
+}
+
+#[test]
+fn an_exported_policy_of_tanh_layers_computes_what_the_model_does() {
+    // ppo-walker2d's hidden layers are tanh (Stable-Baselines3's default).
+    let config = Config::preset("ppo-walker2d").unwrap();
+    let model = a2c::run::new_mlp_model(3, 2, 2.0, &config).unwrap();
+    assert_eq!(model.shape().hidden_activation, HiddenActivation::Tanh);
+    let rows = observations(1000, 3, 4.0, 13);
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let expected: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| model.act(r, true, &mut rng).unwrap())
+        .collect();
+    let actual = tract_actions(&encode(&mlp_policy(&model, None).unwrap()), &rows);
+    let difference = largest_difference(&actual, &expected);
+    println!("ppo-walker2d (tanh layers): largest difference {difference:e}");
+    assert!(difference < 1e-5, "{difference}");
 }
 
 #[test]

@@ -5,7 +5,8 @@
 use a2c::algo::{BookLearner, Transition};
 use a2c::config::Config;
 use a2c::policy::{
-    actor_loss, critic_loss, ActorCritic, LogDensity, MlpActorCritic, MlpShape, Spread,
+    actor_loss, critic_loss, ActorCritic, HiddenActivation, LogDensity, MlpActorCritic, MlpShape,
+    Spread, WeightInit,
 };
 use candle_core::{DType, Device, Tensor, Var};
 use rand::{Rng, SeedableRng};
@@ -17,6 +18,8 @@ fn shape() -> MlpShape {
         observation_size: 3,
         action_size: 1,
         hidden_layers: vec![30],
+        hidden_activation: HiddenActivation::Relu,
+        weight_init: WeightInit::HeUniform,
         action_bound: 2.0,
         spread: Spread::VarianceHead,
         log_std_init: 0.0,

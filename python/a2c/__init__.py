@@ -43,6 +43,7 @@ from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, Vecto
 os.environ.setdefault("RAYON_NUM_THREADS", "1")
 
 from . import _native  # noqa: E402
+from .common.envpool import EnvPoolVecEnv, is_envpool  # noqa: E402
 
 __all__ = ["A2C", "PPO", "load", "evaluate", "Evaluation", "BUILTIN_PENDULUM"]
 __version__ = _native.__version__
@@ -108,6 +109,9 @@ def _source(env: EnvLike) -> _Source:
         if env == BUILTIN_PENDULUM:
             return _Source(env)
         return _Source(env, factory=lambda: gym.make(env))
+    if is_envpool(env):
+        pool = EnvPoolVecEnv(env)
+        return _Source(pool.env_id, vector=pool)
     if isinstance(env, VectorEnv):
         mode = env.metadata.get("autoreset_mode")
         if mode != AutoresetMode.SAME_STEP:
@@ -190,6 +194,19 @@ def _net_arch(value: Any) -> "list[int]":
     return [int(n) for n in value]
 
 
+def _activation(value: Any) -> str:
+    """``policy_kwargs["activation_fn"]`` (``torch.nn.ReLU`` or ``torch.nn.Tanh``, the class,
+    or its name) as the config's ``hidden_activation``; torch itself is not needed."""
+    name = value if isinstance(value, str) else getattr(value, "__name__", repr(value))
+    activation = {"relu": "relu", "tanh": "tanh"}.get(name.lower())
+    if activation is None:
+        raise ValueError(
+            f"policy_kwargs activation_fn={value!r}: the hidden layers here are ReLU or Tanh "
+            "(torch.nn.ReLU, torch.nn.Tanh)"
+        )
+    return activation
+
+
 def _policy_kwargs(policy_kwargs: Optional[dict]) -> "dict[str, Any]":
     """Stable-Baselines3's ``policy_kwargs`` as config keys."""
     settings: "dict[str, Any]" = {}
@@ -198,10 +215,20 @@ def _policy_kwargs(policy_kwargs: Optional[dict]) -> "dict[str, Any]":
             settings["hidden_layers"] = _net_arch(value)
         elif key == "log_std_init":
             settings["log_std_init"] = float(value)
+        elif key == "activation_fn":
+            settings["hidden_activation"] = _activation(value)
+        elif key == "ortho_init":
+            if not isinstance(value, (bool, np.bool_)):
+                raise TypeError(f"policy_kwargs ortho_init must be True or False, not {value!r}")
+            # False: torch's nn.Linear default everywhere, the action head included. True:
+            # he_uniform layers, the variance of orthogonal ones of gain sqrt(2), under an
+            # action head scaled by 0.01, its gain in Stable-Baselines3.
+            settings["weight_init"] = "he_uniform" if value else "torch_default"
+            settings["mean_init_scale"] = 0.01 if value else 1.0
         else:
             raise ValueError(
                 f"policy_kwargs {key!r} is not supported: the policy is the library's Gaussian "
-                "MLP (tanh layers), set by net_arch and log_std_init"
+                "MLP, set by net_arch, activation_fn, ortho_init and log_std_init"
             )
     return settings
 
@@ -803,7 +830,9 @@ class A2C(_Agent):
     and critic), ``n_steps`` (per environment), ``gamma``, ``gae_lambda``, ``ent_coef``,
     ``vf_coef``, ``max_grad_norm``, ``use_rms_prop``, ``rms_prop_eps``, ``use_sde``,
     ``sde_sample_freq`` (-1: one draw per rollout), ``normalize_advantage``,
-    ``policy_kwargs=dict(net_arch=[64, 64], log_std_init=0.0)``, ``verbose``, ``seed``
+    ``policy_kwargs=dict(net_arch=[64, 64], activation_fn=nn.Tanh, ortho_init=False,
+    log_std_init=0.0)``,
+    ``verbose``, ``seed``
     (None: a random one), ``tensorboard_log`` (a folder: each ``learn`` writes its
     scalars into ``{tensorboard_log}/{tb_log_name}_{N}/tb/``) and ``device`` ("cpu" or
     "auto"). ``batch_size``, ``n_epochs`` and ``clip_range`` are PPO's, refused here.
@@ -836,7 +865,9 @@ class PPO(_Agent):
     transitions), ``n_epochs``, ``gamma``, ``gae_lambda``, ``clip_range`` (a float or a
     constant schedule), ``clip_range_vf``, ``ent_coef``, ``vf_coef``, ``max_grad_norm``,
     ``use_sde``, ``sde_sample_freq`` (-1: one draw per rollout), ``normalize_advantage``,
-    ``policy_kwargs=dict(net_arch=[64, 64], log_std_init=0.0)``, ``verbose``, ``seed``
+    ``policy_kwargs=dict(net_arch=[64, 64], activation_fn=nn.Tanh, ortho_init=False,
+    log_std_init=0.0)``,
+    ``verbose``, ``seed``
     (None: a random one), ``tensorboard_log`` (a folder: each ``learn`` writes its
     scalars into ``{tensorboard_log}/{tb_log_name}_{N}/tb/``) and ``device`` ("cpu" or
     "auto"). ``target_kl`` is refused.

@@ -90,6 +90,8 @@ def test_learning_rate_is_one_rate_for_actor_and_critic_and_its_schedule_runs():
         (dict(use_sde=False), dict(policy_spread="log_std")),
         (dict(sde_sample_freq=-1), dict(sde_sample_freq=0)),
         (dict(policy_kwargs=dict(net_arch=dict(pi=[16], vf=[16]))), dict(hidden_layers=[16])),
+        (dict(policy_kwargs=dict(activation_fn=type("Tanh", (), {}))), dict(hidden_activation="tanh")),
+        (dict(policy_kwargs=dict(ortho_init=False)), dict(weight_init="torch_default", mean_init_scale=1.0)),
     ],
 )
 def test_each_sb3_keyword_trains_as_the_config_key_it_names(sb3, native):
@@ -128,8 +130,12 @@ def test_policy_kwargs_set_the_layers_and_the_initial_log_std():
     assert (8, 4) in shapes or (4, 8) in shapes
     log_std = [v for k, v in params.items() if "log_std" in k]
     assert log_std and np.allclose(log_std[0], -1.5)
-    with pytest.raises(ValueError, match="policy_kwargs 'activation_fn' is not supported"):
+    with pytest.raises(ValueError, match="activation_fn=<class 'object'>: the hidden layers here are ReLU or Tanh"):
         PPO("MlpPolicy", "pendulum", policy_kwargs=dict(activation_fn=object))
+    with pytest.raises(ValueError, match="policy_kwargs 'squash_output' is not supported"):
+        PPO("MlpPolicy", "pendulum", policy_kwargs=dict(squash_output=True))
+    with pytest.raises(TypeError, match="ortho_init must be True or False"):
+        PPO("MlpPolicy", "pendulum", policy_kwargs=dict(ortho_init="no"))
     with pytest.raises(ValueError, match="pi equal to vf"):
         PPO("MlpPolicy", "pendulum", policy_kwargs=dict(net_arch=dict(pi=[8], vf=[16])))
 

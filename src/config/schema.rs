@@ -24,6 +24,29 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("a3c", include_str!("../../presets/a3c.toml")),
     ("ppo", include_str!("../../presets/ppo.toml")),
     ("ppo-mujoco", include_str!("../../presets/ppo-mujoco.toml")),
+    (
+        "ppo-halfcheetah",
+        include_str!("../../presets/ppo-halfcheetah.toml"),
+    ),
+    ("ppo-hopper", include_str!("../../presets/ppo-hopper.toml")),
+    (
+        "ppo-walker2d",
+        include_str!("../../presets/ppo-walker2d.toml"),
+    ),
+    ("ppo-ant", include_str!("../../presets/ppo-ant.toml")),
+    (
+        "ppo-humanoid",
+        include_str!("../../presets/ppo-humanoid.toml"),
+    ),
+    (
+        "ppo-mountaincar",
+        include_str!("../../presets/ppo-mountaincar.toml"),
+    ),
+    ("a2c-mujoco", include_str!("../../presets/a2c-mujoco.toml")),
+    (
+        "a2c-mountaincar",
+        include_str!("../../presets/a2c-mountaincar.toml"),
+    ),
     ("trade-book", include_str!("../../presets/trade-book.toml")),
     ("trade-a2c", include_str!("../../presets/trade-a2c.toml")),
     ("trade-a3c", include_str!("../../presets/trade-a3c.toml")),

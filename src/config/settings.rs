@@ -104,6 +104,8 @@ impl MlpNetwork {
             observation_size,
             action_size,
             hidden_layers: self.hidden_layers.clone(),
+            hidden_activation: self.hidden_activation,
+            weight_init: self.weight_init,
             action_bound,
             spread: self.policy_spread,
             log_std_init: self.log_std_init,

@@ -157,7 +157,31 @@ impl Dense {
         Self::uniform(
             name,
             (inputs, outputs),
-            limit,
+            (limit, 0.0),
+            activation,
+            rng,
+            dtype,
+            device,
+        )
+    }
+
+    /// A layer initialised as PyTorch's `nn.Linear` is by default (and Stable-Baselines3's
+    /// policies with `ortho_init=False`): weights, then biases, uniform in
+    /// `[-1 / sqrt(inputs), 1 / sqrt(inputs)]`.
+    pub fn torch_default(
+        name: &str,
+        inputs: usize,
+        outputs: usize,
+        activation: Activation,
+        rng: &mut impl Rng,
+        dtype: DType,
+        device: &Device,
+    ) -> Result<Self> {
+        let limit = 1.0 / (inputs as f64).sqrt();
+        Self::uniform(
+            name,
+            (inputs, outputs),
+            (limit, limit),
             activation,
             rng,
             dtype,
@@ -180,7 +204,7 @@ impl Dense {
         Self::uniform(
             name,
             (inputs, outputs),
-            limit,
+            (limit, 0.0),
             activation,
             rng,
             dtype,
@@ -188,11 +212,12 @@ impl Dense {
         )
     }
 
-    /// Weights uniform in `[-limit, limit)`, biases zero.
+    /// Weights uniform in `[-limit, limit)`, then biases uniform in `[-bias_limit,
+    /// bias_limit)`; a `bias_limit` of 0 gives zero biases and draws nothing for them.
     fn uniform(
         name: &str,
         (inputs, outputs): (usize, usize),
-        limit: f64,
+        (limit, bias_limit): (f64, f64),
         activation: Activation,
         rng: &mut impl Rng,
         dtype: DType,
@@ -202,10 +227,18 @@ impl Dense {
             .map(|_| rng.random_range(-limit..limit))
             .collect();
         let weight = Tensor::from_vec(weights, (inputs, outputs), device)?.to_dtype(dtype)?;
+        let bias = if bias_limit > 0.0 {
+            let biases: Vec<f64> = (0..outputs)
+                .map(|_| rng.random_range(-bias_limit..bias_limit))
+                .collect();
+            Var::from_tensor(&Tensor::from_vec(biases, outputs, device)?.to_dtype(dtype)?)?
+        } else {
+            Var::zeros(outputs, dtype, device)?
+        };
         Ok(Self {
             name: name.to_string(),
             weight: Var::from_tensor(&weight)?,
-            bias: Var::zeros(outputs, dtype, device)?,
+            bias,
             activation,
             fused: true,
         })

@@ -1,9 +1,12 @@
-//! The Gaussian MLP actor-critic of docs/reference.md section 1 ([`MlpActorCritic`]): an actor of relu
-//! hidden layers under a mean head and a spread (a variance head or a learned log standard
-//! deviation, see [`Spread`]), a critic of its own relu hidden layers under a value head, and
-//! optional running statistics that normalise the observations both see.
+//! The Gaussian MLP actor-critic of docs/reference.md section 1 ([`MlpActorCritic`]): an actor of
+//! hidden layers (relu, the reference's, or tanh) under a mean head and a spread (a variance head
+//! or a learned log standard deviation, see [`Spread`]), a critic of its own hidden layers under
+//! a value head, and optional running statistics that normalise the observations both see.
 
+mod shape;
 mod summary;
+
+pub use shape::{HiddenActivation, MlpShape, Spread, WeightInit};
 
 use super::layers::{named_vars_of, MIN_VARIANCE, SDE_MIN_VARIANCE};
 use super::model::{ActorCritic, Basis};
@@ -12,52 +15,6 @@ use super::tensors::{rows_tensor, values_of};
 use crate::nn::{Activation, Dense, RunningMeanStd};
 use candle_core::{DType, Device, Result, Tensor, Var};
 use rand::Rng;
-use serde::{Deserialize, Serialize};
-
-/// How the actor expresses the spread of its Gaussian.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Spread {
-    /// The reference: a second head `Dense(A, softplus) + 1e-4` outputs the variance, so the
-    /// spread depends on the state.
-    VarianceHead,
-    /// A learned, state-independent log standard deviation per action coordinate (variance
-    /// `exp(2 log_std)`), as Stable-Baselines3 and CleanRL use.
-    LogStd,
-    /// Generalised state-dependent exploration (gSDE, Raffin et al. 2021, as
-    /// Stable-Baselines3's `use_sde`): the action noise is `latent . theta`, a linear function
-    /// of the actor's last hidden features `latent`, with the exploration matrix `theta`
-    /// (`latent x action`, entries `N(0, exp(log_std)^2)` for a learned `log_std` matrix)
-    /// drawn afresh every `sde_sample_freq` steps. Given the state, the action is Gaussian
-    /// with variance `sum_j latent_j^2 exp(2 log_std_j)` per coordinate (plus
-    /// [`SDE_MIN_VARIANCE`]); the features enter it without gradient, as Stable-Baselines3's
-    /// default (`learn_features = False`). Outside the rollout collector (a stochastic `eval`
-    /// or `render`), actions are drawn from that Gaussian directly.
-    StateDependent,
-}
-
-/// The shape of an [`MlpActorCritic`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct MlpShape {
-    /// Length of an observation.
-    pub observation_size: usize,
-    /// Number of action coordinates.
-    pub action_size: usize,
-    /// Units of each relu hidden layer, input side first, for the actor and for the critic.
-    pub hidden_layers: Vec<usize>,
-    /// Actions lie in `[-action_bound, action_bound]`; the mean is `tanh(...) * action_bound`.
-    pub action_bound: f64,
-    /// How the spread is expressed.
-    pub spread: Spread,
-    /// Initial log standard deviation, for [`Spread::LogStd`] and [`Spread::StateDependent`].
-    pub log_std_init: f64,
-    /// Factor on the he_uniform initial weights of the mean head (1: the reference; a small
-    /// value starts the policy near a zero mean, away from tanh's saturation).
-    pub mean_init_scale: f64,
-    /// The reference's `tanh(...) * action_bound` mean; `false` leaves the mean unbounded
-    /// (actions are clipped to the bounds either way), so it never saturates.
-    pub squash_mean: bool,
-}
 
 /// The actor's spread parameters.
 #[derive(Debug, Clone)]
@@ -68,7 +25,7 @@ enum SpreadParams {
     StateDependent(Var),
 }
 
-/// Actor: `obs -> Dense(h, relu) x layers -> {mean: Dense(A, tanh) * bound,
+/// Actor: `obs -> Dense(h, relu or tanh) x layers -> {mean: Dense(A, tanh) * bound,
 /// variance: Dense(A, softplus) + 1e-4, or exp(2 log_std)}`.
 #[derive(Debug, Clone)]
 pub struct MlpActor {
@@ -78,7 +35,7 @@ pub struct MlpActor {
     action_bound: f64,
 }
 
-/// Critic: `obs -> Dense(h, relu) x layers -> Dense(1, linear)`.
+/// Critic: `obs -> Dense(h, relu or tanh) x layers -> Dense(1, linear)`.
 #[derive(Debug, Clone)]
 pub struct MlpCritic {
     hidden: Vec<Dense>,
@@ -159,7 +116,7 @@ impl MlpActor {
         Ok((mean, variance, basis))
     }
 
-    /// The relu hidden layers, input first.
+    /// The hidden layers, input first.
     pub fn hidden_layers(&self) -> &[Dense] {
         &self.hidden
     }
@@ -205,25 +162,25 @@ impl MlpCritic {
     }
 }
 
-/// The relu hidden layers `{net}.hidden.{i}` for inputs of `inputs` values; returns them and
-/// the width of the last one.
+/// The hidden layers `{net}.hidden.{i}` of `shape` for its observations; returns them and
+/// the width of the last one. He-uniform tanh layers have the variance, `2 / inputs`, of
+/// Stable-Baselines3's orthogonal initialisation with gain `sqrt(2)`.
 fn hidden_stack(
     net: &str,
-    inputs: usize,
-    units: &[usize],
+    shape: &MlpShape,
     rng: &mut impl Rng,
     dtype: DType,
     device: &Device,
 ) -> Result<(Vec<Dense>, usize)> {
-    let mut width = inputs;
-    let mut layers = Vec::with_capacity(units.len());
-    for (i, &u) in units.iter().enumerate() {
+    let mut width = shape.observation_size;
+    let mut layers = Vec::with_capacity(shape.hidden_layers.len());
+    for (i, &u) in shape.hidden_layers.iter().enumerate() {
         let name = format!("{net}.hidden.{i}");
-        layers.push(Dense::he_uniform(
+        layers.push(shape.weight_init.dense(
             &name,
             width,
             u,
-            Activation::Relu,
+            shape.hidden_activation.activation(),
             rng,
             dtype,
             device,
@@ -234,12 +191,12 @@ fn hidden_stack(
 }
 
 impl MlpActorCritic {
-    /// A freshly initialised (he_uniform) actor-critic, with weights drawn from `rng`.
+    /// A freshly initialised actor-critic (`shape.weight_init`), with weights drawn from `rng`.
     pub fn new(shape: MlpShape, rng: &mut impl Rng, dtype: DType, device: &Device) -> Result<Self> {
-        let (obs, act) = (shape.observation_size, shape.action_size);
-        let (actor_hidden, width) =
-            hidden_stack("actor", obs, &shape.hidden_layers, rng, dtype, device)?;
-        let mut dense = |name: &str, i, o, a| Dense::he_uniform(name, i, o, a, rng, dtype, device);
+        let act = shape.action_size;
+        let (actor_hidden, width) = hidden_stack("actor", &shape, rng, dtype, device)?;
+        let init = shape.weight_init;
+        let mut dense = |name: &str, i, o, a| init.dense(name, i, o, a, rng, dtype, device);
         let mean_activation = if shape.squash_mean {
             Activation::Tanh
         } else {
@@ -267,9 +224,8 @@ impl MlpActorCritic {
             spread,
             action_bound: shape.action_bound,
         };
-        let (critic_hidden, width) =
-            hidden_stack("critic", obs, &shape.hidden_layers, rng, dtype, device)?;
-        let value = Dense::he_uniform(
+        let (critic_hidden, width) = hidden_stack("critic", &shape, rng, dtype, device)?;
+        let value = shape.weight_init.dense(
             "critic.value",
             width,
             1,
@@ -505,6 +461,8 @@ mod tests {
             observation_size: 3,
             action_size: 1,
             hidden_layers: vec![30],
+            hidden_activation: HiddenActivation::Relu,
+            weight_init: WeightInit::HeUniform,
             action_bound: 2.0,
             spread: Spread::VarianceHead,
             log_std_init: 0.0,
@@ -527,11 +485,86 @@ mod tests {
     }
 
     #[test]
+    fn torch_default_draws_weights_and_biases_within_one_over_the_root_of_the_inputs() {
+        let shape = MlpShape {
+            observation_size: 16,
+            action_size: 2,
+            hidden_layers: vec![64],
+            hidden_activation: HiddenActivation::Tanh,
+            weight_init: WeightInit::TorchDefault,
+            action_bound: 1.0,
+            spread: Spread::LogStd,
+            log_std_init: 0.0,
+            mean_init_scale: 1.0,
+            squash_mean: false,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let m = MlpActorCritic::new(shape, &mut rng, DType::F64, &Device::Cpu).unwrap();
+        let vars = m
+            .actor_named_vars()
+            .into_iter()
+            .chain(m.critic_named_vars());
+        for (name, var) in vars.filter(|(n, _)| !n.ends_with("log_std")) {
+            let values: Vec<f64> = var.flatten_all().unwrap().to_vec1().unwrap();
+            // Every layer's input count: 16 for the hidden layers, 64 for the heads.
+            let inputs = if name.contains("hidden") { 16.0 } else { 64.0 };
+            let bound = 1.0 / f64::sqrt(inputs);
+            let largest = values.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            assert!(largest < bound, "{name}: {largest} against {bound}");
+            // Uniform draws reach near the bound, and biases are drawn too (not zero).
+            let near = if values.len() >= 64 { 0.9 } else { 0.3 };
+            assert!(largest > near * bound, "{name}: {largest} against {bound}");
+        }
+    }
+
+    #[test]
+    fn tanh_hidden_layers_give_the_value_computed_by_hand() {
+        // One tanh layer of 4 under the critic: value = b_v + sum_j w_v[j] tanh(b_j + x . w_j).
+        let shape = MlpShape {
+            observation_size: 3,
+            action_size: 1,
+            hidden_layers: vec![4],
+            hidden_activation: HiddenActivation::Tanh,
+            weight_init: WeightInit::HeUniform,
+            action_bound: 1.0,
+            spread: Spread::LogStd,
+            log_std_init: 0.0,
+            mean_init_scale: 1.0,
+            squash_mean: false,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let m = MlpActorCritic::new(shape, &mut rng, DType::F64, &Device::Cpu).unwrap();
+        let vars = m.critic_named_vars();
+        let var = |name: &str| vars.iter().find(|(n, _)| n == name).unwrap().1.clone();
+        let weight: Vec<Vec<f64>> = var("critic.hidden.0.weight").to_vec2().unwrap();
+        let bias: Vec<f64> = var("critic.hidden.0.bias").to_vec1().unwrap();
+        let out: Vec<Vec<f64>> = var("critic.value.weight").to_vec2().unwrap();
+        let out_bias: Vec<f64> = var("critic.value.bias").to_vec1().unwrap();
+        let obs = [0.5, -1.0, 2.0];
+        let expected = out_bias[0]
+            + (0..4)
+                .map(|j| {
+                    let z = bias[j] + (0..3).map(|i| obs[i] * weight[i][j]).sum::<f64>();
+                    out[j][0] * z.tanh()
+                })
+                .sum::<f64>();
+        let input = m.prepare(&obs).unwrap();
+        let value: Vec<Vec<f64>> = m.value(&input).unwrap().to_vec2().unwrap();
+        assert!(
+            (value[0][0] - expected).abs() < 1e-12,
+            "{value:?} {expected}"
+        );
+        assert!(m.summary().contains("Dense, tanh"), "{}", m.summary());
+    }
+
+    #[test]
     fn log_std_spread_is_state_independent_and_two_layers_stack() {
         let shape = MlpShape {
             observation_size: 3,
             action_size: 2,
             hidden_layers: vec![16, 8],
+            hidden_activation: HiddenActivation::Relu,
+            weight_init: WeightInit::HeUniform,
             action_bound: 1.0,
             spread: Spread::LogStd,
             log_std_init: -0.5,
@@ -558,6 +591,8 @@ mod tests {
             observation_size: 3,
             action_size: 2,
             hidden_layers: vec![4],
+            hidden_activation: HiddenActivation::Relu,
+            weight_init: WeightInit::HeUniform,
             action_bound: 2.0,
             spread: Spread::StateDependent,
             log_std_init: -1.0,

@@ -27,7 +27,9 @@ pub use clipped::{clipped_surrogate_loss, clipped_value_loss, log_probs, Surroga
 pub use gaussian::{actor_loss, critic_loss, entropy, log_density, LogDensity};
 pub use layers::MIN_VARIANCE;
 pub use lstm::{LstmActorCritic, LstmShape};
-pub use mlp::{MlpActor, MlpActorCritic, MlpCritic, MlpShape, Spread};
+pub use mlp::{
+    HiddenActivation, MlpActor, MlpActorCritic, MlpCritic, MlpShape, Spread, WeightInit,
+};
 pub use model::{sample_gaussian, state_dependent_sample, ActorCritic, Basis};
 pub use tape::{
     Heads, LstmTape, LstmTapeGradients, LstmTapeLayers, Tape, TapeGradients, TapeLayers, Tapes,

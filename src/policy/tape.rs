@@ -308,16 +308,29 @@ pub(crate) fn variable_gradients(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::{ActorCritic, MlpActorCritic, MlpShape, Spread};
+    use crate::policy::{
+        ActorCritic, HiddenActivation, MlpActorCritic, MlpShape, Spread, WeightInit,
+    };
     use candle_core::Device;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     fn model(spread: Spread, hidden_layers: Vec<usize>, dtype: DType) -> MlpActorCritic {
+        model_with(spread, hidden_layers, HiddenActivation::Relu, dtype)
+    }
+
+    fn model_with(
+        spread: Spread,
+        hidden_layers: Vec<usize>,
+        hidden_activation: HiddenActivation,
+        dtype: DType,
+    ) -> MlpActorCritic {
         let shape = MlpShape {
             observation_size: 3,
             action_size: 2,
             hidden_layers,
+            hidden_activation,
+            weight_init: WeightInit::HeUniform,
             action_bound: 2.0,
             spread,
             log_std_init: 0.0,
@@ -337,8 +350,13 @@ mod tests {
     fn the_tape_gives_the_graphs_outputs_and_gradients_to_the_bit() {
         // Two hidden layers, three actor rows of six; the loss sum(c_m * mean) +
         // sum(c_v * variance) + sum(c_v' * values) has the derivatives c, which both get.
-        for hidden in [vec![16, 8], vec![]] {
-            let m = model(Spread::VarianceHead, hidden, DType::F32);
+        let cases = [
+            (vec![16, 8], HiddenActivation::Relu),
+            (vec![16, 8], HiddenActivation::Tanh),
+            (vec![], HiddenActivation::Relu),
+        ];
+        for (hidden, activation) in cases {
+            let m = model_with(Spread::VarianceHead, hidden, activation, DType::F32);
             let mut rng = ChaCha8Rng::seed_from_u64(9);
             let mut draws =
                 |n: usize| -> Vec<f64> { (0..n).map(|_| rng.random_range(-2.0..2.0)).collect() };

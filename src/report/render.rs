@@ -201,7 +201,7 @@ fn draw_frame(
 mod tests {
     use super::*;
     use crate::env::PendulumSettings;
-    use crate::policy::{MlpShape, Spread};
+    use crate::policy::{HiddenActivation, MlpShape, Spread, WeightInit};
     use candle_core::{DType, Device};
 
     #[test]
@@ -210,6 +210,8 @@ mod tests {
             observation_size: 3,
             action_size: 1,
             hidden_layers: vec![8],
+            hidden_activation: HiddenActivation::Relu,
+            weight_init: WeightInit::HeUniform,
             action_bound: 2.0,
             spread: Spread::VarianceHead,
             log_std_init: 0.0,

@@ -2,7 +2,7 @@
 //! Python package): the Pendulum's physics, an evaluation target, and the MLP actor-critic.
 
 use crate::env::PendulumVersion;
-use crate::policy::Spread;
+use crate::policy::{HiddenActivation, Spread, WeightInit};
 use serde::{Deserialize, Serialize};
 
 /// The keys of Pendulum and of Gymnasium environments (`game = "control"`).
@@ -27,9 +27,21 @@ pub struct ControlSettings {
 /// how it sees observations.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MlpNetwork {
-    /// Units of each relu hidden layer of the Pendulum actor and of the Pendulum critic (each
-    /// has its own layers), e.g. `[64, 64]`: 1 to 16 layers of 1 to 65536 units.
+    /// Units of each hidden layer of the actor and of the critic (each has its own layers),
+    /// e.g. `[64, 64]`: 1 to 16 layers of 1 to 65536 units.
     pub hidden_layers: Vec<usize>,
+    /// The hidden layers' activation: `"relu"` (the book's) or `"tanh"` (Stable-Baselines3's
+    /// and CleanRL's default, `activation_fn=nn.Tanh`). Default: `"relu"`.
+    #[serde(default)]
+    pub hidden_activation: HiddenActivation,
+    /// How every dense layer of the actor and of the critic draws its initial weights:
+    /// `"he_uniform"` (the book's: weights uniform in `+-sqrt(6 / inputs)`, biases zero) or
+    /// `"torch_default"` (PyTorch's `nn.Linear` default, which Stable-Baselines3 keeps with
+    /// `ortho_init=False`: weights and biases uniform in `+-1 / sqrt(inputs)`).
+    /// `mean_init_scale` multiplies the mean head's weights either way. Default:
+    /// `"he_uniform"`.
+    #[serde(default)]
+    pub weight_init: WeightInit,
     /// How the Pendulum actor expresses its spread: `"variance_head"` (the book's
     /// state-dependent `Dense(A, softplus) + 1e-4` variance), `"log_std"` (a learned,
     /// state-independent log standard deviation) or `"state_dependent"` (gSDE, as
