@@ -175,7 +175,7 @@ def run_missing(out: Path, cells: "list[tuple[Task, str, int]]", jobs: int, save
     missing = [c for c in cells if not (run_folder(out, c[0].env_id, c[1], c[2]) / "result.json").exists()]
     print(f"{len(cells) - len(missing)} of {len(cells)} runs done; {len(missing)} to run, {jobs} at a time", flush=True)
     environment = dict(os.environ, RAYON_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    running: "list[tuple[subprocess.Popen, str]]" = []
+    running: "list[tuple[subprocess.Popen, str, object]]" = []
     failed = []
     while missing or running:
         while missing and len(running) < jobs:
@@ -185,12 +185,14 @@ def run_missing(out: Path, cells: "list[tuple[Task, str, int]]", jobs: int, save
             command = [sys.executable, __file__, "--out", str(out), "--cell", task.env_id, algo, str(seed),
                        "--save-every", str(save_every), "--eval-episodes", str(eval_episodes)]
             log = open(folder / "log.txt", "a")
-            running.append((subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=environment),
-                            f"{task.env_id} {algo} seed {seed}"))
+            process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=environment)
+            running.append((process, f"{task.env_id} {algo} seed {seed}", log))
         time.sleep(2)
-        for process, name in list(running):
+        for entry in list(running):
+            process, name, log = entry
             if process.poll() is not None:
-                running.remove((process, name))
+                running.remove(entry)
+                log.close()
                 status = "done" if process.returncode == 0 else f"failed ({process.returncode})"
                 print(f"{time.strftime('%H:%M:%S')} {name}: {status}", flush=True)
                 if process.returncode != 0:
@@ -235,7 +237,8 @@ def plot_task(out: Path, task: Task, results: "dict[str, list[dict]]", image: Pa
             mean = np.nanmean(curves, axis=0)
             count = np.sum(~np.isnan(curves), axis=0)
             spread = np.nanstd(curves, axis=0, ddof=1) / np.sqrt(count) if len(runs) > 1 else np.zeros_like(mean)
-        axes.plot(grid, mean, label=f"{algo} ({task.presets[algo]}), {len(runs)} seeds")
+        seeds = f"{len(runs)} seed{'s' if len(runs) > 1 else ''}"
+        axes.plot(grid, mean, label=f"{algo} ({task.presets[algo]}), {seeds}")
         axes.fill_between(grid, mean - spread, mean + spread, alpha=0.25)
     axes.set_xlabel("environment steps")
     axes.set_ylabel("training episode return (rolling mean of 10)")

@@ -154,16 +154,25 @@ fn an_exported_policy_of_tanh_layers_computes_what_the_model_does() {
     let config = Config::preset("ppo-walker2d").unwrap();
     let model = a2c::run::new_mlp_model(3, 2, 2.0, &config).unwrap();
     assert_eq!(model.shape().hidden_activation, HiddenActivation::Tanh);
-    let rows = observations(1000, 3, 4.0, 13);
+    let (_, difference) = exported_and_model_actions(&model, &observations(1000, 3, 4.0, 13));
+    println!("ppo-walker2d (tanh layers): largest difference {difference:e}");
+    assert!(difference < 1e-5, "{difference}");
+}
+
+/// The deterministic actions `model` takes on `rows`, and their largest difference from the
+/// actions of its exported ONNX policy (run by tract).
+fn exported_and_model_actions(
+    model: &a2c::policy::MlpActorCritic,
+    rows: &[Vec<f64>],
+) -> (Vec<Vec<f64>>, f64) {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let expected: Vec<Vec<f64>> = rows
         .iter()
         .map(|r| model.act(r, true, &mut rng).unwrap())
         .collect();
-    let actual = tract_actions(&encode(&mlp_policy(&model, None).unwrap()), &rows);
+    let actual = tract_actions(&encode(&mlp_policy(model, None).unwrap()), rows);
     let difference = largest_difference(&actual, &expected);
-    println!("ppo-walker2d (tanh layers): largest difference {difference:e}");
-    assert!(difference < 1e-5, "{difference}");
+    (expected, difference)
 }
 
 #[test]
@@ -185,17 +194,11 @@ fn an_exported_unsquashed_normalised_policy_clips_like_the_model() {
     });
     model.observation_clip = 5.0;
     let rows = observations(1000, 3, 4.0, 12);
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let expected: Vec<Vec<f64>> = rows
-        .iter()
-        .map(|r| model.act(r, true, &mut rng).unwrap())
-        .collect();
+    let (expected, difference) = exported_and_model_actions(&model, &rows);
     assert!(
         expected.iter().flatten().any(|a| a.abs() == 2.0),
         "no action clipped"
     );
-    let actual = tract_actions(&encode(&mlp_policy(&model, None).unwrap()), &rows);
-    let difference = largest_difference(&actual, &expected);
     println!("ppo-mujoco (normalised, unsquashed): largest difference {difference:e}");
     assert!(difference < 1e-5, "{difference}");
     // Mapped onto a Box [low, high] as the Python package maps [-1, 1] actions.

@@ -148,7 +148,7 @@ impl Agent {
                 .model
                 .deep_copy()
                 .map_err(|e| to_python(e.into(), &failure))?;
-            let before = (this.steps, this.board.clone(), backup);
+            let before = (this.steps, this.board.clone(), backup, this.carry.clone());
             let carry = if continue_run {
                 this.carry.clone()
             } else {
@@ -217,6 +217,10 @@ impl Agent {
                     this.model = model;
                     this.steps = snapshot.steps;
                     this.board = snapshot.board.clone();
+                    // What a `save` during training writes for a later `learn` to continue.
+                    if let Some(carried) = &snapshot.carried {
+                        this.carry = Some(carried.clone());
+                    }
                 }
             });
             Ok(())
@@ -271,7 +275,7 @@ impl Agent {
             this.tensorboard = Some((dir, log));
         }
         // A failed or interrupted learn leaves the agent as it was before it.
-        let restore = |this: &mut Self| (this.steps, this.board, this.model) = before;
+        let restore = |this: &mut Self| (this.steps, this.board, this.model, this.carry) = before;
         let (model, outcome, best, carried) = match trained {
             Ok(trained) => trained,
             Err(e) => {

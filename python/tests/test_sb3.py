@@ -231,6 +231,37 @@ def test_the_checkpoint_callback_saves_loadable_runs_during_training(tmp_path):
     # Saved at the 50th step, before that rollout's update: the weights and steps of the update before.
     at_50 = A2C.load(tmp_path / "logs" / "ppo_50_steps")
     assert at_50.num_timesteps == 25
+    # It continues that run: its step count, and the learning-rate schedule of a run of 100
+    # steps (here constant), not a run of its own from zero.
+    at_50.set_env(env)
+    at_50.learn(75, reset_num_timesteps=False)
+    assert at_50.num_timesteps == 100
+
+
+def test_a_save_during_training_continues_with_the_optimiser_and_schedule_of_that_moment(tmp_path):
+    # A linear schedule over 200 steps: the save at step 100 and a continuation to 200 must
+    # end where the run it was saved from ends, with its learning rate at zero.
+    env = gym.make("Pendulum-v1")
+    settings = dict(n_steps=50, batch_size=50, n_epochs=1, learning_rate=lambda p: 1e-3 * p, seed=0, progress_bar=False)
+
+    class SaveAt100(BaseCallback):
+        def _on_rollout_start(self):
+            if self.num_timesteps == 100:
+                self.model.save(tmp_path / "at100")
+
+        def _on_step(self):
+            return True
+
+    whole = PPO("MlpPolicy", env, **settings)
+    whole.learn(200, callback=SaveAt100())
+    resumed = PPO.load(tmp_path / "at100", env=gym.make("Pendulum-v1"))
+    assert resumed.num_timesteps == 100
+    resumed.learn(100, reset_num_timesteps=False)
+    assert resumed.num_timesteps == 200
+    fresh = PPO.load(tmp_path / "at100", env=gym.make("Pendulum-v1"))
+    fresh.learn(100)  # a run of its own: the schedule restarts at 1e-3
+    assert fresh.num_timesteps == 100
+    assert not same(weights(resumed), weights(fresh))
 
 
 def test_eval_callback_with_a_reward_threshold_stops_at_the_first_evaluation(tmp_path):

@@ -343,6 +343,7 @@ fn save_final<M>(
         board: &outcome.scoreboard,
         steps: outcome.steps,
         resume: None,
+        carried: None,
     })?;
     Ok((model, outcome))
 }

@@ -216,7 +216,7 @@ impl<E: Env, M: ActorCritic + Tapes> BookRun<E, M> {
     fn save(&mut self, saver: &mut Saver<'_, M>) -> Result<()> {
         let resume = self.state();
         self.ledger
-            .save(saver, &self.learner.model, self.steps, resume)
+            .save(saver, &self.learner.model, self.steps, (resume, None))
     }
 }
 

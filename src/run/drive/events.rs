@@ -88,4 +88,8 @@ pub struct Snapshot<'a, M = MlpActorCritic> {
     pub steps: u64,
     /// Everything a resumed run needs; `None` if an environment cannot save its state.
     pub resume: Option<ResumeState>,
+    /// Where an environment cannot save its state (`resume` is `None`) in a regular
+    /// checkpoint of an on-policy run: the learner's state without the environments', which
+    /// a run continues with fresh environments (what Python's `learn` carries on from).
+    pub carried: Option<ResumeState>,
 }

@@ -73,6 +73,7 @@ impl<E: Env> Evaluator<E> {
                 board,
                 steps,
                 resume: None,
+                carried: None,
             })?;
         }
         Ok(())
@@ -251,14 +252,14 @@ impl<E: Env> Ledger<E> {
         }
     }
 
-    /// Hands `model`, the records and `resume` to `saver` as the checkpoint after `steps`
-    /// steps.
+    /// Hands `model`, the records, `resume` and `carried` (see [`Snapshot`]) to `saver` as
+    /// the checkpoint after `steps` steps.
     pub(crate) fn save<M>(
         &mut self,
         saver: &mut Saver<'_, M>,
         model: &M,
         steps: u64,
-        resume: Option<ResumeState>,
+        (resume, carried): (Option<ResumeState>, Option<ResumeState>),
     ) -> Result<()> {
         saver(&Snapshot {
             kind: SnapshotKind::Checkpoint,
@@ -266,6 +267,7 @@ impl<E: Env> Ledger<E> {
             board: &self.board,
             steps,
             resume,
+            carried,
         })?;
         self.checkpoints.written(steps);
         Ok(())

@@ -342,8 +342,10 @@ impl<E: Env, M: ActorCritic, L: RolloutLearner<M>, V: VectorEnv> OnPolicyRun<E, 
 
     fn save(&mut self, saver: &mut Saver<'_, M>) -> Result<()> {
         let resume = self.state();
+        let carried = resume.is_none().then(|| self.carried_state());
         let steps = self.steps();
-        self.ledger.save(saver, self.learner.model(), steps, resume)
+        self.ledger
+            .save(saver, self.learner.model(), steps, (resume, carried))
     }
 }
 
