@@ -221,9 +221,8 @@ def _policy_kwargs(policy_kwargs: Optional[dict]) -> "dict[str, Any]":
             if not isinstance(value, (bool, np.bool_)):
                 raise TypeError(f"policy_kwargs ortho_init must be True or False, not {value!r}")
             # False: torch's nn.Linear default everywhere, the action head included. True:
-            # he_uniform layers, the variance of orthogonal ones of gain sqrt(2), under an
-            # action head scaled by 0.01, its gain in Stable-Baselines3.
-            settings["weight_init"] = "he_uniform" if value else "torch_default"
+            # orthogonal layers of gain sqrt(2), value head 1, action head 0.01, as SB3's.
+            settings["weight_init"] = "orthogonal" if value else "torch_default"
             settings["mean_init_scale"] = 0.01 if value else 1.0
         else:
             raise ValueError(

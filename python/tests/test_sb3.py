@@ -92,6 +92,7 @@ def test_learning_rate_is_one_rate_for_actor_and_critic_and_its_schedule_runs():
         (dict(policy_kwargs=dict(net_arch=dict(pi=[16], vf=[16]))), dict(hidden_layers=[16])),
         (dict(policy_kwargs=dict(activation_fn=type("Tanh", (), {}))), dict(hidden_activation="tanh")),
         (dict(policy_kwargs=dict(ortho_init=False)), dict(weight_init="torch_default", mean_init_scale=1.0)),
+        (dict(policy_kwargs=dict(ortho_init=True)), dict(weight_init="orthogonal", mean_init_scale=0.01)),
     ],
 )
 def test_each_sb3_keyword_trains_as_the_config_key_it_names(sb3, native):

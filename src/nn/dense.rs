@@ -10,6 +10,7 @@
 mod fused;
 
 use crate::nn::cpu::storage_slice;
+use crate::nn::orthogonal::orthogonal;
 use candle_core::{
     backend::BackendStorage, CpuStorage, CustomOp1, DType, Device, Error, Layout, Result, Shape,
     Tensor, Var,
@@ -212,6 +213,37 @@ impl Dense {
         )
     }
 
+    /// A layer initialised as PyTorch's `nn.init.orthogonal_` with `gain`, biases zero, as
+    /// Stable-Baselines3's policies are by default (`ortho_init=True`; gain `sqrt(2)` for
+    /// hidden layers, 1 for the value head, 0.01 for the action head): the weight matrix has
+    /// orthonormal rows or columns (whichever side is shorter) times `gain`, so each entry has
+    /// variance `gain^2 / max(inputs, outputs)`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn orthogonal(
+        name: &str,
+        inputs: usize,
+        outputs: usize,
+        gain: f64,
+        activation: Activation,
+        rng: &mut impl Rng,
+        dtype: DType,
+        device: &Device,
+    ) -> Result<Self> {
+        let weights = orthogonal(rng, inputs, outputs)?
+            .into_iter()
+            .map(|w| gain * w)
+            .collect();
+        Self::from_draws(
+            name,
+            (inputs, outputs),
+            weights,
+            None,
+            activation,
+            dtype,
+            device,
+        )
+    }
+
     /// Weights uniform in `[-limit, limit)`, then biases uniform in `[-bias_limit,
     /// bias_limit)`; a `bias_limit` of 0 gives zero biases and draws nothing for them.
     fn uniform(
@@ -226,14 +258,37 @@ impl Dense {
         let weights: Vec<f64> = (0..inputs * outputs)
             .map(|_| rng.random_range(-limit..limit))
             .collect();
-        let weight = Tensor::from_vec(weights, (inputs, outputs), device)?.to_dtype(dtype)?;
-        let bias = if bias_limit > 0.0 {
-            let biases: Vec<f64> = (0..outputs)
+        let biases = (bias_limit > 0.0).then(|| {
+            (0..outputs)
                 .map(|_| rng.random_range(-bias_limit..bias_limit))
-                .collect();
-            Var::from_tensor(&Tensor::from_vec(biases, outputs, device)?.to_dtype(dtype)?)?
-        } else {
-            Var::zeros(outputs, dtype, device)?
+                .collect()
+        });
+        Self::from_draws(
+            name,
+            (inputs, outputs),
+            weights,
+            biases,
+            activation,
+            dtype,
+            device,
+        )
+    }
+
+    /// A layer of the drawn `weights` (row-major, `inputs x outputs`) and `biases` (`None`:
+    /// zeros).
+    fn from_draws(
+        name: &str,
+        (inputs, outputs): (usize, usize),
+        weights: Vec<f64>,
+        biases: Option<Vec<f64>>,
+        activation: Activation,
+        dtype: DType,
+        device: &Device,
+    ) -> Result<Self> {
+        let weight = Tensor::from_vec(weights, (inputs, outputs), device)?.to_dtype(dtype)?;
+        let bias = match biases {
+            Some(b) => Var::from_tensor(&Tensor::from_vec(b, outputs, device)?.to_dtype(dtype)?)?,
+            None => Var::zeros(outputs, dtype, device)?,
         };
         Ok(Self {
             name: name.to_string(),

@@ -22,10 +22,10 @@ mod recorded;
 pub use output::LstmOutput;
 pub use recorded::{LstmGradients, LstmPass};
 
+use crate::nn::orthogonal::orthogonal;
 use candle_core::{DType, Device, Error, Result, Tensor, Var};
 use op::{Dims, LstmOp};
 use rand::Rng;
-use rand_distr::StandardNormal;
 
 /// An LSTM layer with Keras's weight layout.
 #[derive(Debug, Clone)]
@@ -46,55 +46,6 @@ fn uniform(rng: &mut impl Rng, limit: f64, count: usize) -> Vec<f64> {
     (0..count)
         .map(|_| rng.random_range(-limit..limit))
         .collect()
-}
-
-/// A `rows x cols` matrix (row-major) drawn as Keras's `Orthogonal` initialiser (gain 1)
-/// draws it: the `Q` factor of the QR decomposition of a standard-normal matrix, taken tall
-/// (`max x min`) and transposed when `rows < cols`, so that the rows (wide case) or the columns
-/// (tall case) are orthonormal.
-///
-/// Written here because no crate in our dependency tree offers a QR decomposition. The
-/// factorisation is modified Gram-Schmidt, run twice per column ("twice is enough": the
-/// second pass removes the rounding the first one leaves). Keras multiplies `Q` by the signs
-/// of `R`'s diagonal to make the decomposition unique; Gram-Schmidt's diagonal (the norms it
-/// divides by) is positive already, so it yields that same `Q`.
-fn orthogonal(rng: &mut impl Rng, rows: usize, cols: usize) -> Result<Vec<f64>> {
-    let (long, short) = (rows.max(cols), rows.min(cols));
-    // `short` columns of length `long`, each stored contiguously.
-    let mut q: Vec<f64> = (0..long * short)
-        .map(|_| rng.sample::<f64, _>(StandardNormal))
-        .collect();
-    for j in 0..short {
-        let (done, rest) = q.split_at_mut(j * long);
-        let column = &mut rest[..long];
-        for _pass in 0..2 {
-            for earlier in done.chunks_exact(long) {
-                let projection: f64 = earlier.iter().zip(&*column).map(|(a, b)| a * b).sum();
-                for (c, e) in column.iter_mut().zip(earlier) {
-                    *c -= projection * e;
-                }
-            }
-        }
-        let norm = column.iter().map(|c| c * c).sum::<f64>().sqrt();
-        if norm < 1e-12 {
-            return Err(Error::Msg(
-                "orthogonal init: degenerate random matrix".into(),
-            ));
-        }
-        column.iter_mut().for_each(|c| *c /= norm);
-    }
-    if rows < cols {
-        // The wide matrix is Q^T: its rows are the columns of Q, as stored.
-        return Ok(q);
-    }
-    // The tall matrix is Q itself: transpose the column storage into rows.
-    let mut out = vec![0.0; rows * cols];
-    for (j, column) in q.chunks_exact(long).enumerate() {
-        for (i, &v) in column.iter().enumerate() {
-            out[i * cols + j] = v;
-        }
-    }
-    Ok(out)
 }
 
 /// Checks that the weights have the shapes `(input, 4 units)`, `(units, 4 units)` and

@@ -11,7 +11,9 @@
 //! - `matmul` and `cpu`: the checked single-threaded matrix product and the storage access
 //!   the fused operations share;
 //! - [`normalize`]: running statistics for observations and rewards;
-//! - [`optim`]: the Adam and RMSprop optimisers and the global gradient norm.
+//! - [`optim`]: the Adam and RMSprop optimisers and the global gradient norm;
+//! - `orthogonal`: random orthogonal matrices, for the LSTM's recurrent kernel and
+//!   [`Dense::orthogonal`].
 
 mod cpu;
 pub mod dense;
@@ -19,6 +21,7 @@ pub mod lstm;
 pub(crate) mod matmul;
 pub mod normalize;
 pub mod optim;
+mod orthogonal;
 pub mod summary;
 
 pub use dense::{Activation, Dense, DenseGradients, DensePass};

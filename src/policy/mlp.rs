@@ -6,6 +6,7 @@
 mod shape;
 mod summary;
 
+use shape::Role;
 pub use shape::{HiddenActivation, MlpShape, Spread, WeightInit};
 
 use super::layers::{named_vars_of, MIN_VARIANCE, SDE_MIN_VARIANCE};
@@ -163,8 +164,7 @@ impl MlpCritic {
 }
 
 /// The hidden layers `{net}.hidden.{i}` of `shape` for its observations; returns them and
-/// the width of the last one. He-uniform tanh layers have the variance, `2 / inputs`, of
-/// Stable-Baselines3's orthogonal initialisation with gain `sqrt(2)`.
+/// the width of the last one.
 fn hidden_stack(
     net: &str,
     shape: &MlpShape,
@@ -178,8 +178,8 @@ fn hidden_stack(
         let name = format!("{net}.hidden.{i}");
         layers.push(shape.weight_init.dense(
             &name,
-            width,
-            u,
+            (width, u),
+            Role::Hidden,
             shape.hidden_activation.activation(),
             rng,
             dtype,
@@ -196,7 +196,8 @@ impl MlpActorCritic {
         let act = shape.action_size;
         let (actor_hidden, width) = hidden_stack("actor", &shape, rng, dtype, device)?;
         let init = shape.weight_init;
-        let mut dense = |name: &str, i, o, a| init.dense(name, i, o, a, rng, dtype, device);
+        let mut dense =
+            |name: &str, i, o, a| init.dense(name, (i, o), Role::Head, a, rng, dtype, device);
         let mean_activation = if shape.squash_mean {
             Activation::Tanh
         } else {
@@ -227,8 +228,8 @@ impl MlpActorCritic {
         let (critic_hidden, width) = hidden_stack("critic", &shape, rng, dtype, device)?;
         let value = shape.weight_init.dense(
             "critic.value",
-            width,
-            1,
+            (width, 1),
+            Role::Head,
             Activation::Linear,
             rng,
             dtype,
@@ -515,6 +516,65 @@ mod tests {
             let near = if values.len() >= 64 { 0.9 } else { 0.3 };
             assert!(largest > near * bound, "{name}: {largest} against {bound}");
         }
+    }
+
+    #[test]
+    fn orthogonal_layers_have_sb3s_gains_and_zero_biases() {
+        let shape = MlpShape {
+            observation_size: 17,
+            action_size: 6,
+            hidden_layers: vec![64, 64],
+            hidden_activation: HiddenActivation::Tanh,
+            weight_init: WeightInit::Orthogonal,
+            action_bound: 1.0,
+            spread: Spread::LogStd,
+            log_std_init: 0.0,
+            mean_init_scale: 0.01,
+            squash_mean: false,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let m = MlpActorCritic::new(shape, &mut rng, DType::F64, &Device::Cpu).unwrap();
+        let vars = m
+            .actor_named_vars()
+            .into_iter()
+            .chain(m.critic_named_vars());
+        let mut weights = 0;
+        for (name, var) in vars.filter(|(n, _)| !n.ends_with("log_std")) {
+            if var.rank() == 1 {
+                let bias: Vec<f64> = var.to_vec1().unwrap();
+                assert!(bias.iter().all(|&b| b == 0.0), "{name}");
+                continue;
+            }
+            weights += 1;
+            // SB3's gains: sqrt(2) hidden, 1 for the value head, 0.01 for the action head.
+            let gain_squared = if name.contains("hidden") {
+                2.0
+            } else if name.contains("value") {
+                1.0
+            } else {
+                1e-4
+            };
+            // The shorter side is orthonormal times the gain: its Gram matrix is gain^2 I.
+            let w = var.as_tensor();
+            let (rows, cols) = w.dims2().unwrap();
+            let gram = if rows >= cols {
+                w.t().unwrap().matmul(w).unwrap()
+            } else {
+                w.matmul(&w.t().unwrap()).unwrap()
+            };
+            let gram: Vec<Vec<f64>> = gram.to_vec2().unwrap();
+            for (i, row) in gram.iter().enumerate() {
+                for (j, &g) in row.iter().enumerate() {
+                    let want = if i == j { gain_squared } else { 0.0 };
+                    assert!(
+                        (g - want).abs() < 1e-12,
+                        "{name} ({i},{j}): {g}, want {want}"
+                    );
+                }
+            }
+        }
+        // Two hidden layers per network, the mean head and the value head.
+        assert_eq!(weights, 6);
     }
 
     #[test]

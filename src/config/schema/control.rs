@@ -35,10 +35,12 @@ pub struct MlpNetwork {
     #[serde(default)]
     pub hidden_activation: HiddenActivation,
     /// How every dense layer of the actor and of the critic draws its initial weights:
-    /// `"he_uniform"` (the book's: weights uniform in `+-sqrt(6 / inputs)`, biases zero) or
+    /// `"he_uniform"` (the book's: weights uniform in `+-sqrt(6 / inputs)`, biases zero),
     /// `"torch_default"` (PyTorch's `nn.Linear` default, which Stable-Baselines3 keeps with
-    /// `ortho_init=False`: weights and biases uniform in `+-1 / sqrt(inputs)`).
-    /// `mean_init_scale` multiplies the mean head's weights either way. Default:
+    /// `ortho_init=False`: weights and biases uniform in `+-1 / sqrt(inputs)`) or
+    /// `"orthogonal"` (Stable-Baselines3's default, `ortho_init=True`: orthogonal weight
+    /// matrices of gain `sqrt(2)` in the hidden layers and 1 in the heads, biases zero).
+    /// `mean_init_scale` multiplies the mean head's weights in every case. Default:
     /// `"he_uniform"`.
     #[serde(default)]
     pub weight_init: WeightInit,

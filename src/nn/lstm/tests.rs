@@ -398,18 +398,6 @@ fn keras_init_has_unit_forget_bias_orthogonal_rows_and_glorot_limits() {
 }
 
 #[test]
-fn orthogonal_tall_matrices_have_orthonormal_columns() {
-    let (rows, cols) = (9, 4);
-    let q = orthogonal(&mut rng(11), rows, cols).unwrap();
-    for a in 0..cols {
-        for b in 0..cols {
-            let dot: f64 = (0..rows).map(|r| q[r * cols + a] * q[r * cols + b]).sum();
-            assert_abs_diff_eq!(dot, if a == b { 1.0 } else { 0.0 }, epsilon = 1e-12);
-        }
-    }
-}
-
-#[test]
 fn names_copies_and_shapes() {
     let layer = Lstm::keras_init("trunk.0", 3, 2, &mut rng(1), DType::F32, &CPU).unwrap();
     let names: Vec<String> = layer.named_vars().into_iter().map(|(n, _)| n).collect();

@@ -38,16 +38,30 @@ pub enum WeightInit {
     /// PyTorch's `nn.Linear` default, Stable-Baselines3's with `ortho_init=False`: weights
     /// and biases uniform in `[-1 / sqrt(inputs), 1 / sqrt(inputs)]` ([`Dense::torch_default`]).
     TorchDefault,
+    /// Stable-Baselines3's default (`ortho_init=True`): orthogonal weights
+    /// ([`Dense::orthogonal`]) of gain `sqrt(2)` in the hidden layers and 1 in the heads (the
+    /// mean head's then times `mean_init_scale`, SB3's 0.01), biases zero.
+    Orthogonal,
+}
+
+/// Where a dense layer sits, which sets its gain under [`WeightInit::Orthogonal`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Role {
+    /// A hidden layer of the actor or of the critic.
+    Hidden,
+    /// An output layer: the mean, variance or value head.
+    Head,
 }
 
 impl WeightInit {
-    /// A dense layer `name` of `inputs -> outputs` drawn from `rng` this way.
+    /// A dense layer `name` of `inputs -> outputs` in the place `role`, drawn from `rng` this
+    /// way.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn dense(
         self,
         name: &str,
-        inputs: usize,
-        outputs: usize,
+        (inputs, outputs): (usize, usize),
+        role: Role,
         activation: Activation,
         rng: &mut impl Rng,
         dtype: DType,
@@ -59,6 +73,13 @@ impl WeightInit {
             }
             WeightInit::TorchDefault => {
                 Dense::torch_default(name, inputs, outputs, activation, rng, dtype, device)
+            }
+            WeightInit::Orthogonal => {
+                let gain = match role {
+                    Role::Hidden => std::f64::consts::SQRT_2,
+                    Role::Head => 1.0,
+                };
+                Dense::orthogonal(name, inputs, outputs, gain, activation, rng, dtype, device)
             }
         }
     }
@@ -105,7 +126,7 @@ pub struct MlpShape {
     pub spread: Spread,
     /// Initial log standard deviation, for [`Spread::LogStd`] and [`Spread::StateDependent`].
     pub log_std_init: f64,
-    /// Factor on the he_uniform initial weights of the mean head (1: the reference; a small
+    /// Factor on the initial weights of the mean head (1: the reference; a small
     /// value starts the policy near a zero mean, away from tanh's saturation).
     pub mean_init_scale: f64,
     /// The reference's `tanh(...) * action_bound` mean; `false` leaves the mean unbounded
