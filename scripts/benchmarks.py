@@ -16,6 +16,14 @@ environment's state cannot be saved, so a resume resets the environments (with t
 seed) and loses the episodes in progress; the steps since the save are trained again. A resumed
 run says so in its result (`resumed_at`).
 
+Every finished run is also kept in --records (default docs/benchmark-runs.json, in the
+repository): its result, its full config and its learning curve (the rolling mean at 200
+points), so that the page can be written, and finished runs skipped, on a machine without the
+run folders. A run counts only while its config (the seed aside) is the one its preset gives
+now: a changed preset makes its records stale (they stay in the file, marked so, apart from the
+table) and its run folders are moved aside (`seed{N}.stale`, numbered) before it is trained
+afresh.
+
 The page (--doc, default docs/benchmarks.md) has one table per task: each seed's evaluation, the
 mean +- standard error over seeds, the published figures beside them, and what is missing; and
 one PNG per task of the learning curves (training episodes' returns, mean and standard-error band
@@ -101,6 +109,44 @@ def run_folder(out: Path, task: str, algo: str, seed: int) -> Path:
     return out / task / algo / f"seed{seed}"
 
 
+def settings_of(config: str) -> str:
+    """A run's config without its comments and its seed: what must match the preset's for the
+    run to count."""
+    lines = config.splitlines()
+    return "\n".join(line for line in lines if line.strip() and not line.startswith(("#", "seed = ")))
+
+
+def preset_settings(task: Task, algo: str) -> str:
+    """The settings (`settings_of`) of the config the task's preset gives now."""
+    import a2c
+
+    agent_class = a2c.PPO if algo == "ppo" else a2c.A2C
+    return settings_of(agent_class(task.env_id, preset=task.presets[algo], seed=0, progress_bar=False).config)
+
+
+def folder_config(folder: Path) -> Optional[str]:
+    """The config of the run in `folder` (finished or partial), if it has one."""
+    for config in (folder / "model" / "config.toml", folder / "partial" / "config.toml"):
+        if config.exists():
+            return config.read_text()
+    return None
+
+
+def set_aside_if_stale(folder: Path, settings: str) -> None:
+    """Moves `folder` to `{folder}.stale` (numbered) when its run has settings other than
+    `settings`, so that the cell is trained afresh."""
+    config = folder_config(folder)
+    if config is None or settings_of(config) == settings:
+        return
+    aside = folder.with_name(folder.name + ".stale")
+    number = 1
+    while aside.exists():
+        number += 1
+        aside = folder.with_name(f"{folder.name}.stale{number}")
+    os.replace(folder, aside)
+    print(f"{folder}: its preset has changed since it ran; moved to {aside.name}", flush=True)
+
+
 def write_json(path: Path, value: dict) -> None:
     """Writes `value` to `path` atomically (a temporary file, then a rename)."""
     temporary = path.with_name(path.name + ".tmp")
@@ -169,10 +215,15 @@ def run_cell(out: Path, task: Task, algo: str, seed: int, save_every: int, eval_
     print(f"{task.env_id} {algo} seed {seed}: {evaluation} in {wall:.0f} s", flush=True)
 
 
-def run_missing(out: Path, cells: "list[tuple[Task, str, int]]", jobs: int, save_every: int, eval_episodes: int) -> None:
-    """Runs every cell without a result, `jobs` at a time, each in a process of its own on one
-    thread, logging to its folder's `log.txt`."""
-    missing = [c for c in cells if not (run_folder(out, c[0].env_id, c[1], c[2]) / "result.json").exists()]
+def run_missing(
+    out: Path, cells: "list[tuple[Task, str, int]]", done: "set[tuple[str, str, int]]", jobs: int, save_every: int, eval_episodes: int
+) -> None:
+    """Runs every cell not in `done` and without a result, `jobs` at a time, each in a process
+    of its own on one thread, logging to its folder's `log.txt`."""
+    missing = [
+        c for c in cells
+        if (c[0].env_id, c[1], c[2]) not in done and not (run_folder(out, c[0].env_id, c[1], c[2]) / "result.json").exists()
+    ]
     print(f"{len(cells) - len(missing)} of {len(cells)} runs done; {len(missing)} to run, {jobs} at a time", flush=True)
     environment = dict(os.environ, RAYON_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     running: "list[tuple[subprocess.Popen, str, object]]" = []
@@ -201,21 +252,65 @@ def run_missing(out: Path, cells: "list[tuple[Task, str, int]]", jobs: int, save
         print(f"failed: {', '.join(failed)} (see each run's log.txt)", flush=True)
 
 
-def learning_curves(folders: "list[Path]", grid: "list[float]") -> "list[list[float]]":
-    """Each run's training-episode returns (the rolling mean of scores.csv) at the steps of
-    `grid`, linearly interpolated; NaN before a run's first episode."""
+#: Points of a record's learning curve.
+CURVE_POINTS = 200
+
+
+def record_of(folder: Path) -> dict:
+    """The record of the finished run in `folder`: its result.json, its config, and its
+    training-episode returns (the rolling mean of scores.csv) at CURVE_POINTS evenly spaced
+    steps, linearly interpolated (None before the first episode)."""
     import numpy as np
 
-    curves = []
-    for folder in folders:
-        rows = (folder / "model" / "scores.csv").read_text().splitlines()[1:]
-        steps = np.array([float(r.split(",")[1]) for r in rows])
-        rolling = np.array([float(r.split(",")[3]) for r in rows])
-        curves.append(list(np.interp(grid, steps, rolling, left=np.nan)))
-    return curves
+    record = json.loads((folder / "result.json").read_text())
+    record["config"] = (folder / "model" / "config.toml").read_text()
+    rows = (folder / "model" / "scores.csv").read_text().splitlines()[1:]
+    steps = np.array([float(r.split(",")[1]) for r in rows])
+    rolling = np.array([float(r.split(",")[3]) for r in rows])
+    grid = np.linspace(record["steps"] / CURVE_POINTS, record["steps"], CURVE_POINTS)
+    values = np.interp(grid, steps, rolling, left=np.nan)
+    record["curve"] = {
+        "steps": [round(float(g)) for g in grid],
+        "rolling_mean": [None if math.isnan(v) else round(float(v), 2) for v in values],
+    }
+    return record
 
 
-def plot_task(out: Path, task: Task, results: "dict[str, list[dict]]", image: Path) -> None:
+def cell_key(record: dict) -> "tuple[str, str, int]":
+    return record["task"], record["algo"], record["seed"]
+
+
+def update_records(path: Path, out: Path, cells: "list[tuple[Task, str, int]]", settings: "dict[tuple[str, str], str]") -> "list[dict]":
+    """Adds the finished runs of `cells` under `out` to the records file at `path`, marks each
+    record current or stale against `settings` (per task and algorithm), writes the file back
+    atomically and returns the records. A run replaces the record of its cell unless that
+    record is current and the run is stale."""
+
+    def mark(record: dict) -> dict:
+        wanted = settings.get((record["task"], record["algo"]))
+        if wanted is not None:
+            record["stale"] = settings_of(record["config"]) != wanted
+        return record
+
+    kept = json.loads(path.read_text())["runs"] if path.exists() else []
+    records = {cell_key(r): mark(r) for r in kept}
+    for task, algo, seed in cells:
+        folder = run_folder(out, task.env_id, algo, seed)
+        if (folder / "result.json").exists() and (folder / "model" / "config.toml").exists():
+            record = mark(record_of(folder))
+            older = records.get(cell_key(record))
+            if older is None or older.get("stale") or not record.get("stale"):
+                records[cell_key(record)] = record
+    ordered = sorted(records.values(), key=cell_key)
+    # One line per run, so that a run's change is one line of the file's history.
+    text = '{"runs": [\n' + ",\n".join(json.dumps(r) for r in ordered) + "\n]}\n"
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(text)
+    os.replace(temporary, path)
+    return ordered
+
+
+def plot_task(task: Task, results: "dict[str, list[dict]]", image: Path) -> None:
     """The learning curves of a task: mean and standard-error band over seeds, per algorithm."""
     import matplotlib
 
@@ -228,9 +323,11 @@ def plot_task(out: Path, task: Task, results: "dict[str, list[dict]]", image: Pa
         if not runs:
             continue
         top = max(r["steps"] for r in runs)
-        grid = list(np.linspace(top / 200, top, 200))
-        folders = [run_folder(out, task.env_id, algo, r["seed"]) for r in runs]
-        curves = np.array(learning_curves(folders, grid))
+        grid = list(np.linspace(top / CURVE_POINTS, top, CURVE_POINTS))
+        curves = np.array([
+            np.interp(grid, r["curve"]["steps"], [np.nan if v is None else v for v in r["curve"]["rolling_mean"]], left=np.nan)
+            for r in runs
+        ])
         # Points before every run's first episode are NaN and stay so.
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -257,13 +354,15 @@ def mean_and_error(values: "list[float]") -> str:
     return f"{mean:,.1f} +- {math.sqrt(variance / len(values)):,.1f}"
 
 
-def write_report(out: Path, cells: "list[tuple[Task, str, int]]", doc: Path, eval_episodes: int) -> None:
-    """docs/benchmarks.md's tables and images from the results under `out`."""
+def write_report(records: "list[dict]", cells: "list[tuple[Task, str, int]]", doc: Path, eval_episodes: int) -> None:
+    """docs/benchmarks.md's tables and images from the current `records`."""
+    current = {cell_key(r): r for r in records if not r.get("stale")}
     lines = [
         "# Benchmarks: PPO and A2C with rl-zoo's settings",
         "",
-        "Written by `python scripts/benchmarks.py --out runs/benchmarks` from the runs it finds; the",
-        "script's documentation says how a run is trained, saved and resumed. Each run trains one",
+        "Written by `python scripts/benchmarks.py --out runs/benchmarks` from the runs it keeps in",
+        "[`benchmark-runs.json`](benchmark-runs.json) (each run's result, config and learning curve);",
+        "the script's documentation says how a run is trained, saved and resumed. Each run trains one",
         "seed of the task's preset (written from rl-zoo's `hyperparams/ppo.yml` and `a2c.yml` before",
         f"any run, each line citing its source), then plays its final policy deterministically for",
         f"{eval_episodes} episodes seeded {EVAL_SEED} + seed, apart from training's; a seed's score is the",
@@ -285,15 +384,17 @@ def write_report(out: Path, cells: "list[tuple[Task, str, int]]", doc: Path, eva
         missing_notes = []
         for algo in algos:
             seeds = [c[2] for c in cells if c[0] is task and c[1] == algo]
-            runs = []
-            for seed in seeds:
-                path = run_folder(out, task.env_id, algo, seed) / "result.json"
-                if path.exists():
-                    runs.append(json.loads(path.read_text()))
+            runs = [current[(task.env_id, algo, seed)] for seed in seeds if (task.env_id, algo, seed) in current]
             results[algo] = runs
             missing = [s for s in seeds if s not in {r["seed"] for r in runs}]
             if missing:
-                missing_notes.append(f"{algo}: seeds {', '.join(map(str, missing))} not run")
+                missing_notes.append(f"{algo}: seeds {', '.join(map(str, missing))} not run with the preset as it is now")
+            stale = [r["seed"] for r in records if r.get("stale") and (r["task"], r["algo"]) == (task.env_id, algo)]
+            if stale:
+                missing_notes.append(
+                    f"{algo}: the runs of seeds {', '.join(map(str, stale))} with an earlier version of the preset are kept "
+                    "apart in the records, not counted"
+                )
             published = "; ".join(
                 f"{mean:,.1f}{f' +- {spread:,.1f}' if spread is not None else ''} ({source})"
                 for source, mean, spread in PUBLISHED.get((task.env_id, algo), [])
@@ -316,7 +417,7 @@ def write_report(out: Path, cells: "list[tuple[Task, str, int]]", doc: Path, eva
             lines += [f"Missing: {'; '.join(missing_notes)}.", ""]
         if any(results.values()):
             image = doc.parent / f"benchmarks-{task.env_id.lower()}.png"
-            plot_task(out, task, results, image)
+            plot_task(task, results, image)
             lines += [f"![{task.env_id}: learning curves]({image.name})", ""]
     temporary = doc.with_name(doc.name + ".tmp")
     temporary.write_text("\n".join(lines))
@@ -334,7 +435,9 @@ def main() -> None:
     parser.add_argument("--save-every", type=int, default=100_000, help="steps between partial saves")
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--doc", type=Path, default=Path(__file__).resolve().parent.parent / "docs" / "benchmarks.md")
-    parser.add_argument("--report-only", action="store_true", help="write the page from the runs found")
+    parser.add_argument("--records", type=Path, default=Path(__file__).resolve().parent.parent / "docs" / "benchmark-runs.json",
+                        help="the file that keeps every finished run (result, config, learning curve)")
+    parser.add_argument("--report-only", action="store_true", help="write the page from the records and the runs found")
     parser.add_argument("--cell", nargs=3, metavar=("TASK", "ALGO", "SEED"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     by_id = {t.env_id: t for t in TASKS}
@@ -349,9 +452,20 @@ def main() -> None:
     if not set(algos) <= {"ppo", "a2c"}:
         parser.error(f"--algos {args.algos}: expected ppo, a2c or both")
     cells = [(by_id[t], a, s) for t in args.tasks.split(",") for a in algos for s in seeds_of(args.seeds)]
+    settings = {}
+    for task, algo, _ in cells:
+        if (task.env_id, algo) not in settings:
+            settings[(task.env_id, algo)] = preset_settings(task, algo)
+    records = update_records(args.records, args.out, cells, settings)
     if not args.report_only:
-        run_missing(args.out, cells, args.jobs, args.save_every, args.eval_episodes)
-    write_report(args.out, cells, args.doc, args.eval_episodes)
+        for task, algo, seed in cells:
+            folder = run_folder(args.out, task.env_id, algo, seed)
+            if folder.exists():
+                set_aside_if_stale(folder, settings[(task.env_id, algo)])
+        done = {cell_key(r) for r in records if not r.get("stale")}
+        run_missing(args.out, cells, done, args.jobs, args.save_every, args.eval_episodes)
+        records = update_records(args.records, args.out, cells, settings)
+    write_report(records, cells, args.doc, args.eval_episodes)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
-"""Stable-Baselines3 PPO reference run, for comparing the `a2c` crate's PPO against.
+"""Stable-Baselines3 reference runs (PPO or A2C), for comparing the `a2c` crate's learners against.
 
 Usage:
-    python scripts/sb3_ppo.py ENV_ID --seed S --steps N --out RESULT.csv [--eval-episodes 10]
+    python scripts/sb3_reference.py ENV_ID [--algo ppo|a2c] --seed S --steps N --out RESULT.csv [--eval-episodes 10]
 
-Trains SB3 PPO on ENV_ID with the rl-baselines3-zoo hyperparameters for that
-environment (see HYPERPARAMS), writes the learning curve -- one row per finished
+Trains SB3's PPO or A2C on ENV_ID with the rl-baselines3-zoo hyperparameters for that
+algorithm and environment (see HYPERPARAMS), writes the learning curve -- one row per finished
 training episode: `steps,episode_return` (steps = total env steps so far, over
 all parallel envs; return = undiscounted, unnormalised, from the Monitor
 wrapper) -- to RESULT.csv, then evaluates the deterministic policy for
@@ -37,16 +37,17 @@ import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn as nn
-from stable_baselines3 import PPO
+from stable_baselines3 import A2C, PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecNormalize
 
-# Hyperparameters copied from rl-baselines3-zoo, hyperparams/ppo.yml
+# Hyperparameters copied from rl-baselines3-zoo, hyperparams/ppo.yml and a2c.yml
 # (github.com/DLR-RM/rl-baselines3-zoo, commit 22e3ff2450fd92033f7f032915e1f64894a09584):
-# the entries `Pendulum-v1`, `HalfCheetah-v4` and `Hopper-v4` ("Tuned"). ppo.yml has
-# no -v5 entries; the -v4 values are used for the -v5 envs. Keys not listed are
+# ppo.yml's entries `Pendulum-v1`, `HalfCheetah-v4` and `Hopper-v4` ("Tuned"), and a2c.yml's
+# `HalfCheetah-v4` (&mujoco-defaults, also Hopper-v4 and Walker2d-v4: SB3's A2C defaults with
+# `normalize: true`). The files have no -v5 entries; the -v4 values are used for the -v5 envs. Keys not listed are
 # SB3 PPO defaults (e.g. batch_size=64 for Pendulum, clip_range=0.2, vf_coef=0.5).
 # `normalize: true` -> VecNormalize(norm_obs=True, norm_reward=True, gamma=<algo gamma>),
 # which is what rl-zoo's ExperimentManager does (it copies the algorithm's gamma).
@@ -57,7 +58,7 @@ _MUJOCO_POLICY_KWARGS = dict(
     activation_fn=nn.ReLU,
     net_arch=dict(pi=[256, 256], vf=[256, 256]),
 )
-HYPERPARAMS = {
+PPO_HYPERPARAMS = {
     "Pendulum-v1": dict(
         normalize=False,
         n_envs=4,
@@ -108,8 +109,15 @@ HYPERPARAMS = {
         policy_kwargs=_MUJOCO_POLICY_KWARGS,
     ),
 }
-HYPERPARAMS["HalfCheetah-v5"] = HYPERPARAMS["HalfCheetah-v4"]
-HYPERPARAMS["Hopper-v5"] = HYPERPARAMS["Hopper-v4"]
+PPO_HYPERPARAMS["HalfCheetah-v5"] = PPO_HYPERPARAMS["HalfCheetah-v4"]
+PPO_HYPERPARAMS["Hopper-v5"] = PPO_HYPERPARAMS["Hopper-v4"]
+_A2C_MUJOCO_DEFAULTS = dict(normalize=True, n_envs=1, policy="MlpPolicy", n_timesteps=1_000_000)
+A2C_HYPERPARAMS = {
+    f"{task}-v{version}": _A2C_MUJOCO_DEFAULTS
+    for task in ("HalfCheetah", "Hopper", "Walker2d")
+    for version in (4, 5)
+}
+HYPERPARAMS = {"ppo": (PPO, PPO_HYPERPARAMS), "a2c": (A2C, A2C_HYPERPARAMS)}
 
 
 class EpisodeLogger(BaseCallback):
@@ -151,7 +159,8 @@ class EpisodeLogger(BaseCallback):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("env_id", choices=sorted(HYPERPARAMS))
+    p.add_argument("env_id", choices=sorted(set(PPO_HYPERPARAMS) | set(A2C_HYPERPARAMS)))
+    p.add_argument("--algo", choices=sorted(HYPERPARAMS), default="ppo")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, default=None, help="default: rl-zoo's n_timesteps")
     p.add_argument("--out", required=True, help="learning-curve CSV (steps,episode_return)")
@@ -159,29 +168,33 @@ def main():
     args = p.parse_args()
 
     torch.set_num_threads(1)
-    hp = dict(HYPERPARAMS[args.env_id])
+    algorithm, table = HYPERPARAMS[args.algo]
+    if args.env_id not in table:
+        p.error(f"{args.env_id} has no {args.algo} entry here; those with one: {', '.join(sorted(table))}")
+    hp = dict(table[args.env_id])
     normalize = hp.pop("normalize")
     n_envs = hp.pop("n_envs")
     n_timesteps = hp.pop("n_timesteps")
     policy = hp.pop("policy")
     steps = args.steps if args.steps is not None else n_timesteps
 
+    gamma = hp.get("gamma", 0.99)  # SB3's default where the entry leaves it
     env = make_vec_env(args.env_id, n_envs=n_envs, seed=args.seed)
     if normalize:
-        env = VecNormalize(env, gamma=hp["gamma"])
+        env = VecNormalize(env, gamma=gamma)
 
-    model = PPO(policy, env, seed=args.seed, device="cpu", verbose=0, **hp)
+    model = algorithm(policy, env, seed=args.seed, device="cpu", verbose=0, **hp)
     logger = EpisodeLogger(args.out)
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps, callback=logger)
     wall = time.perf_counter() - t0
-    done_steps = model.num_timesteps  # PPO finishes the last rollout, may exceed --steps
+    done_steps = model.num_timesteps  # the last rollout is finished, which may exceed --steps
 
     # Deterministic evaluation on a fresh env (seed offset so it differs from training);
     # Monitor inside the VecNormalize reports raw, unnormalised returns.
     eval_env = make_vec_env(args.env_id, n_envs=1, seed=args.seed + 10_000)
     if normalize:
-        eval_env = VecNormalize(eval_env, training=False, norm_reward=False, gamma=hp["gamma"])
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False, gamma=gamma)
         eval_env.obs_rms = env.obs_rms.copy()
     returns, _ = evaluate_policy(
         model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True, return_episode_rewards=True
@@ -191,7 +204,7 @@ def main():
     se = returns.std(ddof=1) / math.sqrt(len(returns)) if len(returns) > 1 else float("nan")
     last10 = np.mean([r for _, r in logger.rows[-10:]]) if logger.rows else float("nan")
     print(
-        f"RESULT env={args.env_id} seed={args.seed} steps={done_steps} wall_s={wall:.1f} "
+        f"RESULT algo={args.algo} env={args.env_id} seed={args.seed} steps={done_steps} wall_s={wall:.1f} "
         f"steps_per_s={done_steps / wall:.1f} eval_mean={mean:.2f} eval_se={se:.2f} "
         f"(n={len(returns)}) last10_train_mean={last10:.2f} train_episodes={len(logger.rows)}",
         flush=True,
