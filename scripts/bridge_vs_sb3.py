@@ -14,6 +14,7 @@ import statistics
 import time
 
 import gymnasium as gym
+from interleaved import sb3_ppo_rate
 
 
 def ours(steps: int, seed: int) -> float:
@@ -26,21 +27,10 @@ def ours(steps: int, seed: int) -> float:
 
 
 def sb3(steps: int, seed: int) -> float:
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    torch.set_num_threads(1)
-    envs = VecNormalize(make_vec_env("Pendulum-v1", n_envs=4, seed=seed), gamma=0.9)
-    model = PPO(
-        "MlpPolicy", envs, n_steps=1024, gae_lambda=0.95, gamma=0.9, n_epochs=10, ent_coef=0.0,
-        learning_rate=1e-3, clip_range=0.2, use_sde=True, sde_sample_freq=4, batch_size=64, seed=seed,
-        device="cpu",
+    return sb3_ppo_rate(
+        "Pendulum-v1", 4, 0.9, steps, seed, n_steps=1024, gae_lambda=0.95, n_epochs=10, ent_coef=0.0,
+        learning_rate=1e-3, clip_range=0.2, use_sde=True, sde_sample_freq=4, batch_size=64,
     )
-    start = time.perf_counter()
-    model.learn(steps)
-    return model.num_timesteps / (time.perf_counter() - start)
 
 
 def main() -> None:

@@ -26,6 +26,7 @@ import time
 import envpool
 import gymnasium as gym
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from interleaved import sb3_ppo_rate
 
 import a2c
 
@@ -42,32 +43,13 @@ def sb3(task: str, steps: int, envs: int) -> float:
     """Environment steps per second of one Stable-Baselines3 PPO training of `steps` steps with
     the `ppo-mujoco` preset's settings."""
     import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
 
-    torch.set_num_threads(1)
-    env = VecNormalize(make_vec_env(task, n_envs=envs, seed=0), gamma=0.99)
-    model = PPO(
-        "MlpPolicy",
-        env,
-        n_steps=512,
-        batch_size=64,
-        n_epochs=10,
-        learning_rate=lambda remaining: 3e-4 * remaining,
-        gamma=0.99,
-        gae_lambda=0.95,
-        clip_range=0.2,
-        ent_coef=0.0,
-        vf_coef=0.5,
-        max_grad_norm=0.5,
+    return sb3_ppo_rate(
+        task, envs, 0.99, steps, 0, n_steps=512, batch_size=64, n_epochs=10,
+        learning_rate=lambda remaining: 3e-4 * remaining, gae_lambda=0.95, clip_range=0.2, ent_coef=0.0,
+        vf_coef=0.5, max_grad_norm=0.5,
         policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=torch.nn.ReLU),
-        seed=0,
-        device="cpu",
     )
-    start = time.perf_counter()
-    model.learn(steps)
-    return model.num_timesteps / (time.perf_counter() - start)
 
 
 def main() -> None:

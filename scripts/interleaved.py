@@ -1,6 +1,6 @@
 """What the timing scripts share: one whole `a2c train pendulum --preset ppo` timed in a process
-of its own, and rounds that alternate which of two sides goes first, so that the machine's
-drifts reach both alike."""
+of its own, one Stable-Baselines3 PPO training timed in this process, and rounds that alternate
+which of two sides goes first, so that the machine's drifts reach both alike."""
 
 import os
 import statistics
@@ -19,6 +19,23 @@ def train_ppo(a2c: str, seed: int, extra: "list[str]" = ()) -> float:
         start = time.perf_counter()
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         return time.perf_counter() - start
+
+
+def sb3_ppo_rate(task: str, envs: int, gamma: float, steps: int, seed: int, **settings) -> float:
+    """Environment steps per second of one Stable-Baselines3 PPO training of `steps` steps on
+    `envs` environments of `task` (SB3's `DummyVecEnv`, observations and rewards normalised by
+    `VecNormalize` at `gamma`), with torch on one thread and SB3's PPO keyword `settings`."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(1)
+    vec_env = VecNormalize(make_vec_env(task, n_envs=envs, seed=seed), gamma=gamma)
+    model = PPO("MlpPolicy", vec_env, gamma=gamma, seed=seed, device="cpu", **settings)
+    start = time.perf_counter()
+    model.learn(steps)
+    return model.num_timesteps / (time.perf_counter() - start)
 
 
 def rounds(
