@@ -8,15 +8,15 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 
 /// A `rows x cols` matrix (row-major) drawn as Keras's `Orthogonal` initialiser and PyTorch's
-/// `nn.init.orthogonal_` (gain 1) draw it: the `Q` factor of the QR decomposition of a standard-normal matrix, taken tall
-/// (`max x min`) and transposed when `rows < cols`, so that the rows (wide case) or the columns
-/// (tall case) are orthonormal.
+/// `nn.init.orthogonal_` (gain 1) draw it: the `Q` factor of the QR decomposition of a
+/// standard-normal matrix, taken tall (`max x min`) and transposed when `rows < cols`, so that
+/// the rows (wide case) or the columns (tall case) are orthonormal.
 ///
 /// Written here because no crate in our dependency tree offers a QR decomposition. The
 /// factorisation is modified Gram-Schmidt, run twice per column ("twice is enough": the
-/// second pass removes the rounding the first one leaves). Keras and PyTorch multiply `Q` by the
-/// signs of `R`'s diagonal to make the decomposition unique; Gram-Schmidt's diagonal (the norms it
-/// divides by) is positive already, so it yields that same `Q`.
+/// second pass removes the rounding the first one leaves). Keras and PyTorch multiply `Q` by
+/// the signs of `R`'s diagonal to make the decomposition unique; Gram-Schmidt's diagonal (the
+/// norms it divides by) is positive already, so it yields that same `Q`.
 pub(crate) fn orthogonal(rng: &mut impl Rng, rows: usize, cols: usize) -> Result<Vec<f64>> {
     let (long, short) = (rows.max(cols), rows.min(cols));
     // `short` columns of length `long`, each stored contiguously.
